@@ -1,0 +1,330 @@
+"""Single-support dynamics in the paper's coordinates, computed with Pinocchio.
+
+With the stance foot pinned, the Pinocchio state (x_pin, v_pin, a_pin) is a function of the paper
+state (q, dq, ddq) (:class:`~rabbit_pin.robot.Biped` builds it: theta = A q + theta0, the base
+placed and moved so the foot has zero velocity and acceleration). Pinocchio's RNEA on the floating
+model then gives tau_pin = M a + h, whose base rows are the contact force (the base x and z joints
+are world-frame translations at the root, so the foot Jacobian's base block is the identity):
+
+    grf = tau_pin[0:2]
+    tau = J_phi^T tau_pin = A^T (tau_pin[2:] - J_f^T grf)      (generalized forces conjugate to q)
+
+where J_phi = d(x_pin)/dq = [-J_f A; A] and J_f is the foot's x-z Jacobian w.r.t. theta.
+tau[0] is tau_v (the ankle torque the ground would have to supply) and tau[1:] is u.
+The derivatives chain Pinocchio's ``computeRNEADerivatives`` with the closed-form planar
+kinematics of the foot (:mod:`rabbit_pin.kinematics`): writing the foot as sum_k R(c_k . theta) r_k,
+
+    v_b = -J_f dtheta,  a_b = -(J_f ddtheta + dJ_f dtheta),
+    d v_b / d theta = sum_k r_k w_k c_k^T,            w_k = c_k . dtheta
+    d a_b / d theta = sum_k (r_k b_k + P r_k w_k^2) c_k^T,  b_k = c_k . ddtheta
+    d a_b / d dtheta = 2 d v_b / d theta,   d v_b / d dtheta = d a_b / d ddtheta = -J_f
+    d (J_f^T g) / d theta = -sum_k (g . r_k) c_k c_k^T
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import InvalidArgumentError
+from .kinematics import perp
+from .robot import Biped, as_samples, other_leg
+
+
+@dataclass(frozen=True)
+class InverseDynamics:
+    """Contact inverse dynamics along one sample or a trajectory (paper coordinates).
+
+    Attributes
+    ----------
+    tau : (5,) or (N, 5) array [N m]
+        Generalized forces conjugate to q; ``tau[..., 0]`` is tau_v, ``tau[..., 1:]`` is u.
+    grf : (2,) or (N, 2) array [N]
+        (F_x, F_z), force of the ground on the stance foot, world frame.
+    dtau_dq, dtau_dv, dtau_da : (5, 5) or (N, 5, 5) arrays, or None
+        d tau / d q, d tau / d dq, d tau / d ddq (only with ``derivatives=True``).
+    dgrf_dq, dgrf_dv, dgrf_da : (2, 5) or (N, 2, 5) arrays, or None
+    """
+
+    tau: np.ndarray
+    grf: np.ndarray
+    dtau_dq: np.ndarray | None = None
+    dtau_dv: np.ndarray | None = None
+    dtau_da: np.ndarray | None = None
+    dgrf_dq: np.ndarray | None = None
+    dgrf_dv: np.ndarray | None = None
+    dgrf_da: np.ndarray | None = None
+
+    @property
+    def u(self) -> np.ndarray:
+        """Motor torques (tau2..tau5), (4,) or (N, 4) [N m]."""
+        return self.tau[..., 1:]
+
+    @property
+    def tau_v(self) -> np.ndarray:
+        """Zero-dynamics residual tau1, () or (N,) [N m]."""
+        return self.tau[..., 0]
+
+
+@dataclass(frozen=True)
+class ForwardDynamics:
+    """Single-support forward dynamics result.
+
+    Attributes
+    ----------
+    ddq : (5,) or (N, 5) array [rad/s^2]
+    grf : (2,) or (N, 2) array [N]
+    """
+
+    ddq: np.ndarray
+    grf: np.ndarray
+
+
+@dataclass(frozen=True)
+class Impact:
+    """An inelastic, non-slipping swing-foot strike, relabeled.
+
+    Attributes
+    ----------
+    q, dq : (5,) arrays
+        Post-impact state in paper coordinates of the new stance leg (the old swing leg).
+    stance : str
+        The new stance leg.
+    impulse : (2,) array [N s]
+        Impulse of the ground on the striking foot, world frame.
+    q_pin, v_minus, v_plus : arrays
+        Pinocchio configuration (old stance foot at the origin) and velocities around the strike.
+    liftoff_velocity : (2,) array [m/s]
+        Velocity of the old stance foot right after the strike (it must rise, z > 0, for the
+        no-double-support assumption to hold).
+    """
+
+    q: np.ndarray
+    dq: np.ndarray
+    stance: str
+    impulse: np.ndarray
+    q_pin: np.ndarray
+    v_minus: np.ndarray
+    v_plus: np.ndarray
+    liftoff_velocity: np.ndarray
+
+
+def _states(q: object, dq: object, ddq: object) -> tuple[np.ndarray, ...]:
+    qs, single = as_samples(q, "q", 5)
+    dqs, s2 = as_samples(dq, "dq", 5)
+    ddqs, s3 = as_samples(ddq, "ddq", 5)
+    if not (qs.shape == dqs.shape == ddqs.shape):
+        raise InvalidArgumentError(
+            f"q, dq, ddq have shapes {qs.shape}, {dqs.shape}, {ddqs.shape}; expected the same"
+        )
+    return qs, dqs, ddqs, single
+
+
+class _FootTerms:
+    """The stance foot's planar terms at a batch of states (see the module docstring)."""
+
+    def __init__(self, robot: Biped, stance: str, theta, dth, ddth) -> None:
+        pp = robot.planar_points
+        f = pp.index(robot.stance_map(stance).point_names["stance_foot"])
+        keep = pp.incidence[f] > 0
+        self.c = pp.angle_rows[keep]  # (k, n)
+        self.r = pp.terms(theta)[:, keep]  # (N, k, 2)
+        self.pr = perp(self.r)
+        self.w = dth @ self.c.T  # (N, k)
+        self.b = None if ddth is None else ddth @ self.c.T
+        self.J = np.einsum("nki,kj->nij", self.pr, self.c)  # (N, 2, n)
+
+    def base_velocity(self) -> np.ndarray:
+        return -np.einsum("nki,nk->ni", self.pr, self.w)
+
+    def base_acceleration(self) -> np.ndarray:
+        return -(
+            np.einsum("nki,nk->ni", self.pr, self.b) - np.einsum("nki,nk->ni", self.r, self.w**2)
+        )
+
+
+def inverse_dynamics(
+    robot: Biped,
+    q: object,
+    dq: object,
+    ddq: object,
+    stance: str = "left",
+    derivatives: bool = False,
+) -> InverseDynamics:
+    """Contact inverse dynamics with the stance foot pinned.
+
+    Parameters
+    ----------
+    robot : Biped
+    q, dq, ddq : (5,) or (N, 5) arrays [rad, rad/s, rad/s^2]
+        Paper coordinates and their time derivatives.
+    stance : "left" or "right"
+    derivatives : bool
+        Also return the analytic derivatives w.r.t. q, dq and ddq.
+
+    Returns
+    -------
+    InverseDynamics
+    """
+    qs, dqs, ddqs, single = _states(q, dq, ddq)
+    m = robot.stance_map(stance)
+    A = m.A
+    theta = qs @ A.T + m.theta0
+    dth, ddth = dqs @ A.T, ddqs @ A.T
+    ft = _FootTerms(robot, stance, theta, dth, ddth)
+    n = len(qs)
+    nv = robot.model.nv
+    # The base translation does not enter RNEA (uniform gravity), so it is left at 0.
+    x = np.concatenate((np.zeros((n, 2)), theta), axis=1)
+    v = np.concatenate((ft.base_velocity(), dth), axis=1)
+    a = np.concatenate((ft.base_acceleration(), ddth), axis=1)
+    model, data = robot.model, robot.data
+    tau_pin = np.empty((n, nv))
+    if not derivatives:
+        for i in range(n):
+            tau_pin[i] = pin.rnea(model, data, x[i], v[i], a[i])
+    else:
+        R = np.empty((n, nv, nv))
+        V = np.empty((n, nv, nv))
+        M = np.empty((n, nv, nv))
+        for i in range(n):
+            dq_, dv_, da_ = pin.computeRNEADerivatives(model, data, x[i], v[i], a[i])
+            R[i], V[i], M[i] = dq_, dv_, da_
+            tau_pin[i] = data.tau
+        # computeRNEADerivatives fills only the upper triangle of M.
+        M = np.triu(M) + np.swapaxes(np.triu(M, 1), 1, 2)
+    grf = tau_pin[:, :2]
+    tau = (tau_pin[:, 2:] - np.einsum("nij,ni->nj", ft.J, grf)) @ A
+    if not derivatives:
+        return InverseDynamics(tau[0], grf[0]) if single else InverseDynamics(tau, grf)
+
+    J = ft.J
+    rc = np.einsum("nki,nk,kj->nij", ft.r, ft.w, ft.c)  # sum r w c^T
+    dvb_dth = rc
+    dab_dth = np.einsum("nki,nk,kj->nij", ft.r, ft.b, ft.c) + np.einsum(
+        "nki,nk,kj->nij", ft.pr, ft.w**2, ft.c
+    )
+    dab_ddth = 2.0 * rc
+    Vb, Mb = V[:, :, :2], M[:, :, :2]
+    T_th = R[:, :, 2:] + Vb @ dvb_dth + Mb @ dab_dth
+    T_dth = V[:, :, 2:] - Vb @ J + Mb @ dab_ddth
+    T_ddth = M[:, :, 2:] - Mb @ J
+    JT = np.swapaxes(J, 1, 2)
+
+    def paper(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return A.T @ (T[:, 2:] - JT @ T[:, :2]) @ A, T[:, :2] @ A
+
+    gr = np.einsum("ni,nki->nk", grf, ft.r)  # g . r_k
+    hess = np.einsum("nk,ki,kj->nij", gr, ft.c, ft.c)
+    dtau_dq, dgrf_dq = paper(T_th)
+    dtau_dq = dtau_dq + A.T @ hess @ A
+    dtau_dv, dgrf_dv = paper(T_dth)
+    dtau_da, dgrf_da = paper(T_ddth)
+    out = (tau, grf, dtau_dq, dtau_dv, dtau_da, dgrf_dq, dgrf_dv, dgrf_da)
+    if single:
+        out = tuple(o[0] for o in out)
+    return InverseDynamics(*out)
+
+
+def mass_matrix(robot: Biped, q: np.ndarray, stance: str = "left") -> np.ndarray:
+    """The pinned robot's mass matrix in paper coordinates, J_phi^T M J_phi, (N, 5, 5)."""
+    m = robot.stance_map(stance)
+    theta = q @ m.A.T + m.theta0
+    ft = _FootTerms(robot, stance, theta, np.zeros_like(theta), None)
+    out = np.empty((len(q), 5, 5))
+    for i in range(len(q)):
+        x = np.concatenate((np.zeros(2), theta[i]))
+        M = pin.crba(robot.model, robot.data, x)
+        jphi = np.vstack((-ft.J[i] @ m.A, m.A))
+        out[i] = jphi.T @ M @ jphi
+    return out
+
+
+def forward_dynamics(
+    robot: Biped,
+    q: object,
+    dq: object,
+    u: object,
+    stance: str = "left",
+    tau_v: object = 0.0,
+) -> ForwardDynamics:
+    """Accelerations in single support: J_phi^T M J_phi ddq = (tau_v, u) - bias.
+
+    Parameters
+    ----------
+    q, dq : (5,) or (N, 5) arrays
+    u : (4,) or (N, 4) array [N m]
+        Motor torques (tau2..tau5 in paper coordinates).
+    tau_v : float or (N,) array [N m]
+        Torque at the stance foot; 0 for RABBIT (no ankle motor).
+
+    Returns
+    -------
+    ForwardDynamics
+    """
+    qs, dqs, _, single = _states(q, dq, np.zeros_like(np.asarray(q, dtype=float)))
+    us, _ = as_samples(u, "u", 4)
+    if len(us) != len(qs):
+        raise InvalidArgumentError(f"u has {len(us)} samples; expected {len(qs)} like q")
+    tv = np.broadcast_to(np.asarray(tau_v, dtype=float), (len(qs),))
+    bias = inverse_dynamics(robot, qs, dqs, np.zeros_like(qs), stance).tau
+    target = np.concatenate((tv[:, None], us), axis=1)
+    ddq = np.linalg.solve(mass_matrix(robot, qs, stance), (target - bias)[..., None])[..., 0]
+    grf = inverse_dynamics(robot, qs, dqs, ddq, stance).grf
+    return ForwardDynamics(ddq[0], grf[0]) if single else ForwardDynamics(ddq, grf)
+
+
+def impact(robot: Biped, q: object, dq: object, stance: str = "left") -> Impact:
+    """Inelastic, non-slipping impact of the swing foot, then relabeling.
+
+    The robot is free (floating base) during the strike: M (v+ - v-) = J_sw^T F_imp with
+    J_sw v+ = 0, J_sw the swing foot's x-z Jacobian. The old stance foot carries no impulse.
+
+    Parameters
+    ----------
+    q, dq : (5,) arrays
+        Pre-impact state, paper coordinates of ``stance`` (stance foot at rest).
+
+    Returns
+    -------
+    Impact
+    """
+    qs, single = as_samples(q, "q", 5)
+    dqs, _ = as_samples(dq, "dq", 5)
+    if not single or qs.shape != dqs.shape:
+        raise InvalidArgumentError(
+            f"impact takes one state: q {np.shape(q)}, dq {np.shape(dq)}; expected (5,) each"
+        )
+    model, data = robot.model, robot.data
+    x = robot.configuration(qs[0], stance)
+    vm = robot.velocity(qs[0], dqs[0], stance)
+    new = other_leg(stance)
+    pp = robot.planar_points
+    theta = x[None, 2:]
+    jac = pp.jacobians(theta)[0]
+    nv = model.nv
+
+    def foot_jacobian(leg: str) -> np.ndarray:
+        J = np.zeros((2, nv))
+        J[:, :2] = np.eye(2)
+        J[:, 2:] = jac[pp.index(f"{leg}_foot")]
+        return J
+
+    Jsw = foot_jacobian(new)
+    M = pin.crba(model, data, x)
+    kkt = np.block([[M, -Jsw.T], [Jsw, np.zeros((2, 2))]])
+    sol = np.linalg.solve(kkt, np.concatenate((M @ vm, np.zeros(2))))
+    vp, impulse = sol[:nv], sol[nv:]
+    q_new, dq_new = robot.paper_coordinates(x, vp, new)
+    return Impact(
+        q=q_new,
+        dq=dq_new,
+        stance=new,
+        impulse=impulse,
+        q_pin=x,
+        v_minus=vm,
+        v_plus=vp,
+        liftoff_velocity=foot_jacobian(stance) @ vp,
+    )

@@ -1,0 +1,62 @@
+"""Exceptions of rabbit_pin: one base class, one subclass per kind of failure.
+
+Every message names what was wrong (file, element, parameter), the value received and what was
+expected, so that the command line can print it as one readable line.
+"""
+
+from __future__ import annotations
+
+
+class RabbitPinError(Exception):
+    """Base class of every error raised on purpose by rabbit_pin."""
+
+
+class InvalidArgumentError(RabbitPinError, ValueError):
+    """A function argument has the wrong value or shape (names the argument and the choices)."""
+
+
+class URDFError(RabbitPinError):
+    """A robot description cannot be used; subclasses say why.
+
+    Attributes
+    ----------
+    path : str
+        The URDF file concerned.
+    """
+
+    def __init__(self, path: str, message: str) -> None:
+        self.path = str(path)
+        super().__init__(f"{self.path}: {message}")
+
+
+class URDFNotFoundError(URDFError, FileNotFoundError):
+    """The URDF file does not exist or cannot be read."""
+
+
+class URDFSyntaxError(URDFError):
+    """The file is not well-formed XML or not a URDF ``<robot>``."""
+
+
+class InvalidMassError(URDFError):
+    """A link's mass is missing, not a number, or not positive."""
+
+
+class InvalidInertiaError(URDFError):
+    """A link's inertia tensor is not a number, not positive definite or violates the triangle
+    inequality of a physical rigid body."""
+
+
+class UnsupportedJointError(URDFError):
+    """A moving joint is not a revolute joint (prismatic, continuous, floating, planar)."""
+
+
+class JointAxisError(URDFError):
+    """A revolute joint does not rotate about the sagittal-plane normal (+y or -y in the world)."""
+
+
+class JointLimitError(URDFError):
+    """A joint's position, effort or velocity limit is missing or not usable."""
+
+
+class LegStructureError(URDFError):
+    """The kinematic tree is not two legs of hip, knee and foot frame below one torso."""

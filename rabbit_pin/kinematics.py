@@ -1,0 +1,92 @@
+"""Closed-form planar kinematics of a tree of revolute joints about +-y.
+
+Every joint of a planar biped rotates about an axis parallel to y, so the x-z projection of any
+body-fixed point is a sum of constant vectors, each rotated by a linear combination of the joint
+angles theta:
+
+    p(theta) = sum_k  R(c_k . theta) r_k,        R(a) (x, z) = (x cos a + z sin a, -x sin a + z cos a)
+
+(R(a) is a rotation by a about +y, projected on x-z). Its derivative is d/da R(a) r = P R(a) r with
+P (x, z) = (z, -x), i.e. y x r, and P P = -1, so position, Jacobian, J*dq, dJ/dt*dq and their
+derivatives follow without any further kinematic tree traversal. :class:`PlanarPoints` holds the
+terms (r_k, c_k) read once from a Pinocchio model at its neutral configuration, and evaluates
+them for many samples at once with numpy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: P such that P @ (x, z) = (z, -x): the derivative of a rotation about +y.
+P_ROT = np.array([[0.0, 1.0], [-1.0, 0.0]])
+
+
+def rotate(angle: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Rotate x-z vectors about +y.
+
+    Parameters
+    ----------
+    angle : (...,) array [rad]
+    r : (..., 2) array, broadcastable against ``angle[..., None]``
+
+    Returns
+    -------
+    (..., 2) array
+    """
+    c, s = np.cos(angle), np.sin(angle)
+    x, z = r[..., 0], r[..., 1]
+    return np.stack((x * c + z * s, -x * s + z * c), axis=-1)
+
+
+def perp(r: np.ndarray) -> np.ndarray:
+    """``P @ r`` for (..., 2) arrays: (x, z) -> (z, -x)."""
+    return np.stack((r[..., 1], -r[..., 0]), axis=-1)
+
+
+@dataclass(frozen=True)
+class PlanarPoints:
+    """Named body-fixed points of a planar tree, relative to the floating-base origin.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Point names, P of them.
+    r0 : (K, 2) array [m]
+        The x-z vector of each term at theta = 0.
+    angle_rows : (K, n) array
+        Term k is rotated by ``angle_rows[k] @ theta`` (entries 0 or +-1: the axis signs of the
+        joints above it).
+    incidence : (P, K) array of 0/1
+        Point p is the sum of the terms k with ``incidence[p, k] == 1``.
+    """
+
+    names: tuple[str, ...]
+    r0: np.ndarray
+    angle_rows: np.ndarray
+    incidence: np.ndarray
+
+    def index(self, name: str) -> int:
+        return self.names.index(name)
+
+    def terms(self, theta: np.ndarray) -> np.ndarray:
+        """Rotated term vectors, (N, K, 2) for theta (N, n)."""
+        return rotate(theta @ self.angle_rows.T, self.r0)
+
+    def positions(self, theta: np.ndarray) -> np.ndarray:
+        """Point positions relative to the base origin, (N, P, 2)."""
+        return np.einsum("pk,nki->npi", self.incidence, self.terms(theta))
+
+    def jacobians(self, theta: np.ndarray, terms: np.ndarray | None = None) -> np.ndarray:
+        """d position / d theta, (N, P, 2, n)."""
+        r = self.terms(theta) if terms is None else terms
+        return np.einsum("pk,nki,kj->npij", self.incidence, perp(r), self.angle_rows)
+
+    def bias_accelerations(
+        self, theta: np.ndarray, dtheta: np.ndarray, terms: np.ndarray | None = None
+    ) -> np.ndarray:
+        """dJ/dt @ dtheta = -sum_k r_k (c_k . dtheta)^2, (N, P, 2)."""
+        r = self.terms(theta) if terms is None else terms
+        w = dtheta @ self.angle_rows.T
+        return -np.einsum("pk,nki,nk->npi", self.incidence, r, w**2)
