@@ -16,9 +16,10 @@ pinning the stance foot at a given point.
 from __future__ import annotations
 
 import importlib.resources
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -215,8 +216,7 @@ class Biped:
         """A human-readable description of the model (what ``rabbit-pin info`` prints)."""
         lines = [
             f"robot      {self.model.name}  ({self.urdf_path})",
-            f"pinocchio  nq={self.model.nq} nv={self.model.nv}  base: "
-            + ", ".join(BASE_JOINTS),
+            f"pinocchio  nq={self.model.nq} nv={self.model.nv}  base: " + ", ".join(BASE_JOINTS),
             f"mass       total {self.total_mass:.3f} kg, torso {self.torso_mass:.3f} kg, "
             f"torso length {self.torso_length:.4f} m (head frame: {self.head_frame})",
         ]
@@ -278,9 +278,7 @@ class Biped:
         v = self._velocity(qs, dqs, stance)
         return v[0] if single else v
 
-    def acceleration(
-        self, q: object, dq: object, ddq: object, stance: str = "left"
-    ) -> np.ndarray:
+    def acceleration(self, q: object, dq: object, ddq: object, stance: str = "left") -> np.ndarray:
         """Pinocchio acceleration for paper (q, dq, ddq), stance foot acceleration zero."""
         qs, single = as_samples(q, "q", 5)
         dqs, _ = as_samples(dq, "dq", 5)
@@ -420,10 +418,14 @@ def _build_models(tree: URDFTree) -> tuple[pin.Model, pin.GeometryModel]:
     base = pin.Model()
     base.name = fixed.name
     parent = 0
-    for name, jmodel in zip(BASE_JOINTS, (pin.JointModelPX(), pin.JointModelPZ(), pin.JointModelRY())):
+    for name, jmodel in zip(
+        BASE_JOINTS, (pin.JointModelPX(), pin.JointModelPZ(), pin.JointModelRY())
+    ):
         parent = base.addJoint(parent, jmodel, pin.SE3.Identity(), name)
     frame = base.addFrame(pin.Frame("base", parent, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
-    model, visual = pin.appendModel(base, fixed, pin.GeometryModel(), geom, frame, pin.SE3.Identity())
+    model, visual = pin.appendModel(
+        base, fixed, pin.GeometryModel(), geom, frame, pin.SE3.Identity()
+    )
     model.name = fixed.name
     return model, visual
 
@@ -553,7 +555,11 @@ def _identify_legs(
             raise LegStructureError(
                 tree.path, f"{side} foot frame {foot!r} is not attached to the tibia of {knee!r}"
             )
-        p_hip, p_knee, p_foot = _joint_xz(robot, hip), _joint_xz(robot, knee), _frame_xz(robot, foot)
+        p_hip, p_knee, p_foot = (
+            _joint_xz(robot, hip),
+            _joint_xz(robot, knee),
+            _frame_xz(robot, foot),
+        )
         legs[side] = Leg(
             name=side,
             hip_joint=hip,
