@@ -433,15 +433,19 @@ def _build_models(tree: URDFTree) -> tuple[pin.Model, pin.GeometryModel]:
 def _check_axes(model: pin.Model, data: pin.Data, tree: URDFTree) -> dict[str, float]:
     """World rotation axis of every URDF joint at the neutral configuration: +1 (+y) or -1 (-y)."""
     axes = {}
-    for name in tree.limits:
-        jid = model.getJointId(name)
+    # Pinocchio numbers joints parents first, so a tilted hip is reported before its knee.
+    for jid in range(1, model.njoints):
+        name = model.names[jid]
+        if name not in tree.limits:
+            continue
         iv = model.idx_vs[jid]
         w = pin.getJointJacobian(model, data, jid, pin.ReferenceFrame.WORLD)[3:, iv]
         if abs(abs(w[1]) - 1.0) > 1e-9 or abs(w[0]) > 1e-9 or abs(w[2]) > 1e-9:
             raise JointAxisError(
                 tree.path,
-                f"joint '{name}' rotates about ({w[0]:.4g}, {w[1]:.4g}, {w[2]:.4g}) in the world "
-                "at the neutral configuration; expected +y or -y (the sagittal-plane normal)",
+                f"{tree.axis_sources[name]} rotates about ({w[0]:.4g}, {w[1]:.4g}, {w[2]:.4g}) "
+                "in the world at the neutral configuration; expected +y or -y (the "
+                "sagittal-plane normal)",
             )
         axes[name] = float(np.sign(w[1]))
     return axes

@@ -56,6 +56,8 @@ class URDFTree:
     limits: dict[str, JointLimits]
     #: link names that carry an ``<inertial>``
     massive_links: frozenset[str]
+    #: revolute joint name -> "joint 'name' (line N) with <axis xyz='...'> and <origin rpy='...'>"
+    axis_sources: dict[str, str]
 
     def child_joints(self, link: str) -> list[str]:
         return [name for name, (_, parent, _) in self.joints.items() if parent == link]
@@ -116,6 +118,7 @@ def read_urdf(path: str | Path) -> URDFTree:
 
     joints: dict[str, tuple[str, str, str]] = {}
     limits: dict[str, JointLimits] = {}
+    axis_sources: dict[str, str] = {}
     for joint in root.findall("joint"):
         name = joint.get("name") or f"<unnamed joint at line {joint.sourceline}>"
         jtype = joint.get("type")
@@ -138,6 +141,10 @@ def read_urdf(path: str | Path) -> URDFTree:
         joints[name] = (jtype, plink, clink)
         if jtype == "revolute":
             limits[name] = _read_limit(path, joint, where)
+            axis, origin = joint.find("axis"), joint.find("origin")
+            xyz = "missing, default '1 0 0'" if axis is None else repr(axis.get("xyz"))
+            rpy = "'0 0 0'" if origin is None else repr(origin.get("rpy", "0 0 0"))
+            axis_sources[name] = f"{where} with <axis xyz={xyz}> and <origin rpy={rpy}>"
             if clink not in massive:
                 raise InvalidMassError(
                     path,
@@ -153,7 +160,7 @@ def read_urdf(path: str | Path) -> URDFTree:
         raise InvalidMassError(
             path, f"root link '{roots[0]}' has no <inertial>; expected the torso's mass and inertia"
         )
-    return URDFTree(path, roots[0], joints, limits, frozenset(massive))
+    return URDFTree(path, roots[0], joints, limits, frozenset(massive), axis_sources)
 
 
 def _check_inertial(path: Path, link: str, inertial: etree._Element) -> None:
