@@ -4,7 +4,7 @@ Every joint of a planar biped rotates about an axis parallel to y, so the x-z pr
 body-fixed point is a sum of constant vectors, each rotated by a linear combination of the joint
 angles theta:
 
-    p(theta) = sum_k  R(c_k . theta) r_k,        R(a) (x, z) = (x cos a + z sin a, -x sin a + z cos a)
+    p(theta) = sum_k R(c_k . theta) r_k,   R(a) (x, z) = (x cos a + z sin a, -x sin a + z cos a)
 
 (R(a) is a rotation by a about +y, projected on x-z). Its derivative is d/da R(a) r = P R(a) r with
 P (x, z) = (z, -x), i.e. y x r, and P P = -1, so position, Jacobian, J*dq, dJ/dt*dq and their

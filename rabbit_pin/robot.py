@@ -374,7 +374,7 @@ class Biped:
     def inverse_dynamics(
         self, q: object, dq: object, ddq: object, stance: str = "left", derivatives: bool = False
     ) -> InverseDynamics:
-        """Contact inverse dynamics in paper coordinates; see :func:`rabbit_pin.dynamics.inverse_dynamics`."""
+        """Contact inverse dynamics; see :func:`rabbit_pin.dynamics.inverse_dynamics`."""
         from .dynamics import inverse_dynamics
 
         return inverse_dynamics(self, q, dq, ddq, stance, derivatives)
@@ -419,7 +419,7 @@ def _build_models(tree: URDFTree) -> tuple[pin.Model, pin.GeometryModel]:
     base.name = fixed.name
     parent = 0
     for name, jmodel in zip(
-        BASE_JOINTS, (pin.JointModelPX(), pin.JointModelPZ(), pin.JointModelRY())
+        BASE_JOINTS, (pin.JointModelPX(), pin.JointModelPZ(), pin.JointModelRY()), strict=True
     ):
         parent = base.addJoint(parent, jmodel, pin.SE3.Identity(), name)
     frame = base.addFrame(pin.Frame("base", parent, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
@@ -634,7 +634,7 @@ def _planar_points(robot: Biped) -> PlanarPoints:
             chain.append(j)
             j = model.parents[j]
         chain.reverse()  # base ... support
-        for a, b in zip(chain[:-1], chain[1:]):
+        for a, b in zip(chain[:-1], chain[1:], strict=True):
             key = (a, model.names[b])
             terms.setdefault(key, (joint_pos(b) - joint_pos(a), axis_row(a)))
             keys.append(key)

@@ -1,0 +1,271 @@
+"""The stair-climbing optimal control problem: stairs, timing, limits, boundary configurations.
+
+Problems are frozen dataclasses that hold numbers only; :class:`~rabbit_pin.transcription.
+Transcription` turns one into cost and constraint functions for a given robot, and
+:func:`~rabbit_pin.solve.solve` runs the optimizer.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, fields, replace
+
+import numpy as np
+
+from .errors import InvalidArgumentError
+from .robot import Biped, check_stance, other_leg
+from .stairs import Stairs
+
+#: The paper's Table 2 (stance leg = the leading leg, on the middle tread), rad.
+TABLE2_START = (0.2618, 1.3140, -1.2267, -0.0219, 0.0)
+TABLE2_END = (0.1964, 0.0, 0.0219, 1.2267, 1.3140)
+ZERO_DYNAMICS_MODES = ("bound", "collocation")
+
+
+def _finite(name: str, value: float) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value)):
+        raise InvalidArgumentError(f"{name}={value!r} is not a finite number")
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Path limits of one step.
+
+    Attributes
+    ----------
+    torque : float [N m]
+        |u_i| <= torque (the paper: 150).
+    speed : float [rad/s]
+        |dq_i| <= speed for all five paper coordinates (the paper: 10).
+    mu : float
+        Friction available: |F_x| <= mu F_z (the paper's required friction: 0.69).
+    normal_force : float [N]
+        F_z >= normal_force > 0: the stance foot stays pressed.
+    tau_v : float [N m]
+        |tau_v| <= tau_v at the optimizer's samples (zero-dynamics mode "bound").
+    clearance : float [m]
+        Swing foot and tibia clear the stairs by this margin between lift-off and touch-down.
+    clearance_ramp : float
+        Fraction of T over which the required clearance ramps from 0 (at lift-off and
+        touch-down, where the foot is on a tread) to ``clearance``.
+    knee : (float, float) or None [rad]
+        Range of the knee flexions q2 and q5; None takes the URDF's knee range (for RABBIT
+        [0, 2.4]: no hyperextension). Every joint is also kept in its URDF range.
+    """
+
+    torque: float = 150.0
+    speed: float = 10.0
+    mu: float = 0.69
+    normal_force: float = 10.0
+    tau_v: float = 1.0
+    clearance: float = 0.02
+    clearance_ramp: float = 0.1
+    knee: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            if f.name != "knee":
+                _finite(f"limits.{f.name}", getattr(self, f.name))
+        for name in ("torque", "speed", "mu", "normal_force", "tau_v"):
+            if getattr(self, name) <= 0.0:
+                raise InvalidArgumentError(
+                    f"limits.{name}={getattr(self, name)}; expected a positive value"
+                )
+        if self.clearance < 0.0:
+            raise InvalidArgumentError(f"limits.clearance={self.clearance}; expected >= 0")
+        if not 0.0 < self.clearance_ramp < 0.5:
+            raise InvalidArgumentError(
+                f"limits.clearance_ramp={self.clearance_ramp}; expected a fraction in (0, 0.5)"
+            )
+        if self.knee is not None:
+            lo, hi = self.knee
+            _finite("limits.knee[0]", lo)
+            _finite("limits.knee[1]", hi)
+            if not lo < hi:
+                raise InvalidArgumentError(f"limits.knee={self.knee}; expected lower < upper")
+
+
+@dataclass(frozen=True)
+class ClimbProblem:
+    """One single-support step over stairs, from ``q_start`` to ``q_end`` in ``duration``.
+
+    Attributes
+    ----------
+    stairs : Stairs
+    duration : float [s]
+        Step duration T (the paper: 0.5).
+    degree : int
+        Polynomial degree n of every q_k(t) (the paper: 4).
+    q_start, q_end : 5-tuples [rad]
+        Boundary configurations (paper coordinates, stance foot on the middle tread).
+    limits : Limits
+    stance : str
+        The stance leg of this step, "left" or "right".
+    samples : int
+        Uniform samples of [0, T] at which the path constraints are enforced (the dense grid
+        for the reported metrics is ``dense_factor`` times finer, and any violation found there
+        is added to the optimizer's samples and solved again).
+    quadrature : int
+        Gauss-Legendre nodes of the cost integral.
+    zero_dynamics : str
+        "bound": |tau_v| <= limits.tau_v at the samples; "collocation": tau_v = 0 at
+        ``collocation_points`` Gauss-Legendre points (the paper's equality).
+    collocation_points : int
+    dense_factor : int
+    """
+
+    stairs: Stairs = field(default_factory=Stairs)
+    duration: float = 0.5
+    degree: int = 4
+    q_start: tuple[float, ...] = TABLE2_START
+    q_end: tuple[float, ...] = TABLE2_END
+    limits: Limits = field(default_factory=Limits)
+    stance: str = "left"
+    samples: int = 41
+    quadrature: int = 16
+    zero_dynamics: str = "bound"
+    collocation_points: int = 5
+    dense_factor: int = 10
+
+    def __post_init__(self) -> None:
+        _finite("duration", self.duration)
+        if self.duration <= 0.0:
+            raise InvalidArgumentError(f"duration={self.duration} s; expected T > 0")
+        if not isinstance(self.degree, int) or self.degree < 2:
+            raise InvalidArgumentError(f"degree={self.degree!r}; expected an integer >= 2")
+        for name in ("q_start", "q_end"):
+            value = tuple(float(v) for v in getattr(self, name))
+            if len(value) != 5 or not all(math.isfinite(v) for v in value):
+                raise InvalidArgumentError(f"{name}={value}; expected 5 finite angles in rad")
+            object.__setattr__(self, name, value)
+        check_stance(self.stance)
+        if self.zero_dynamics not in ZERO_DYNAMICS_MODES:
+            raise InvalidArgumentError(
+                f"zero_dynamics={self.zero_dynamics!r}; expected one of {ZERO_DYNAMICS_MODES}"
+            )
+        for name, low in (("samples", 3), ("quadrature", 2), ("dense_factor", 1)):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < low:
+                raise InvalidArgumentError(f"{name}={v!r}; expected an integer >= {low}")
+        if self.zero_dynamics == "collocation" and not (
+            1 <= self.collocation_points < 5 * (self.degree - 1)
+        ):
+            raise InvalidArgumentError(
+                f"collocation_points={self.collocation_points}; expected 1 .. "
+                f"{5 * (self.degree - 1) - 1} (fewer than the {5 * (self.degree - 1)} free "
+                f"coefficients of degree {self.degree})"
+            )
+
+    def with_(self, **changes) -> ClimbProblem:
+        """A copy with some fields changed (validated again)."""
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["limits"]["knee"] = None if self.limits.knee is None else list(self.limits.knee)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> ClimbProblem:
+        d = dict(d)
+        d["stairs"] = Stairs(**d["stairs"])
+        lim = dict(d["limits"])
+        if lim.get("knee") is not None:
+            lim["knee"] = tuple(lim["knee"])
+        d["limits"] = Limits(**lim)
+        d["q_start"], d["q_end"] = tuple(d["q_start"]), tuple(d["q_end"])
+        return cls(**d)
+
+    def check_boundary(self, robot: Biped, tol: float = 2e-3) -> None:
+        """The boundary configurations put the swing foot where the stairs say."""
+        for name, q, target in (
+            ("q_start", self.q_start, self.stairs.start_foot),
+            ("q_end", self.q_end, self.stairs.end_foot),
+        ):
+            foot = robot.points(np.array(q), self.stance)["swing_foot"]
+            if np.linalg.norm(foot - target) > tol:
+                raise InvalidArgumentError(
+                    f"{name}={q} puts the swing foot at ({foot[0]:.4f}, {foot[1]:.4f}) m; the "
+                    f"stairs (tread {self.stairs.tread}, rise {self.stairs.rise}) need "
+                    f"({target[0]:.4f}, {target[1]:.4f}) m (tolerance {tol} m)"
+                )
+
+
+def default_knee_bend(rise: float) -> float:
+    """Leading-knee bend at lift-off: Table 2's 1.314 rad at a 20 cm rise, 0.3 rad at and below
+    level ground, linear in between (and beyond 20 cm, Table 2's value)."""
+    return 0.3 + (1.314 - 0.3) * float(np.clip(rise / 0.2, 0.0, 1.0))
+
+
+def boundary_configurations(
+    robot: Biped,
+    stairs: Stairs,
+    torso_lean: float = 0.1745,
+    knee_bend: float | None = None,
+    stance: str = "left",
+) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """A consistent initial/final pair for given stairs.
+
+    At lift-off the stance (leading) foot is in the middle of its tread at the origin, its knee
+    bent by ``knee_bend``; the trailing leg is straight with its foot in the middle of the tread
+    behind, (-w, -h); the torso leans forward by ``torso_lean`` (absolute, from vertical). The
+    hip is where the two legs meet (the upper intersection). The final configuration is the
+    initial one relabeled, so the step repeats on alternating legs. The defaults reproduce the
+    paper's Table 2 for its 20 x 40 cm stairs to 1e-4 rad; ``knee_bend`` defaults to
+    :func:`default_knee_bend` of the rise.
+
+    Raises
+    ------
+    InvalidArgumentError
+        If the legs cannot reach the treads with this knee bend.
+    """
+    check_stance(stance)
+    knee_bend = default_knee_bend(stairs.rise) if knee_bend is None else knee_bend
+    for name, v in (("torso_lean", torso_lean), ("knee_bend", knee_bend)):
+        _finite(name, v)
+    st, sw = robot.legs[stance], robot.legs[other_leg(stance)]
+    lt, lf = st.tibia_length, st.femur_length
+    reach = sw.tibia_length + sw.femur_length
+    rear = stairs.start_foot
+    d = math.sqrt(lt**2 + lf**2 + 2.0 * lt * lf * math.cos(knee_bend))
+    gap = float(np.linalg.norm(rear))
+    if not abs(d - reach) <= gap <= d + reach:
+        raise InvalidArgumentError(
+            f"stairs with tread {stairs.tread} m and rise {stairs.rise} m are out of reach: the "
+            f"feet are {gap:.3f} m apart, but a stance leg with knee bend {knee_bend} rad "
+            f"({d:.3f} m hip distance) and a straight trailing leg ({reach:.3f} m) span "
+            f"{abs(d - reach):.3f} .. {d + reach:.3f} m"
+        )
+    # circle-circle intersection: |H| = d, |H - rear| = reach, take the one with larger z
+    a = (d**2 - reach**2 + gap**2) / (2.0 * gap)
+    hgt = math.sqrt(max(d**2 - a**2, 0.0))
+    u = rear / gap
+    base = a * u
+    perp = np.array([-u[1], u[0]])
+    cands = [base + hgt * perp, base - hgt * perp]
+    hip = max(cands, key=lambda p: p[1])
+    beta = math.atan2(hip[0], hip[1])
+    gamma = math.acos(np.clip((lt**2 + d**2 - lf**2) / (2.0 * lt * d), -1.0, 1.0))
+    phi1 = beta + gamma
+    phi2 = phi1 - knee_bend
+    phi3 = torso_lean
+    phi4 = math.atan2(hip[0] - rear[0], hip[1] - rear[1])
+    q = np.array([phi1, knee_bend, phi2 - phi3, phi3 - phi4, 0.0])
+    # The URDF may put the paper angles at an offset from its joints: go through the robot's map.
+    q_end = robot.relabel(q, other_leg(stance))
+    return tuple(float(v) for v in q), tuple(float(v) for v in q_end)
+
+
+def stair_problem(
+    robot: Biped,
+    rise: float = 0.2,
+    tread: float = 0.4,
+    torso_lean: float = 0.1745,
+    knee_bend: float | None = None,
+    **kwargs,
+) -> ClimbProblem:
+    """A problem for any stairs with computed boundary configurations (descent: rise < 0)."""
+    stairs = Stairs(tread=tread, rise=rise)
+    stance = kwargs.get("stance", "left")
+    q0, q1 = boundary_configurations(robot, stairs, torso_lean, knee_bend, stance)
+    return ClimbProblem(stairs=stairs, q_start=q0, q_end=q1, **kwargs)

@@ -1,0 +1,657 @@
+"""Solve a :class:`~rabbit_pin.problem.ClimbProblem`: initial guess, scipy driver, Solution.
+
+Driver. ``scipy.optimize.minimize(method="trust-constr")`` (or ``"SLSQP"``, the
+variable-metric SQP family the paper used) with the analytic gradient and constraint Jacobians
+of :class:`~rabbit_pin.transcription.Transcription` and a BFGS Hessian. trust-constr slows
+steeply with the number of inequality rows, so a round passes it only the rows that are near
+their limit at the round's start (every tau_v row always); after each round every row is checked
+on the dense grid (``dense_factor`` times finer) and the times where one is violated join the
+optimizer's grid for the next round, warm-started. A solution is a success only if the optimizer
+converged *and* no limit is violated on the dense grid.
+
+Initial guess (deterministic). The straight line between the boundary configurations drives the
+swing foot through the stair nosing, so (1) the swing hip and knee coefficients are bent by the
+amount, from a fixed small grid, that gives the largest clearance, then (2) a least-squares fit
+drives tau_v toward 0 at the samples while penalizing lost clearance and (weakly) torque.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import BFGS, LinearConstraint, NonlinearConstraint, least_squares, minimize
+
+from .errors import InvalidArgumentError, RabbitPinError
+from .problem import ClimbProblem
+from .robot import Biped, load_rabbit
+from .trajectory import Polynomial
+from .transcription import Rows, Transcription
+
+SOLVERS = ("trust-constr", "SLSQP")
+DERIVATIVES = ("analytic", "fd")
+#: A row joins a round when its normalized value exceeds -threshold (kind -> threshold).
+ROW_THRESHOLDS = {
+    "torque": 0.3,
+    "friction": 0.25,
+    "normal": 0.3,
+    "clearance": 3.0,
+    "speed": 0.3,
+    "joint_range": 0.1,
+}
+VERBOSE = 0
+
+
+def _zero_hessian(x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Constraint curvature left out: Gauss-Newton cost model with linearized constraints."""
+    return np.zeros((len(x), len(x)))
+
+
+CONSTRAINT_HESS = _zero_hessian
+GTOL, XTOL = 1e-6, 1e-8  # trust-constr: Lagrangian gradient and trust-radius tolerances
+FEASIBILITY_TOL = 1e-6  # normalized violation allowed on the dense grid
+PAPER_FIGURES = {"max_abs_u": "< 150 (Fig. 3)", "max_friction": "0.69 (Fig. 4)"}
+
+
+class SolutionFileError(RabbitPinError):
+    """A solution.json is missing, unreadable or not a rabbit_pin solution."""
+
+
+# ------------------------------------------------------------------------------ metrics
+def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq) -> dict:
+    """Every reported metric, from a trajectory sampled on a grid.
+
+    Returns a dict of plain floats/lists: ``max_abs_u`` (per joint, [N m]), ``max_abs_u_all``,
+    ``max_abs_dq`` [rad/s], ``max_friction`` (max |F_x|/F_z), ``min_fz`` [N], ``max_abs_tau_v``
+    [N m], ``min_clearance`` [m] (exact swing-tibia distance to the stairs where the full margin
+    applies), ``min_clearance_slack`` [m] (clearance minus the ramped requirement, over the whole
+    swing), ``joint_range_slack`` [rad], ``boundary_error`` [rad], ``cost_trapezoid`` and
+    ``violations`` (per limit, physical units, 0 when met) and ``max_violation`` (normalized by
+    each limit).
+    """
+    lim, T = problem.limits, problem.duration
+    idd = robot.inverse_dynamics(q, dq, ddq, problem.stance)
+    u, tau_v, fx, fz = idd.u, idd.tau_v, idd.grf[:, 0], idd.grf[:, 1]
+    friction = np.abs(fx) / np.where(fz > 0.0, fz, np.nan)
+    foot = robot.points(q, problem.stance)["swing_foot"]
+    knee = robot.points(q, problem.stance)["swing_knee"]
+    clear = problem.stairs.segment_clearance(foot, knee)
+    ramp = lim.clearance_ramp * T
+    need = lim.clearance * np.clip(np.minimum(t, T - t) / ramp, 0.0, 1.0)
+    interior = (t > 0.0) & (t < T)
+    full = (t >= ramp) & (t <= T - ramp)
+    tr = Transcription.__new__(Transcription)  # only for the joint-range rows
+    tr.robot, tr.problem = robot, problem
+    m = robot.stance_map(problem.stance)
+    tr._A, tr._theta0 = m.A, m.theta0
+    range_slack = np.inf
+    range_violation = 0.0
+    for row, off, lo, hi, _ in tr._ranges():
+        val = q @ row + off
+        range_slack = min(range_slack, float(np.min(np.minimum(val - lo, hi - val))))
+        range_violation = max(range_violation, float(np.max(np.maximum(lo - val, val - hi))))
+    violations = {
+        "torque": max(0.0, float(np.abs(u).max() - lim.torque)),
+        "speed": max(0.0, float(np.abs(dq).max() - lim.speed)),
+        "friction": max(0.0, float(np.max(np.abs(fx) - lim.mu * fz))),
+        "normal": max(0.0, float(lim.normal_force - fz.min())),
+        "clearance": max(0.0, float(np.max((need - clear)[interior]))) if interior.any() else 0.0,
+        "joint_range": max(0.0, range_violation),
+    }
+    scales = {
+        "torque": lim.torque,
+        "speed": lim.speed,
+        "friction": robot.total_mass * 9.81,
+        "normal": robot.total_mass * 9.81,
+        "clearance": max(lim.clearance, 1e-3),
+        "joint_range": 1.0,
+    }
+    if problem.zero_dynamics == "bound":
+        violations["tau_v"] = max(0.0, float(np.abs(tau_v).max() - lim.tau_v))
+        scales["tau_v"] = 1.0
+    boundary = max(
+        float(np.abs(q[0] - np.array(problem.q_start)).max()),
+        float(np.abs(q[-1] - np.array(problem.q_end)).max()),
+    )
+    return {
+        "max_abs_u": np.abs(u).max(axis=0).tolist(),
+        "max_abs_u_all": float(np.abs(u).max()),
+        "max_abs_dq": float(np.abs(dq).max()),
+        "max_friction": float(np.nanmax(friction)),
+        "min_fz": float(fz.min()),
+        "max_abs_tau_v": float(np.abs(tau_v).max()),
+        "min_clearance": float(clear[full].min()) if full.any() else float("nan"),
+        "min_clearance_slack": float((clear - need)[interior].min()) if interior.any() else 0.0,
+        "joint_range_slack": float(range_slack),
+        "boundary_error": boundary,
+        "cost_trapezoid": float(np.trapezoid(np.sum(u**2, axis=1), t)),
+        "violations": violations,
+        "max_violation": float(max(violations[k] / scales[k] for k in violations)),
+    }
+
+
+# ------------------------------------------------------------------------------ Solution
+@dataclass(frozen=True)
+class Solution:
+    """The result of :func:`solve`: status, timings, cost, metrics and the dense trajectory.
+
+    ``success`` is True only if the optimizer reported convergence and no limit is violated on
+    the dense grid (``metrics["max_violation"] <= 1e-6``); ``message`` says why not.
+    """
+
+    success: bool
+    status: int
+    message: str
+    iterations: int
+    evaluations: dict
+    wall_time: float
+    cost: float
+    metrics: dict
+    problem: ClimbProblem
+    solver: dict
+    coefficients: np.ndarray
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    u: np.ndarray
+    tau_v: np.ndarray
+    grf: np.ndarray
+    robot: str = "rabbit"
+    history: list = field(default_factory=list)
+
+    @property
+    def polynomial(self) -> Polynomial:
+        return Polynomial(self.coefficients, self.problem.duration)
+
+    def to_dict(self) -> dict:
+        poly = self.polynomial
+        return {
+            "format": "rabbit_pin.solution/1",
+            "robot": self.robot,
+            "success": self.success,
+            "status": self.status,
+            "message": self.message,
+            "iterations": self.iterations,
+            "evaluations": self.evaluations,
+            "wall_time": self.wall_time,
+            "cost": self.cost,
+            "metrics": self.metrics,
+            "problem": self.problem.to_dict(),
+            "solver": self.solver,
+            "coefficients": {
+                "basis": "bernstein in s = t/T, shape (5, degree+1)",
+                "bernstein": self.coefficients.tolist(),
+                "monomial": poly.monomial().tolist(),
+            },
+            "t": self.t.tolist(),
+            "q": self.q.tolist(),
+            "dq": self.dq.tolist(),
+            "ddq": self.ddq.tolist(),
+            "u": self.u.tolist(),
+            "tau_v": self.tau_v.tolist(),
+            "grf": self.grf.tolist(),
+            "history": self.history,
+        }
+
+    def save(self, path: str | Path) -> Path:
+        """Write ``solution.json`` (``path`` may be a directory)."""
+        path = Path(path)
+        if path.is_dir() or path.suffix != ".json":
+            path.mkdir(parents=True, exist_ok=True)
+            path = path / "solution.json"
+        path.write_text(json.dumps(self.to_dict(), indent=1))
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> Solution:
+        """Read a ``solution.json`` (or the directory holding one)."""
+        path = Path(path)
+        if path.is_dir():
+            path = path / "solution.json"
+        try:
+            d = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise SolutionFileError(f"{path}: no such file; expected a solution.json") from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise SolutionFileError(f"{path}: not a readable JSON solution ({exc})") from None
+        try:
+            if d.get("format") != "rabbit_pin.solution/1":
+                raise KeyError("format")
+            arr = {k: np.array(d[k], dtype=float) for k in ("t", "q", "dq", "ddq", "u", "grf")}
+            n = len(arr["t"])
+            shapes = {"q": (n, 5), "dq": (n, 5), "ddq": (n, 5), "u": (n, 4), "grf": (n, 2)}
+            for k, shape in shapes.items():
+                if arr[k].shape != shape:
+                    raise ValueError(f"'{k}' has shape {arr[k].shape}, expected {shape}")
+            return cls(
+                success=bool(d["success"]),
+                status=int(d["status"]),
+                message=str(d["message"]),
+                iterations=int(d["iterations"]),
+                evaluations=dict(d["evaluations"]),
+                wall_time=float(d["wall_time"]),
+                cost=float(d["cost"]),
+                metrics=dict(d["metrics"]),
+                problem=ClimbProblem.from_dict(d["problem"]),
+                solver=dict(d["solver"]),
+                coefficients=np.array(d["coefficients"]["bernstein"], dtype=float),
+                tau_v=np.array(d["tau_v"], dtype=float),
+                robot=str(d.get("robot", "rabbit")),
+                history=list(d.get("history", [])),
+                **arr,
+            )
+        except (KeyError, TypeError, ValueError, RabbitPinError) as exc:
+            raise SolutionFileError(
+                f"{path}: not a rabbit_pin solution (bad or missing field: {exc})"
+            ) from None
+
+    def table(self) -> str:
+        """Metrics beside the paper's figures, as aligned text."""
+        m, lim = self.metrics, self.problem.limits
+        rows = [
+            ("cost J [N^2 m^2 s]", f"{self.cost:.6g}", "-"),
+            ("max |u| per joint [N m]", " ".join(f"{v:.1f}" for v in m["max_abs_u"]), "< 150"),
+            ("max |dq| [rad/s]", f"{m['max_abs_dq']:.3f}", f"<= {lim.speed:g}"),
+            ("max friction |Fx|/Fz", f"{m['max_friction']:.4f}", "0.69"),
+            ("min Fz [N]", f"{m['min_fz']:.2f}", f">= {lim.normal_force:g}"),
+            ("max |tau_v| [N m]", f"{m['max_abs_tau_v']:.4g}", "~0"),
+            ("min clearance [m]", f"{m['min_clearance']:.4f}", f">= {lim.clearance:g}"),
+            ("boundary error [rad]", f"{m['boundary_error']:.2e}", "0"),
+            ("max violation (normalized)", f"{m['max_violation']:.2e}", "0"),
+            ("iterations / wall time", f"{self.iterations} / {self.wall_time:.2f} s", "-"),
+        ]
+        w0 = max(len(r[0]) for r in rows)
+        w1 = max(len(r[1]) for r in rows)
+        head = f"{'metric':<{w0}}  {'this solution':<{w1}}  paper / limit"
+        lines = [head, "-" * len(head)]
+        lines += [f"{a:<{w0}}  {b:<{w1}}  {c}" for a, b, c in rows]
+        return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------ initial guess
+def initial_guess(tr: Transcription) -> np.ndarray:
+    """Deterministic start: straight line, swing leg bent to clear the stairs, tau_v fitted."""
+    param = tr.param
+    nf = param.degree - 1
+    z0 = param.straight_line().reshape(5, nf)
+    prof = np.sin(np.pi * np.arange(1, nf + 1) / param.degree)
+
+    def worst_clearance(z):
+        rows = tr.nonlinear_rows(z.ravel(), jac=False)
+        return rows.values[rows.kind == "clearance"].max()
+
+    best, best_val = z0, worst_clearance(z0)
+    for d4 in (0.0, -0.3, -0.6, -0.9, -1.2):
+        for d5 in (0.0, 0.4, 0.8, 1.2, 1.6):
+            z = z0.copy()
+            z[3] += d4 * prof
+            z[4] += d5 * prof
+            val = worst_clearance(z)
+            if val < best_val - 1e-9:
+                best, best_val = z, val
+    z = best.ravel()
+
+    quad_w = np.sqrt(tr.quad_weights)
+
+    def residual(z, jac=False):
+        rows = tr.nonlinear_rows(z, jac=jac)
+        tv = rows.kind == "tau_v"
+        cl = rows.kind == "clearance"
+        # tau_v rows come in +- pairs of (|tau_v| - eps): use the + rows as tau_v itself
+        q, dq, ddq = tr.trajectory(z, tr.grid_basis)
+        idd = tr.robot.inverse_dynamics(q, dq, ddq, tr.problem.stance, derivatives=jac)
+        qq, qd, qdd = tr.trajectory(z, tr.quad_basis)
+        iq = tr.robot.inverse_dynamics(qq, qd, qdd, tr.problem.stance, derivatives=jac)
+        del tv
+        relu = np.maximum(rows.values[cl], 0.0)
+        r = np.concatenate((idd.tau_v, 30.0 * relu, 0.03 * (quad_w[:, None] * iq.u).ravel()))
+        if not jac:
+            return r
+        from .transcription import _dz
+
+        J_tv = _dz(idd.dtau_dq, idd.dtau_dv, idd.dtau_da, tr.grid_basis)[:, 0]
+        J_cl = 30.0 * rows.jacobian[cl] * (rows.values[cl] > 0.0)[:, None]
+        J_u = _dz(iq.dtau_dq[:, 1:], iq.dtau_dv[:, 1:], iq.dtau_da[:, 1:], tr.quad_basis)
+        J_u = 0.03 * (quad_w[:, None, None] * J_u).reshape(-1, len(z))
+        return np.vstack((J_tv, J_cl, J_u))
+
+    if tr.problem.zero_dynamics == "bound" or True:
+        fit = least_squares(
+            lambda z: residual(z),
+            z,
+            jac=lambda z: residual(z, jac=True),
+            method="trf",
+            max_nfev=300,
+            xtol=1e-10,
+            ftol=1e-10,
+        )
+        z = fit.x
+    return z
+
+
+# ------------------------------------------------------------------------------ driver
+@dataclass
+class _Cache:
+    """Evaluates rows once per z for fun and jac."""
+
+    tr: Transcription
+    mask: np.ndarray | None = None
+    z: np.ndarray | None = None
+    rows: Rows | None = None
+    nfev: int = 0
+
+    def get(self, z: np.ndarray) -> Rows:
+        if self.z is None or not np.array_equal(z, self.z):
+            self.rows = self.tr.nonlinear_rows(z).select(self.mask)
+            self.z = z.copy()
+            self.nfev += 1
+        return self.rows
+
+
+def solve(
+    problem: ClimbProblem | None = None,
+    robot: Biped | None = None,
+    solver: str = "trust-constr",
+    derivatives: str = "analytic",
+    initial: np.ndarray | None = None,
+    max_rounds: int = 5,
+    maxiter: int = 2000,
+    progress: Callable[[dict], None] | None = None,
+) -> Solution:
+    """Optimize one step.
+
+    Parameters
+    ----------
+    problem : ClimbProblem, default the paper's climb
+    robot : Biped, default RABBIT
+    solver : "trust-constr" or "SLSQP"
+    derivatives : "analytic" or "fd" (scipy's finite differences; for comparison only)
+    initial : z or Bernstein coefficients (5, n+1), optional
+        Default: :func:`initial_guess`.
+    max_rounds : int
+        Rounds of the dense-grid check (see the module docstring).
+    maxiter : int
+        Iteration limit per round.
+    progress : callable(dict), optional
+        Called every iteration with ``round``, ``iteration``, ``cost``, ``violation``.
+
+    Returns
+    -------
+    Solution (check ``success``; a failed solve is returned, not raised).
+    """
+    problem = ClimbProblem() if problem is None else problem
+    robot = load_rabbit() if robot is None else robot
+    if solver not in SOLVERS:
+        raise InvalidArgumentError(f"solver={solver!r}; expected one of {SOLVERS}")
+    if derivatives not in DERIVATIVES:
+        raise InvalidArgumentError(f"derivatives={derivatives!r}; expected one of {DERIVATIVES}")
+    start = time.perf_counter()
+    tr = Transcription(robot, problem)
+    if initial is None:
+        z = initial_guess(tr)
+    else:
+        z = np.asarray(initial, dtype=float)
+        if z.shape == (5, problem.degree + 1):
+            z = tr.param.decision(z)
+        if z.shape != (tr.size,):
+            raise InvalidArgumentError(
+                f"initial has shape {np.shape(initial)}; expected ({tr.size},) or "
+                f"(5, {problem.degree + 1})"
+            )
+    guess_time = time.perf_counter() - start
+    history: list[dict] = []
+    total_iter, nfev, njev = 0, 0, 0
+    status, message, converged = -1, "not started", False
+    dense = tr.dense_times
+    rounds = []
+    for rnd in range(max_rounds):
+        result, info = _solve_round(tr, z, solver, derivatives, maxiter, rnd, progress, history)
+        z = result.x
+        total_iter += int(getattr(result, "nit", 0) or getattr(result, "niter", 0))
+        nfev += info["nfev"]
+        njev += info["njev"]
+        status, message = int(result.status), str(result.message)
+        converged = _converged(solver, result)
+        rows = tr.nonlinear_rows(z, dense, jac=False)
+        lin = tr.linear_values(z, dense)
+        bad_t = np.unique(
+            np.concatenate(
+                (
+                    rows.time[rows.values > 0.1 * FEASIBILITY_TOL],
+                    lin.time[lin.values > 0.1 * FEASIBILITY_TOL],
+                )
+            )
+        )
+        worst = max(float(rows.values.max()), float(lin.values.max()))
+        info.update(round=rnd, dense_violation=worst, added_times=len(bad_t))
+        rounds.append(info)
+        if worst <= FEASIBILITY_TOL or not converged:
+            break
+        # add the violated dense times (at most 40 per round, the worst first)
+        order = np.argsort([-_worst_at(rows, lin, tt) for tt in bad_t])[:40]
+        tr.set_times(np.concatenate((tr.times, bad_t[order])))
+    wall = time.perf_counter() - start
+    return _make_solution(
+        tr,
+        z,
+        robot,
+        solver,
+        derivatives,
+        converged,
+        status,
+        message,
+        total_iter,
+        nfev,
+        njev,
+        wall,
+        guess_time,
+        rounds,
+        history,
+    )
+
+
+def _worst_at(rows: Rows, lin: Rows, t: float) -> float:
+    a = rows.values[rows.time == t]
+    b = lin.values[lin.time == t]
+    return float(max(a.max(initial=-np.inf), b.max(initial=-np.inf)))
+
+
+def _converged(solver: str, result) -> bool:
+    if solver == "trust-constr":
+        return result.status in (1, 2)
+    return bool(result.success)
+
+
+def _solve_round(tr, z, solver, derivatives, maxiter, rnd, progress, history):
+    rows = tr.nonlinear_rows(z, jac=False)
+    thr = np.array([ROW_THRESHOLDS.get(k, np.inf) for k in rows.kind])
+    T = tr.problem.duration
+    endpoint = (rows.kind == "clearance") & ((rows.time <= 0.0) | (rows.time >= T))
+    mask = (rows.values > -thr) & ~endpoint  # tau_v rows have threshold inf: always in
+    G, h, lin_info = tr.linear_rows()
+    lin_thr = np.array([ROW_THRESHOLDS[k] for k in lin_info.kind])
+    lmask = (G @ z - h) > -lin_thr
+    cache = _Cache(tr, mask)
+    fd = derivatives == "fd"
+    counts = {"nfev": 0, "njev": 0}
+
+    def fun(x):
+        counts["nfev"] += 1
+        return tr.cost(x)
+
+    def grad(x):
+        counts["njev"] += 1
+        return tr.cost(x, gradient=True)[1]
+
+    def cons(x):
+        return cache.get(x).values
+
+    def cons_jac(x):
+        return cache.get(x).jacobian
+
+    collocation = tr.problem.zero_dynamics == "collocation"
+    it = {"n": 0}
+
+    def record(x, viol):
+        it["n"] += 1
+        entry = {"round": rnd, "iteration": it["n"], "cost": tr.cost(x), "violation": viol}
+        history.append(entry)
+        if progress is not None:
+            progress(entry)
+
+    if solver == "trust-constr":
+        constraints = []
+        if mask.any():
+            constraints.append(
+                NonlinearConstraint(
+                    cons,
+                    -np.inf,
+                    0.0,
+                    jac="2-point" if fd else cons_jac,
+                    hess=BFGS() if fd else CONSTRAINT_HESS,
+                )
+            )
+        if lmask.any():
+            constraints.append(LinearConstraint(G[lmask], -np.inf, h[lmask]))
+        if collocation:
+            constraints.append(
+                NonlinearConstraint(
+                    lambda x: tr.collocation_rows(x, jac=False)[0],
+                    0.0,
+                    0.0,
+                    jac="2-point" if fd else (lambda x: tr.collocation_rows(x)[1]),
+                    hess=BFGS(),
+                )
+            )
+
+        def callback(intermediate_result):
+            record(intermediate_result.x, float(intermediate_result.constr_violation))
+
+        result = minimize(
+            fun,
+            z,
+            method="trust-constr",
+            jac="2-point" if fd else grad,
+            hess=BFGS() if fd else tr.cost_gauss_newton,
+            constraints=constraints,
+            callback=callback,
+            options={"maxiter": maxiter, "gtol": GTOL, "xtol": XTOL, "verbose": VERBOSE},
+        )
+    else:
+        constraints = []
+        if mask.any():
+            constraints.append(
+                {
+                    "type": "ineq",
+                    "fun": lambda x: -cons(x),
+                    **({} if fd else {"jac": lambda x: -cons_jac(x)}),
+                }
+            )
+        if lmask.any():
+            Gm, hm = G[lmask], h[lmask]
+            constraints.append({"type": "ineq", "fun": lambda x: hm - Gm @ x, "jac": lambda x: -Gm})
+        if collocation:
+            constraints.append(
+                {
+                    "type": "eq",
+                    "fun": lambda x: tr.collocation_rows(x, False)[0],
+                    **({} if fd else {"jac": lambda x: tr.collocation_rows(x)[1]}),
+                }
+            )
+
+        def callback(xk):
+            viol = float(max(0.0, cons(xk).max(initial=0.0)))
+            record(xk, viol)
+
+        result = minimize(
+            fun,
+            z,
+            method="SLSQP",
+            jac=None if fd else grad,
+            constraints=constraints,
+            callback=callback,
+            options={"maxiter": maxiter, "ftol": 1e-12},
+        )
+    info = {
+        "nfev": counts["nfev"] + cache.nfev,
+        "njev": counts["njev"],
+        "nonlinear_rows": int(mask.sum()),
+        "linear_rows": int(lmask.sum()),
+        "grid_times": len(tr.times),
+        "iterations": int(getattr(result, "nit", 0)),
+        "status": int(result.status),
+        "message": str(result.message),
+    }
+    return result, info
+
+
+def _make_solution(
+    tr,
+    z,
+    robot,
+    solver,
+    derivatives,
+    converged,
+    status,
+    message,
+    iterations,
+    nfev,
+    njev,
+    wall,
+    guess_time,
+    rounds,
+    history,
+) -> Solution:
+    p = tr.problem
+    t = tr.dense_times
+    poly = tr.param.polynomial(z)
+    q, dq, ddq = poly.evaluate(t)
+    q[0], q[-1] = np.array(p.q_start), np.array(p.q_end)  # exact ends (Bernstein)
+    idd = robot.inverse_dynamics(q, dq, ddq, p.stance)
+    met = metrics(robot, p, t, q, dq, ddq)
+    met["cost_quadrature"] = tr.cost(z)
+    feasible = met["max_violation"] <= FEASIBILITY_TOL
+    if converged and feasible:
+        msg = f"converged: {message}"
+    elif not converged:
+        msg = f"optimizer did not converge (status {status}): {message}"
+    else:
+        worst = max(met["violations"], key=lambda k: met["violations"][k])
+        msg = (
+            f"converged at the samples but a limit is violated on the dense grid after "
+            f"{len(rounds)} rounds: {worst} by {met['violations'][worst]:.3g}"
+        )
+    return Solution(
+        success=bool(converged and feasible),
+        status=status,
+        message=msg,
+        iterations=iterations,
+        evaluations={"nfev": nfev, "njev": njev},
+        wall_time=wall,
+        cost=met["cost_quadrature"],
+        metrics=met,
+        problem=p,
+        solver={
+            "method": solver,
+            "derivatives": derivatives,
+            "hessian": "BFGS",
+            "initial_guess_time": guess_time,
+            "rounds": rounds,
+            "quadrature": f"Gauss-Legendre, {p.quadrature} nodes",
+        },
+        coefficients=poly.coefficients,
+        t=t,
+        q=q,
+        dq=dq,
+        ddq=ddq,
+        u=idd.u,
+        tau_v=idd.tau_v,
+        grf=idd.grf,
+        robot=robot.model.name,
+        history=history,
+    )
