@@ -52,7 +52,7 @@ def _zero_hessian(x: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 CONSTRAINT_HESS = _zero_hessian
-GTOL, XTOL = 1e-6, 1e-8  # trust-constr: Lagrangian gradient and trust-radius tolerances
+GTOL, XTOL, BARRIER_TOL = 1e-3, 1e-7, 1e-7  # trust-constr: optimality, trust radius, barrier
 FEASIBILITY_TOL = 1e-6  # normalized violation allowed on the dense grid
 PAPER_FIGURES = {"max_abs_u": "< 150 (Fig. 3)", "max_friction": "0.69 (Fig. 4)"}
 
@@ -540,7 +540,13 @@ def _solve_round(tr, z, solver, derivatives, maxiter, rnd, progress, history):
             hess=BFGS() if fd else tr.cost_gauss_newton,
             constraints=constraints,
             callback=callback,
-            options={"maxiter": maxiter, "gtol": GTOL, "xtol": XTOL, "verbose": VERBOSE},
+            options={
+                "maxiter": maxiter,
+                "gtol": GTOL,
+                "xtol": XTOL,
+                "barrier_tol": BARRIER_TOL,
+                "verbose": VERBOSE,
+            },
         )
     else:
         constraints = []

@@ -116,7 +116,7 @@ def test_inverse_dynamics_derivatives_against_finite_differences(robot, stance):
         args = [q[i], dq[i], ddq[i]]
         for k, name in enumerate(("q", "v", "a")):
 
-            def f(x, k=k, what="tau"):
+            def f(x, k=k, args=args):
                 a = list(args)
                 a[k] = x
                 res = robot.inverse_dynamics(*a, stance)

@@ -1,0 +1,87 @@
+"""The paper's climb, solved once (slow): limits on the dense grid, independent metrics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from reference_model import reference_biped
+
+import rabbit_pin as rp
+from rabbit_pin.cli import main
+from rabbit_pin.problem import TABLE2_END, TABLE2_START
+from rabbit_pin.solve import Solution
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def solved(tmp_path_factory):
+    out = tmp_path_factory.mktemp("climb")
+    code = main(["climb", "--output", str(out), "-q"])
+    return code, Solution.load(out), out
+
+
+def test_default_climb_is_a_feasible_optimum(solved):
+    code, sol, out = solved
+    assert code == 0 and sol.success, sol.message
+    m = sol.metrics
+    assert m["max_abs_u_all"] <= 150.0
+    assert m["max_abs_dq"] <= 10.0 + 1e-6
+    assert m["max_friction"] <= 0.69 + 1e-6
+    assert m["min_fz"] >= 10.0 - 1e-6
+    assert m["min_clearance"] >= 0.02 - 1e-6 and m["min_clearance_slack"] >= -1e-6
+    assert m["max_abs_tau_v"] <= 1.0 + 1e-6
+    assert np.abs(sol.q[0] - TABLE2_START).max() <= 1e-9
+    assert np.abs(sol.q[-1] - TABLE2_END).max() <= 1e-9
+    assert len(sol.t) == 401  # 10x the optimizer's 41 samples
+    for name in ("torques", "friction", "angles", "stick"):
+        assert (out / f"{name}.png").stat().st_size > 10_000
+
+
+def test_metrics_recomputed_through_the_independent_model(solved):
+    _, sol, _ = solved
+    ref = reference_biped()
+    tau, grf = ref.inverse_dynamics_batch(sol.q, sol.dq, sol.ddq)
+    m = sol.metrics
+    np.testing.assert_allclose(sol.u, tau[:, 1:], rtol=1e-7, atol=1e-6)
+    np.testing.assert_allclose(m["max_abs_u"], np.abs(tau[:, 1:]).max(axis=0), rtol=1e-7)
+    assert m["max_abs_tau_v"] == pytest.approx(np.abs(tau[:, 0]).max(), rel=1e-6, abs=1e-7)
+    assert m["max_friction"] == pytest.approx(np.max(np.abs(grf[:, 0]) / grf[:, 1]), rel=1e-7)
+    assert m["min_fz"] == pytest.approx(grf[:, 1].min(), rel=1e-9)
+    assert m["max_abs_dq"] == pytest.approx(np.abs(sol.dq).max(), rel=1e-12)
+    # the trajectory itself is the saved polynomial, and its derivatives are consistent
+    q, dq, ddq = sol.polynomial.evaluate(sol.t)
+    np.testing.assert_allclose(sol.q, q, atol=1e-12)
+    np.testing.assert_allclose(np.gradient(sol.q, sol.t, axis=0)[1:-1], dq[1:-1], atol=2e-3)
+    # the reported cost agrees with a fine trapezoid of the independent torques
+    fine = np.trapezoid(np.sum(tau[:, 1:] ** 2, axis=1), sol.t)
+    assert sol.cost == pytest.approx(fine, rel=1e-4)
+    # clearance: the swing tibia from the reference's own points, sampled densely
+    pts = [ref.points(q) for q in sol.q]
+    foot = np.array([p["swing_foot"] for p in pts])
+    knee = np.array([p["swing_knee"] for p in pts])
+    s = np.linspace(0.0, 1.0, 401)
+    seg = foot[:, None] + s[:, None] * (knee - foot)[:, None]
+    T = sol.problem.duration
+    full = (sol.t >= 0.1 * T) & (sol.t <= 0.9 * T)
+    dist = sol.problem.stairs.distance(seg).min(axis=1)
+    assert m["min_clearance"] == pytest.approx(dist[full].min(), abs=1e-4)
+
+
+def test_view_html_of_the_climb(solved, tmp_path):
+    _, _, out = solved
+    html = tmp_path / "climb.html"
+    assert main(["view", str(out), "--html", str(html), "--steps", "2"]) == 0
+    assert html.stat().st_size > 100_000
+
+
+def test_analytic_gradients_at_the_optimum(solved):
+    _, sol, _ = solved
+    from rabbit_pin.transcription import Transcription
+
+    tr = Transcription(rp.load_rabbit(), sol.problem)
+    z = tr.param.decision(sol.coefficients)
+    _, g = tr.cost(z, gradient=True)
+    h = 1e-6
+    num = np.array([(tr.cost(z + h * e) - tr.cost(z - h * e)) / (2 * h) for e in np.eye(len(z))])
+    assert np.abs(num - g).max() < 1e-6 * np.abs(g).max()
