@@ -833,6 +833,13 @@ class Viewer:
             self.record(times, frames, fps=fps, loop=True)
         return times, frames
 
+    def replay_solution(self, solution, steps: int = 5, fps: float = 30.0, record: bool = True):
+        """:meth:`replay` of a :class:`rabbit_pin.solve.Solution` on its own stairs."""
+        st = solution.problem.stairs
+        return self.replay(
+            solution.t, solution.q, solution.problem.stance, st.rise, st.tread, steps, fps, record
+        )
+
     # ------------------------------------------------------------------ export
     def static_html(self, title: str = "rabbit_pin replay") -> str:
         """One self-contained HTML page of the current scene and recorded animation (three.js

@@ -75,6 +75,17 @@ def test_view_html_of_the_climb(solved, tmp_path):
     assert html.stat().st_size > 100_000
 
 
+def test_viewer_plays_a_solution(solved):
+    from rabbit_pin.viewer import Viewer
+
+    _, sol, _ = solved
+    with Viewer(rp.load_rabbit()) as viewer:
+        times, frames = viewer.replay_solution(sol, steps=2)
+        assert viewer.url.startswith("http://127.0.0.1:")
+    assert frames.shape == (2 * (len(sol.t) - 1) + 1, 7)
+    assert times[-1] == pytest.approx(2 * sol.problem.duration)
+
+
 def test_analytic_gradients_at_the_optimum(solved):
     _, sol, _ = solved
     from rabbit_pin.transcription import Transcription
