@@ -30,7 +30,7 @@ from .errors import InvalidArgumentError, RabbitPinError
 from .problem import ClimbProblem
 from .robot import Biped, load_rabbit
 from .trajectory import Polynomial
-from .transcription import Rows, Transcription
+from .transcription import Rows, Transcription, _dz, joint_ranges
 
 SOLVERS = ("trust-constr", "SLSQP")
 DERIVATIVES = ("analytic", "fd")
@@ -77,20 +77,15 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq) -> dict:
     idd = robot.inverse_dynamics(q, dq, ddq, problem.stance)
     u, tau_v, fx, fz = idd.u, idd.tau_v, idd.grf[:, 0], idd.grf[:, 1]
     friction = np.abs(fx) / np.where(fz > 0.0, fz, np.nan)
-    foot = robot.points(q, problem.stance)["swing_foot"]
-    knee = robot.points(q, problem.stance)["swing_knee"]
-    clear = problem.stairs.segment_clearance(foot, knee)
+    pts = robot.points(q, problem.stance)
+    clear = problem.stairs.segment_clearance(pts["swing_foot"], pts["swing_knee"])
     ramp = lim.clearance_ramp * T
     need = lim.clearance * np.clip(np.minimum(t, T - t) / ramp, 0.0, 1.0)
     interior = (t > 0.0) & (t < T)
     full = (t >= ramp) & (t <= T - ramp)
-    tr = Transcription.__new__(Transcription)  # only for the joint-range rows
-    tr.robot, tr.problem = robot, problem
-    m = robot.stance_map(problem.stance)
-    tr._A, tr._theta0 = m.A, m.theta0
     range_slack = np.inf
     range_violation = 0.0
-    for row, off, lo, hi, _ in tr._ranges():
+    for row, off, lo, hi, _ in joint_ranges(robot, problem):
         val = q @ row + off
         range_slack = min(range_slack, float(np.min(np.minimum(val - lo, hi - val))))
         range_violation = max(range_violation, float(np.max(np.maximum(lo - val, val - hi))))
@@ -300,38 +295,31 @@ def initial_guess(tr: Transcription) -> np.ndarray:
 
     def residual(z, jac=False):
         rows = tr.nonlinear_rows(z, jac=jac)
-        tv = rows.kind == "tau_v"
         cl = rows.kind == "clearance"
-        # tau_v rows come in +- pairs of (|tau_v| - eps): use the + rows as tau_v itself
         q, dq, ddq = tr.trajectory(z, tr.grid_basis)
         idd = tr.robot.inverse_dynamics(q, dq, ddq, tr.problem.stance, derivatives=jac)
         qq, qd, qdd = tr.trajectory(z, tr.quad_basis)
         iq = tr.robot.inverse_dynamics(qq, qd, qdd, tr.problem.stance, derivatives=jac)
-        del tv
         relu = np.maximum(rows.values[cl], 0.0)
         r = np.concatenate((idd.tau_v, 30.0 * relu, 0.03 * (quad_w[:, None] * iq.u).ravel()))
         if not jac:
             return r
-        from .transcription import _dz
-
         J_tv = _dz(idd.dtau_dq, idd.dtau_dv, idd.dtau_da, tr.grid_basis)[:, 0]
         J_cl = 30.0 * rows.jacobian[cl] * (rows.values[cl] > 0.0)[:, None]
         J_u = _dz(iq.dtau_dq[:, 1:], iq.dtau_dv[:, 1:], iq.dtau_da[:, 1:], tr.quad_basis)
         J_u = 0.03 * (quad_w[:, None, None] * J_u).reshape(-1, len(z))
         return np.vstack((J_tv, J_cl, J_u))
 
-    if tr.problem.zero_dynamics == "bound" or True:
-        fit = least_squares(
-            lambda z: residual(z),
-            z,
-            jac=lambda z: residual(z, jac=True),
-            method="trf",
-            max_nfev=300,
-            xtol=1e-10,
-            ftol=1e-10,
-        )
-        z = fit.x
-    return z
+    fit = least_squares(
+        residual,
+        z,
+        jac=lambda z: residual(z, jac=True),
+        method="trf",
+        max_nfev=300,
+        xtol=1e-10,
+        ftol=1e-10,
+    )
+    return fit.x
 
 
 # ------------------------------------------------------------------------------ driver

@@ -68,6 +68,30 @@ class Rows:
         )
 
 
+def joint_ranges(
+    robot: Biped, problem: ClimbProblem
+) -> list[tuple[np.ndarray, float, float, float, str]]:
+    """Joint ranges as (row over q, offset, lower, upper, name): lower <= row.q + offset <= upper.
+
+    The URDF range of every hip and knee (theta = A q + theta0), plus ``limits.knee`` on the
+    paper's knee flexions q2 and q5 when given.
+    """
+    m = robot.stance_map(problem.stance)
+    st, sw = robot.legs[problem.stance], robot.legs[other_leg(problem.stance)]
+    out = []
+    for leg in (st, sw):
+        for joint, index in ((leg.hip_joint, leg.hip_index), (leg.knee_joint, leg.knee_index)):
+            lim = robot.joint_limits[joint]
+            out.append((m.A[index - 2], m.theta0[index - 2], lim.lower, lim.upper, joint))
+    if problem.limits.knee is not None:
+        lo, hi = problem.limits.knee
+        for k in (1, 4):
+            row = np.zeros(5)
+            row[k] = 1.0
+            out.append((row, 0.0, lo, hi, f"q{k + 1}"))
+    return out
+
+
 def _dz(dq_: np.ndarray, dv_: np.ndarray, da_: np.ndarray, b: Basis) -> np.ndarray:
     """Chain rule: d X / d z for X(q(t_j), dq(t_j), ddq(t_j)); inputs (N, r, 5) -> (N, r, nz)."""
     f0, f1, f2 = b.b0[:, 1:-1], b.b1[:, 1:-1], b.b2[:, 1:-1]
@@ -98,9 +122,7 @@ class Transcription:
         xc, _ = np.polynomial.legendre.leggauss(max(problem.collocation_points, 1))
         self.collocation_basis = basis(problem.degree, T, 0.5 * T * (xc + 1.0))
         self.weight = robot.total_mass * 9.81
-        m = robot.stance_map(problem.stance)
-        self._A, self._theta0 = m.A, m.theta0
-        self._joint_ranges = self._ranges()
+        self._joint_ranges = joint_ranges(robot, problem)
         self.set_times(np.linspace(0.0, T, problem.samples))
 
     # ---------------------------------------------------------------- sample grid
@@ -117,24 +139,6 @@ class Transcription:
     @property
     def size(self) -> int:
         return self.param.size
-
-    def _ranges(self) -> list[tuple[np.ndarray, float, float, str]]:
-        """Joint ranges as (row over q, offset, lower, upper) : lower <= row.q + offset <= upper."""
-        robot, p = self.robot, self.problem
-        st, sw = robot.legs[p.stance], robot.legs[other_leg(p.stance)]
-        out = []
-        for leg in (st, sw):
-            for joint, index in ((leg.hip_joint, leg.hip_index), (leg.knee_joint, leg.knee_index)):
-                lim = robot.joint_limits[joint]
-                row, off = self._A[index - 2], self._theta0[index - 2]
-                out.append((row, off, lim.lower, lim.upper, joint))
-        if p.limits.knee is not None:
-            lo, hi = p.limits.knee
-            for k in (1, 4):
-                row = np.zeros(5)
-                row[k] = 1.0
-                out.append((row, 0.0, lo, hi, f"q{k + 1}"))
-        return out
 
     # ---------------------------------------------------------------- evaluation
     def trajectory(self, z: np.ndarray, b: Basis) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
