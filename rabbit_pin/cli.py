@@ -26,6 +26,31 @@ def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
     p.add_argument(
         "--clearance-ramp", type=float, default=0.1, help="clearance ramp, fraction of T"
     )
+    p.add_argument(
+        "--torso-lean",
+        type=float,
+        default=None,
+        help="boundary posture: torso lean from vertical [rad] (default 0.1745)",
+    )
+    p.add_argument(
+        "--hip-back",
+        type=float,
+        default=None,
+        help="boundary posture: hip behind the stance foot at lift-off, fraction of the tread "
+        "(default 0.61 climbing, 0.5 otherwise)",
+    )
+    p.add_argument(
+        "--knee-bend",
+        type=float,
+        default=None,
+        help="boundary posture: knee bend of the more stretched leg [rad] (default 0)",
+    )
+    p.add_argument(
+        "--dense-factor",
+        type=int,
+        default=10,
+        help="metrics grid = this many times finer than the samples (default 10)",
+    )
     p.add_argument("--samples", type=int, default=41, help="constraint samples (default 41)")
     p.add_argument(
         "--zero-dynamics",
@@ -101,10 +126,20 @@ def _problem(args: argparse.Namespace, robot):
         limits=limits,
         samples=args.samples,
         zero_dynamics=args.zero_dynamics,
+        dense_factor=args.dense_factor,
     )
-    if args.rise == 0.2 and args.tread == 0.4:  # the paper's stairs: Table 2 boundary
+    posture = {
+        k: v
+        for k, v in (
+            ("torso_lean", args.torso_lean),
+            ("hip_back", args.hip_back),
+            ("knee_bend", args.knee_bend),
+        )
+        if v is not None
+    }
+    if args.rise == 0.2 and args.tread == 0.4 and not posture:  # the paper's: Table 2 ends
         return ClimbProblem(stairs=Stairs(args.tread, args.rise), **common)
-    return stair_problem(robot, rise=args.rise, tread=args.tread, **common)
+    return stair_problem(robot, rise=args.rise, tread=args.tread, **posture, **common)
 
 
 def _step(args: argparse.Namespace) -> int:

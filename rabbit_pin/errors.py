@@ -60,3 +60,7 @@ class JointLimitError(URDFError):
 
 class LegStructureError(URDFError):
     """The kinematic tree is not two legs of hip, knee and foot frame below one torso."""
+
+
+class SolutionFileError(RabbitPinError):
+    """A solution.json is missing, unreadable or not a rabbit_pin solution."""

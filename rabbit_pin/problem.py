@@ -191,66 +191,82 @@ class ClimbProblem:
                 )
 
 
-def default_knee_bend(rise: float) -> float:
-    """Leading-knee bend at lift-off: Table 2's 1.314 rad at a 20 cm rise, 0.3 rad at and below
-    level ground, linear in between (and beyond 20 cm, Table 2's value)."""
-    return 0.3 + (1.314 - 0.3) * float(np.clip(rise / 0.2, 0.0, 1.0))
+#: Table 2's hip, 0.2439 m behind the stance foot at lift-off, as a fraction of the 0.4 m tread.
+TABLE2_HIP_BACK = 0.6097
+
+
+def default_hip_back(rise: float) -> float:
+    """Hip behind the stance foot at lift-off, as a fraction of the tread: Table 2's 0.61 for
+    a climb, 0.5 (midway between the feet) on level ground and going down."""
+    return TABLE2_HIP_BACK if rise > 0.0 else 0.5
+
+
+def _leg_angles(foot: np.ndarray, hip: np.ndarray, tibia: float, femur: float) -> tuple:
+    """Tibia (foot -> knee) and femur (knee -> hip) angles of a leg, knee bent forward."""
+    d = float(np.linalg.norm(hip - foot))
+    beta = math.atan2(*(hip - foot))
+    gamma = math.acos(np.clip((tibia**2 + d**2 - femur**2) / (2.0 * tibia * d), -1.0, 1.0))
+    phi_t = beta + gamma
+    knee = foot + tibia * np.array([math.sin(phi_t), math.cos(phi_t)])
+    return phi_t, math.atan2(*(hip - knee))
 
 
 def boundary_configurations(
     robot: Biped,
     stairs: Stairs,
     torso_lean: float = 0.1745,
-    knee_bend: float | None = None,
+    hip_back: float | None = None,
+    knee_bend: float = 0.0,
     stance: str = "left",
 ) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """A consistent initial/final pair for given stairs.
 
-    At lift-off the stance (leading) foot is in the middle of its tread at the origin, its knee
-    bent by ``knee_bend``; the trailing leg is straight with its foot in the middle of the tread
-    behind, (-w, -h); the torso leans forward by ``torso_lean`` (absolute, from vertical). The
-    hip is where the two legs meet (the upper intersection). The final configuration is the
-    initial one relabeled, so the step repeats on alternating legs. The defaults reproduce the
-    paper's Table 2 for its 20 x 40 cm stairs to 1e-4 rad; ``knee_bend`` defaults to
-    :func:`default_knee_bend` of the rise.
+    At lift-off the stance (leading) foot is in the middle of its tread at the origin and the
+    trailing foot in the middle of the tread behind, (-w, -h). The hip is ``hip_back * w``
+    behind the stance foot, as high as the more stretched leg allows with its knee bent by
+    ``knee_bend`` (0: straight); the other leg reaches it with its knee bent forward. The torso
+    leans forward by ``torso_lean`` (absolute, from vertical). The final configuration is the
+    initial one relabeled, so the step repeats on alternating legs. With the defaults
+    (``hip_back`` from :func:`default_hip_back`) a 20 x 40 cm climb gives the paper's Table 2 to
+    1e-4 rad: its trailing leg is the straight one.
 
     Raises
     ------
     InvalidArgumentError
-        If the legs cannot reach the treads with this knee bend.
+        If the legs cannot reach the treads.
     """
     check_stance(stance)
-    knee_bend = default_knee_bend(stairs.rise) if knee_bend is None else knee_bend
-    for name, v in (("torso_lean", torso_lean), ("knee_bend", knee_bend)):
+    hip_back = default_hip_back(stairs.rise) if hip_back is None else hip_back
+    for name, v in (("torso_lean", torso_lean), ("hip_back", hip_back), ("knee_bend", knee_bend)):
         _finite(name, v)
     st, sw = robot.legs[stance], robot.legs[other_leg(stance)]
-    lt, lf = st.tibia_length, st.femur_length
-    reach = sw.tibia_length + sw.femur_length
-    rear = stairs.start_foot
-    d = math.sqrt(lt**2 + lf**2 + 2.0 * lt * lf * math.cos(knee_bend))
-    gap = float(np.linalg.norm(rear))
-    if not abs(d - reach) <= gap <= d + reach:
-        raise InvalidArgumentError(
-            f"stairs with tread {stairs.tread} m and rise {stairs.rise} m are out of reach: the "
-            f"feet are {gap:.3f} m apart, but a stance leg with knee bend {knee_bend} rad "
-            f"({d:.3f} m hip distance) and a straight trailing leg ({reach:.3f} m) span "
-            f"{abs(d - reach):.3f} .. {d + reach:.3f} m"
-        )
-    # circle-circle intersection: |H| = d, |H - rear| = reach, take the one with larger z
-    a = (d**2 - reach**2 + gap**2) / (2.0 * gap)
-    hgt = math.sqrt(max(d**2 - a**2, 0.0))
-    u = rear / gap
-    base = a * u
-    perp = np.array([-u[1], u[0]])
-    cands = [base + hgt * perp, base - hgt * perp]
-    hip = max(cands, key=lambda p: p[1])
-    beta = math.atan2(hip[0], hip[1])
-    gamma = math.acos(np.clip((lt**2 + d**2 - lf**2) / (2.0 * lt * d), -1.0, 1.0))
-    phi1 = beta + gamma
-    phi2 = phi1 - knee_bend
+    feet = {"stance": (np.zeros(2), st), "trailing": (stairs.start_foot, sw)}
+    x_hip = -hip_back * stairs.tread
+    heights = {}
+    for name, (foot, leg) in feet.items():
+        lt, lf = leg.tibia_length, leg.femur_length
+        reach = math.sqrt(lt**2 + lf**2 + 2.0 * lt * lf * math.cos(knee_bend))
+        dx = x_hip - foot[0]
+        if abs(dx) >= reach:
+            raise InvalidArgumentError(
+                f"stairs with tread {stairs.tread} m and rise {stairs.rise} m are out of reach: "
+                f"the hip, {abs(dx):.3f} m from the {name} foot horizontally, is beyond that "
+                f"leg's {reach:.3f} m (hip_back {hip_back}, knee_bend {knee_bend} rad)"
+            )
+        heights[name] = foot[1] + math.sqrt(reach**2 - dx**2)
+    hip = np.array([x_hip, min(heights.values())])
+    for name, (foot, leg) in feet.items():
+        length = leg.tibia_length + leg.femur_length
+        if hip[1] - foot[1] < 0.5 * length:
+            raise InvalidArgumentError(
+                f"stairs with tread {stairs.tread} m and rise {stairs.rise} m are out of reach: "
+                f"the hip would be {hip[1] - foot[1]:.3f} m above the {name} foot; expected at "
+                f"least half the leg length ({0.5 * length:.3f} m)"
+            )
+    phi1, phi2 = _leg_angles(feet["stance"][0], hip, st.tibia_length, st.femur_length)
+    phi5, phi4 = _leg_angles(feet["trailing"][0], hip, sw.tibia_length, sw.femur_length)
     phi3 = torso_lean
-    phi4 = math.atan2(hip[0] - rear[0], hip[1] - rear[1])
-    q = np.array([phi1, knee_bend, phi2 - phi3, phi3 - phi4, 0.0])
+    q = np.array([phi1, phi1 - phi2, phi2 - phi3, phi3 - phi4, phi5 - phi4])
     # The URDF may put the paper angles at an offset from its joints: go through the robot's map.
     q_end = robot.relabel(q, other_leg(stance))
     return tuple(float(v) for v in q), tuple(float(v) for v in q_end)
@@ -261,11 +277,12 @@ def stair_problem(
     rise: float = 0.2,
     tread: float = 0.4,
     torso_lean: float = 0.1745,
-    knee_bend: float | None = None,
+    hip_back: float | None = None,
+    knee_bend: float = 0.0,
     **kwargs,
 ) -> ClimbProblem:
     """A problem for any stairs with computed boundary configurations (descent: rise < 0)."""
     stairs = Stairs(tread=tread, rise=rise)
     stance = kwargs.get("stance", "left")
-    q0, q1 = boundary_configurations(robot, stairs, torso_lean, knee_bend, stance)
+    q0, q1 = boundary_configurations(robot, stairs, torso_lean, hip_back, knee_bend, stance)
     return ClimbProblem(stairs=stairs, q_start=q0, q_end=q1, **kwargs)

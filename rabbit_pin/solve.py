@@ -2,17 +2,24 @@
 
 Driver. ``scipy.optimize.minimize(method="trust-constr")`` (or ``"SLSQP"``, the
 variable-metric SQP family the paper used) with the analytic gradient and constraint Jacobians
-of :class:`~rabbit_pin.transcription.Transcription` and a BFGS Hessian. trust-constr slows
+of :class:`~rabbit_pin.transcription.Transcription`. trust-constr's Hessian model is the
+Gauss-Newton matrix of the cost, 2 sum w (du/dz)^T (du/dz), with the constraints linearized
+(their curvature left out; a BFGS update of it stalled at tiny trust radii); with
+``derivatives="fd"`` it falls back to BFGS, and SLSQP keeps its own BFGS. trust-constr slows
 steeply with the number of inequality rows, so a round passes it only the rows that are near
 their limit at the round's start (every tau_v row always); after each round every row is checked
 on the dense grid (``dense_factor`` times finer) and the times where one is violated join the
-optimizer's grid for the next round, warm-started. A solution is a success only if the optimizer
-converged *and* no limit is violated on the dense grid.
+optimizer's grid for the next round, warm-started; rows that joined a round stay in the later
+ones; from the third round on, a kind of limit still violated between samples is enforced at
+the samples that much (plus 0.1 %, ``ROUND_MARGIN``) inside its limit, so the overshoot stays
+inside it (faded to 0 at lift-off and touch-down for clearance and joint ranges). A solution
+is a success only if the optimizer converged *and* no limit is violated on the dense grid.
 
 Initial guess (deterministic). The straight line between the boundary configurations drives the
 swing foot through the stair nosing, so (1) the swing hip and knee coefficients are bent by the
 amount, from a fixed small grid, that gives the largest clearance, then (2) a least-squares fit
-drives tau_v toward 0 at the samples while penalizing lost clearance and (weakly) torque.
+drives tau_v toward 0 at the samples, penalizing lost clearance and (weakly) torque, and (3) a
+second fit from there penalizes every violated limit (torque, friction, F_z, speed) as well.
 """
 
 from __future__ import annotations
@@ -26,7 +33,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import BFGS, LinearConstraint, NonlinearConstraint, least_squares, minimize
 
-from .errors import InvalidArgumentError, RabbitPinError
+from .errors import InvalidArgumentError, RabbitPinError, SolutionFileError
 from .problem import ClimbProblem
 from .robot import Biped, load_rabbit
 from .trajectory import Polynomial
@@ -46,6 +53,14 @@ ROW_THRESHOLDS = {
 VERBOSE = 0
 
 
+def _hessian_name(solver: str, derivatives: str) -> str:
+    if solver == "SLSQP":
+        return "SLSQP's own BFGS"
+    if derivatives == "fd":
+        return "BFGS (cost and constraints)"
+    return "Gauss-Newton (cost), constraint curvature omitted"
+
+
 def _zero_hessian(x: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Constraint curvature left out: Gauss-Newton cost model with linearized constraints."""
     return np.zeros((len(x), len(x)))
@@ -53,12 +68,13 @@ def _zero_hessian(x: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 CONSTRAINT_HESS = _zero_hessian
 GTOL, XTOL, BARRIER_TOL = 1e-3, 1e-7, 1e-7  # trust-constr: optimality, trust radius, barrier
-FEASIBILITY_TOL = 1e-6  # normalized violation allowed on the dense grid
-PAPER_FIGURES = {"max_abs_u": "< 150 (Fig. 3)", "max_friction": "0.69 (Fig. 4)"}
-
-
-class SolutionFileError(RabbitPinError):
-    """A solution.json is missing, unreadable or not a rabbit_pin solution."""
+FEASIBILITY_TOL = 1e-6
+#: After a round that left a kind of limit violated on the dense grid by v (normalized), the
+#: sampled rows of that kind are enforced ROUND_MARGIN + v inside their limit, so the smooth
+#: overshoot between samples stays inside it.
+ROUND_MARGIN = 1e-3
+#: Rounds before this one only add the violated times (exchange); from it on, margins as well.
+MARGIN_FROM_ROUND = 2
 
 
 # ------------------------------------------------------------------------------ metrics
@@ -269,8 +285,13 @@ class Solution:
 
 
 # ------------------------------------------------------------------------------ initial guess
-def initial_guess(tr: Transcription) -> np.ndarray:
-    """Deterministic start: straight line, swing leg bent to clear the stairs, tau_v fitted."""
+#: The least-squares stages of the initial guess: which limits each one penalizes.
+GUESS_STAGES = (("clearance",), ("clearance", "torque", "friction", "normal", "speed"))
+
+
+def initial_guess(tr: Transcription, stages: int = 2) -> np.ndarray:
+    """Deterministic start: straight line, swing leg bent to clear the stairs, then a
+    least-squares fit of tau_v -> 0 with every violated limit as a penalty (and weak torque)."""
     param = tr.param
     nf = param.degree - 1
     z0 = param.straight_line().reshape(5, nf)
@@ -293,33 +314,47 @@ def initial_guess(tr: Transcription) -> np.ndarray:
 
     quad_w = np.sqrt(tr.quad_weights)
 
-    def residual(z, jac=False):
+    G, h, _ = tr.linear_rows()
+
+    def residual(z, jac=False, penalize=("clearance",)):
         rows = tr.nonlinear_rows(z, jac=jac)
-        cl = rows.kind == "clearance"
+        cl = np.isin(rows.kind, penalize)
+        lin = (G @ z - h) if "speed" in penalize else np.zeros(0)
+        Gp = G if "speed" in penalize else G[:0]
         q, dq, ddq = tr.trajectory(z, tr.grid_basis)
         idd = tr.robot.inverse_dynamics(q, dq, ddq, tr.problem.stance, derivatives=jac)
         qq, qd, qdd = tr.trajectory(z, tr.quad_basis)
         iq = tr.robot.inverse_dynamics(qq, qd, qdd, tr.problem.stance, derivatives=jac)
         relu = np.maximum(rows.values[cl], 0.0)
-        r = np.concatenate((idd.tau_v, 30.0 * relu, 0.03 * (quad_w[:, None] * iq.u).ravel()))
+        r = np.concatenate(
+            (
+                idd.tau_v,
+                30.0 * relu,
+                30.0 * np.maximum(lin, 0.0),
+                0.03 * (quad_w[:, None] * iq.u).ravel(),
+            )
+        )
         if not jac:
             return r
         J_tv = _dz(idd.dtau_dq, idd.dtau_dv, idd.dtau_da, tr.grid_basis)[:, 0]
         J_cl = 30.0 * rows.jacobian[cl] * (rows.values[cl] > 0.0)[:, None]
         J_u = _dz(iq.dtau_dq[:, 1:], iq.dtau_dv[:, 1:], iq.dtau_da[:, 1:], tr.quad_basis)
         J_u = 0.03 * (quad_w[:, None, None] * J_u).reshape(-1, len(z))
-        return np.vstack((J_tv, J_cl, J_u))
+        J_lin = 30.0 * Gp * (lin > 0.0)[:, None]
+        return np.vstack((J_tv, J_cl, J_lin, J_u))
 
-    fit = least_squares(
-        residual,
-        z,
-        jac=lambda z: residual(z, jac=True),
-        method="trf",
-        max_nfev=300,
-        xtol=1e-10,
-        ftol=1e-10,
-    )
-    return fit.x
+    # stage A: tau_v -> 0 keeping the clearance; stage B from there: every limit penalized
+    for penalize in GUESS_STAGES[:stages]:
+        z = least_squares(
+            lambda z, p=penalize: residual(z, penalize=p),
+            z,
+            jac=lambda z, p=penalize: residual(z, jac=True, penalize=p),
+            method="trf",
+            max_nfev=300,
+            xtol=1e-10,
+            ftol=1e-10,
+        ).x
+    return z
 
 
 # ------------------------------------------------------------------------------ driver
@@ -347,7 +382,7 @@ def solve(
     solver: str = "trust-constr",
     derivatives: str = "analytic",
     initial: np.ndarray | None = None,
-    max_rounds: int = 5,
+    max_rounds: int = 6,
     maxiter: int = 2000,
     progress: Callable[[dict], None] | None = None,
 ) -> Solution:
@@ -397,8 +432,12 @@ def solve(
     status, message, converged = -1, "not started", False
     dense = tr.dense_times
     rounds = []
+    kept: set = set()  # rows that joined a round stay in the later ones
+    margins: dict[str, float] = {}  # kind -> normalized tightening of its sampled rows
     for rnd in range(max_rounds):
-        result, info = _solve_round(tr, z, solver, derivatives, maxiter, rnd, progress, history)
+        result, info = _solve_round(
+            tr, z, solver, derivatives, maxiter, rnd, progress, history, kept, margins
+        )
         z = result.x
         total_iter += int(getattr(result, "nit", 0) or getattr(result, "niter", 0))
         nfev += info["nfev"]
@@ -416,12 +455,18 @@ def solve(
             )
         )
         worst = max(float(rows.values.max()), float(lin.values.max()))
-        info.update(round=rnd, dense_violation=worst, added_times=len(bad_t))
+        info.update(round=rnd, dense_violation=worst, added_times=len(bad_t), margins=margins)
         rounds.append(info)
         if worst <= FEASIBILITY_TOL or not converged:
             break
-        # add the violated dense times (at most 40 per round, the worst first)
-        order = np.argsort([-_worst_at(rows, lin, tt) for tt in bad_t])[:40]
+        margins = dict(margins)  # each round's info keeps the margins it ran with
+        for r in (rows, lin) if rnd >= MARGIN_FROM_ROUND - 1 else ():
+            for kind in np.unique(r.kind):
+                v = float(r.values[r.kind == kind].max())
+                if v > FEASIBILITY_TOL:
+                    margins[str(kind)] = max(margins.get(str(kind), 0.0), ROUND_MARGIN + v)
+        # add the violated dense times (at most 80 per round, the worst first)
+        order = np.argsort([-_worst_at(rows, lin, tt) for tt in bad_t])[:80]
         tr.set_times(np.concatenate((tr.times, bad_t[order])))
     wall = time.perf_counter() - start
     return _make_solution(
@@ -455,15 +500,48 @@ def _converged(solver: str, result) -> bool:
     return bool(result.success)
 
 
-def _solve_round(tr, z, solver, derivatives, maxiter, rnd, progress, history):
+#: Limits that the boundary configuration itself may touch (a straight knee, a foot on its
+#: tread): their margin fades to 0 at lift-off and touch-down like the clearance ramp.
+_BOUNDARY_KINDS = ("clearance", "joint_range")
+
+
+def _margins(tr: Transcription, rows: Rows, margins: dict[str, float]) -> np.ndarray:
+    """Per-row tightening (normalized) for a round, see ``ROUND_MARGIN``."""
+    m = np.array([margins.get(k, 0.0) for k in rows.kind])
+    p = tr.problem
+    fade = np.clip(
+        np.minimum(rows.time, p.duration - rows.time) / (p.limits.clearance_ramp * p.duration),
+        0.0,
+        1.0,
+    )
+    return m * np.where(np.isin(rows.kind, _BOUNDARY_KINDS), fade, 1.0)
+
+
+def _row_keys(rows: Rows, n_times: int, per_sample: bool) -> list[tuple]:
+    """Identify rows across rounds: nonlinear rows are laid out sample by sample, linear rows
+    block by block (one block of n_times rows per limit)."""
+    n = len(rows.values)
+    slot = np.arange(n) % (n // n_times) if per_sample else np.arange(n) // n_times
+    return [(per_sample, float(t), int(k)) for t, k in zip(rows.time, slot, strict=True)]
+
+
+def _solve_round(tr, z, solver, derivatives, maxiter, rnd, progress, history, kept, margins):
     rows = tr.nonlinear_rows(z, jac=False)
     thr = np.array([ROW_THRESHOLDS.get(k, np.inf) for k in rows.kind])
     T = tr.problem.duration
+    n_times = len(tr.times)
     endpoint = (rows.kind == "clearance") & ((rows.time <= 0.0) | (rows.time >= T))
-    mask = (rows.values > -thr) & ~endpoint  # tau_v rows have threshold inf: always in
+    keys = _row_keys(rows, n_times, True)
+    was_in = np.array([k in kept for k in keys])
+    mask = ((rows.values > -thr) | was_in) & ~endpoint  # tau_v: threshold inf, always in
     G, h, lin_info = tr.linear_rows()
     lin_thr = np.array([ROW_THRESHOLDS[k] for k in lin_info.kind])
-    lmask = (G @ z - h) > -lin_thr
+    lkeys = _row_keys(lin_info, n_times, False)
+    lmask = ((G @ z - h) > -lin_thr) | np.array([k in kept for k in lkeys])
+    kept.update(k for k, m in zip(keys, mask, strict=True) if m)
+    kept.update(k for k, m in zip(lkeys, lmask, strict=True) if m)
+    margin = _margins(tr, rows.select(mask), margins)
+    h = h - _margins(tr, lin_info, margins)
     cache = _Cache(tr, mask)
     fd = derivatives == "fd"
     counts = {"nfev": 0, "njev": 0}
@@ -499,7 +577,7 @@ def _solve_round(tr, z, solver, derivatives, maxiter, rnd, progress, history):
                 NonlinearConstraint(
                     cons,
                     -np.inf,
-                    0.0,
+                    -margin,
                     jac="2-point" if fd else cons_jac,
                     hess=BFGS() if fd else CONSTRAINT_HESS,
                 )
@@ -542,7 +620,7 @@ def _solve_round(tr, z, solver, derivatives, maxiter, rnd, progress, history):
             constraints.append(
                 {
                     "type": "ineq",
-                    "fun": lambda x: -cons(x),
+                    "fun": lambda x: -cons(x) - margin,
                     **({} if fd else {"jac": lambda x: -cons_jac(x)}),
                 }
             )
@@ -633,7 +711,7 @@ def _make_solution(
         solver={
             "method": solver,
             "derivatives": derivatives,
-            "hessian": "BFGS",
+            "hessian": _hessian_name(solver, derivatives),
             "initial_guess_time": guess_time,
             "rounds": rounds,
             "quadrature": f"Gauss-Legendre, {p.quadrature} nodes",

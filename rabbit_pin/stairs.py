@@ -101,6 +101,58 @@ class Stairs:
         gz = np.where(outside, oz / safe, np.where(inside_x, 0.0, 1.0))
         return d, np.stack((gx, gz), axis=-1)
 
+    def nosings(self) -> tuple[np.ndarray, np.ndarray]:
+        """Exposed (convex) stair edges and the direction into the solid at each.
+
+        Returns
+        -------
+        corners : (C, 2) array [m]
+        inward : (C, 2) array, unit bisector pointing into the solid
+        A climb has the nosings of the stance tread and of the tread ahead, a descent those of
+        the tread behind and of the stance tread, level ground none.
+        """
+        b = self.boxes()
+        corners, inward = [], []
+        for j in range(len(b)):
+            lo, hi, top = b[j]
+            if j > 0 and b[j - 1, 2] < top:
+                corners.append((lo, top))
+                inward.append((1.0, -1.0))
+            if j < len(b) - 1 and b[j + 1, 2] < top:
+                corners.append((hi, top))
+                inward.append((-1.0, -1.0))
+        return np.array(corners).reshape(-1, 2), np.array(inward).reshape(-1, 2) / np.sqrt(2.0)
+
+    def nosing_distances(
+        self, a: np.ndarray, b: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Distance of each nosing to the segments [a, b] and its gradients.
+
+        Unsigned, so continuous and C^1 away from 0: a sign for segments cutting through the edge
+        would jump where the closest point reaches an end of the segment, which stalls the
+        optimizer. A cut needs d = 0 on the way, which the constraint d >= margin forbids; the
+        reported metric (:meth:`segment_clearance`) is exact and does see cuts.
+
+        Parameters
+        ----------
+        a, b : (N, 2) arrays [m]
+
+        Returns
+        -------
+        d : (N, C) array [m]
+        dd_da, dd_db : (N, C, 2) arrays
+        """
+        corners, _ = self.nosings()
+        ab = (b - a)[:, None, :]
+        ca = corners[None, :, :] - a[:, None, :]
+        L2 = np.maximum(np.einsum("nci,nci->nc", ab, ab), 1e-300)
+        s = np.clip(np.einsum("nci,nci->nc", ca, ab) / L2, 0.0, 1.0)
+        p = a[:, None, :] + s[..., None] * ab
+        diff = p - corners[None]
+        d = np.maximum(np.linalg.norm(diff, axis=-1), 1e-12)
+        n = diff / d[..., None]
+        return d, (1.0 - s)[..., None] * n, s[..., None] * n
+
     def distance(self, p: np.ndarray) -> np.ndarray:
         """Signed distance of points (..., 2) to the stairs (positive above/outside)."""
         return self.box_distances(p)[0].min(axis=-1)

@@ -13,6 +13,7 @@ friction       +-F_x - mu F_z                                 robot weight
 normal         F_min - F_z                                    robot weight
 tau_v          +-tau_v - eps        (mode "bound")            1 N m
 clearance      c(t) - d_box(p)      p on the swing tibia      clearance margin
+clearance      c(t) - d_nosing      signed, tibia segment     clearance margin
 speed          +-dq_i - V           (linear in z)             V
 joint range    theta_j - upper, lower - theta_j (linear)      joint range
 =============  =============================================  ===============
@@ -128,7 +129,8 @@ class Transcription:
     # ---------------------------------------------------------------- sample grid
     def set_times(self, times: np.ndarray) -> None:
         """Path constraints are enforced at these times (sorted, unique)."""
-        self.times = np.unique(np.asarray(times, dtype=float))
+        # rounded, so a dense time equal to a uniform one (up to an ulp) is not a second row
+        self.times = np.unique(np.round(np.asarray(times, dtype=float), 12))
         self.grid_basis = basis(self.problem.degree, self.problem.duration, self.times)
 
     @property
@@ -225,6 +227,23 @@ class Transcription:
                 if jac:
                     jp = foot.jacobian + f * (knee.jacobian - foot.jacobian)  # (n, 2, 5)
                     dq_ = -np.einsum("nbi,nik->nbk", g, jp) / m
+                    dd = _dz(dq_, np.zeros_like(dq_), np.zeros_like(dq_), b)
+                    dd[~interior] = 0.0
+                add("clearance", val, m, dd)
+            # the nosings against the whole tibia segment (points alone can straddle an edge)
+            if len(p.stairs.nosings()[0]):
+                d, da, db = p.stairs.nosing_distances(foot.position, knee.position)
+                val = (need[:, None] - d) / m
+                val[~interior] = -1.0
+                dd = None
+                if jac:
+                    dq_ = (
+                        -(
+                            np.einsum("nci,nik->nck", da, foot.jacobian)
+                            + np.einsum("nci,nik->nck", db, knee.jacobian)
+                        )
+                        / m
+                    )
                     dd = _dz(dq_, np.zeros_like(dq_), np.zeros_like(dq_), b)
                     dd[~interior] = 0.0
                 add("clearance", val, m, dd)

@@ -96,3 +96,19 @@ def test_analytic_gradients_at_the_optimum(solved):
     h = 1e-6
     num = np.array([(tr.cost(z + h * e) - tr.cost(z - h * e)) / (2 * h) for e in np.eye(len(z))])
     assert np.abs(num - g).max() < 1e-6 * np.abs(g).max()
+
+
+@pytest.mark.parametrize("command, rise", [("descend", -0.2), ("walk", 0.0)])
+def test_descent_and_level_walking_are_feasible(command, rise, tmp_path):
+    assert main([command, "--output", str(tmp_path), "-q", "--no-figures"]) == 0
+    sol = Solution.load(tmp_path)
+    m, lim = sol.metrics, sol.problem.limits
+    assert sol.success and sol.problem.stairs.rise == rise
+    assert m["max_violation"] <= 1e-6
+    assert m["max_abs_u_all"] <= lim.torque and m["max_abs_dq"] <= lim.speed + 1e-6
+    assert m["max_friction"] <= lim.mu + 1e-6 and m["min_fz"] >= lim.normal_force - 1e-6
+    assert m["min_clearance"] >= lim.clearance - 1e-6
+    ref = reference_biped()
+    tau, grf = ref.inverse_dynamics_batch(sol.q, sol.dq, sol.ddq)
+    assert m["max_abs_tau_v"] == pytest.approx(np.abs(tau[:, 0]).max(), rel=1e-6, abs=1e-7)
+    assert m["max_friction"] == pytest.approx(np.max(np.abs(grf[:, 0]) / grf[:, 1]), rel=1e-7)

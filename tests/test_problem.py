@@ -116,6 +116,12 @@ def test_stairs_distance():
     a, b = np.array([0.1, 0.05]), np.array([0.3, 0.25])
     assert st.distance(a) > 0 and st.distance(b) > 0
     assert st.segment_clearance(a, b) < 0
+    # the optimizer's nosing rows see a segment that grazes an edge between its sample points
+    a, b = np.array([0.15, 0.15]), np.array([0.25, 0.25])  # through the nosing (0.2, 0.2)
+    assert st.distance(a) > 0.02 and st.distance(b) > 0.02
+    d = st.nosing_distances(a[None], b[None])[0]
+    assert d.min() == pytest.approx(0.0, abs=1e-12)
+    assert len(Stairs(0.4, 0.0).nosings()[0]) == 0 and len(Stairs(0.4, -0.2).nosings()[0]) == 2
 
 
 def test_boundary_configurations_reproduce_table2(robot):

@@ -141,6 +141,7 @@ def leg_without_foot(tmp_path: Path) -> Path:
         errors.JointAxisError,
         errors.JointLimitError,
         errors.LegStructureError,
+        errors.SolutionFileError,
     ],
 )
 def test_error_is_a_rabbit_pin_error(error: type) -> None:
