@@ -3,7 +3,7 @@
     python benchmarks/tau_v_degree.py DEGREE EPS [EPS ...]
 
 Solves ClimbProblem(degree=DEGREE, limits=Limits(tau_v=EPS)) for each EPS in turn, each
-warm-started from the previous successful solution, and prints one JSON line per solve.
+warm-started from the previous successful solution (3000 iterations per round), and prints one JSON line per solve.
 """
 
 from __future__ import annotations
@@ -20,7 +20,8 @@ def main(argv: list[str]) -> int:
     degree, eps_list = int(argv[0]), [float(e) for e in argv[1:]]
     robot, initial = rp.load_rabbit(), None
     for eps in eps_list:
-        sol = solve(ClimbProblem(degree=degree, limits=Limits(tau_v=eps)), robot, initial=initial)
+        problem = ClimbProblem(degree=degree, limits=Limits(tau_v=eps))
+        sol = solve(problem, robot, initial=initial, maxiter=3000)
         m = sol.metrics
         row = {
             "degree": degree,
