@@ -3,7 +3,8 @@
     python benchmarks/tau_v_degree.py DEGREE EPS [EPS ...]
 
 Solves ClimbProblem(degree=DEGREE, limits=Limits(tau_v=EPS)) for each EPS in turn, each
-warm-started from the previous successful solution (3000 iterations per round), and prints one JSON line per solve.
+warm-started from the previous successful solution (3000 iterations per round), and prints
+one JSON line per solve.
 """
 
 from __future__ import annotations
