@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 from scipy.optimize import BFGS, LinearConstraint, NonlinearConstraint, least_squares, minimize
+from threadpoolctl import threadpool_limits
 
 from .errors import InvalidArgumentError, RabbitPinError, SolutionFileError
 from .problem import ClimbProblem
@@ -376,6 +377,10 @@ class _Cache:
         return self.rows
 
 
+#: The solve runs BLAS single-threaded: its matrices are small (tens of columns), so threads
+#: only add overhead, slow the solve many-fold when the cores are busy, and make the result
+#: depend on the thread count (floating-point summation order).
+@threadpool_limits.wrap(limits=1, user_api="blas")
 def solve(
     problem: ClimbProblem | None = None,
     robot: Biped | None = None,
@@ -563,9 +568,10 @@ def _solve_round(tr, z, solver, derivatives, maxiter, rnd, progress, history, ke
     collocation = tr.problem.zero_dynamics == "collocation"
     it = {"n": 0}
 
-    def record(x, viol):
+    def record(x, viol, cost=None):
         it["n"] += 1
-        entry = {"round": rnd, "iteration": it["n"], "cost": tr.cost(x), "violation": viol}
+        cost = tr.cost(x) if cost is None else float(cost)
+        entry = {"round": rnd, "iteration": it["n"], "cost": cost, "violation": viol}
         history.append(entry)
         if progress is not None:
             progress(entry)
@@ -596,7 +602,8 @@ def _solve_round(tr, z, solver, derivatives, maxiter, rnd, progress, history, ke
             )
 
         def callback(intermediate_result):
-            record(intermediate_result.x, float(intermediate_result.constr_violation))
+            r = intermediate_result
+            record(r.x, float(r.constr_violation), r.fun)
 
         result = minimize(
             fun,
@@ -612,6 +619,10 @@ def _solve_round(tr, z, solver, derivatives, maxiter, rnd, progress, history, ke
                 "xtol": XTOL,
                 "barrier_tol": BARRIER_TOL,
                 "verbose": VERBOSE,
+                # Sparse constraint Jacobians make trust-constr factorize its KKT system with a
+                # sparse LU (the slack block is diagonal) instead of a dense QR of the
+                # rows x (variables + slacks) matrix, which grows as rows^3.
+                "sparse_jacobian": True,
             },
         )
     else:

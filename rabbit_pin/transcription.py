@@ -124,6 +124,7 @@ class Transcription:
         self.collocation_basis = basis(problem.degree, T, 0.5 * T * (xc + 1.0))
         self.weight = robot.total_mass * 9.81
         self._joint_ranges = joint_ranges(robot, problem)
+        self._cost_cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.set_times(np.linspace(0.0, T, problem.samples))
 
     # ---------------------------------------------------------------- sample grid
@@ -148,21 +149,32 @@ class Transcription:
 
     def cost(self, z: np.ndarray, gradient: bool = False):
         """J = int sum u^2 dt [N^2 m^2 s], and dJ/dz if ``gradient``."""
-        q, dq, ddq = self.trajectory(z, self.quad_basis)
-        idd = self.robot.inverse_dynamics(q, dq, ddq, self.problem.stance, derivatives=gradient)
-        u = idd.u
+        if gradient:
+            u, du = self._cost_terms(z)
+        else:
+            q, dq, ddq = self.trajectory(z, self.quad_basis)
+            u = self.robot.inverse_dynamics(q, dq, ddq, self.problem.stance).u
         J = float(np.einsum("j,ji->", self.quad_weights, u**2))
         if not gradient:
             return J
-        du = _dz(idd.dtau_dq[:, 1:], idd.dtau_dv[:, 1:], idd.dtau_da[:, 1:], self.quad_basis)
         return J, 2.0 * np.einsum("j,ji,jiz->z", self.quad_weights, u, du)
 
     def cost_gauss_newton(self, z: np.ndarray) -> np.ndarray:
         """Gauss-Newton Hessian of the cost, 2 sum_j w_j (du_j/dz)^T (du_j/dz) (PSD)."""
+        du = self._cost_terms(z)[1]
+        return 2.0 * np.einsum("j,jiz,jiy->zy", self.quad_weights, du, du)
+
+    def _cost_terms(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """u and du/dz at the quadrature nodes; the last z is cached (the optimizer asks for
+        the gradient and the Gauss-Newton Hessian at the same point)."""
+        hit = self._cost_cache
+        if hit is not None and np.array_equal(hit[0], z):
+            return hit[1], hit[2]
         q, dq, ddq = self.trajectory(z, self.quad_basis)
         idd = self.robot.inverse_dynamics(q, dq, ddq, self.problem.stance, derivatives=True)
         du = _dz(idd.dtau_dq[:, 1:], idd.dtau_dv[:, 1:], idd.dtau_da[:, 1:], self.quad_basis)
-        return 2.0 * np.einsum("j,jiz,jiy->zy", self.quad_weights, du, du)
+        self._cost_cache = (np.array(z, dtype=float, copy=True), idd.u, du)
+        return idd.u, du
 
     def required_clearance(self, t: np.ndarray) -> np.ndarray:
         lim, T = self.problem.limits, self.problem.duration
