@@ -70,6 +70,8 @@ def _zero_hessian(x: np.ndarray, v: np.ndarray) -> np.ndarray:
 CONSTRAINT_HESS = _zero_hessian
 GTOL, XTOL, BARRIER_TOL = 1e-3, 1e-7, 1e-7  # trust-constr: optimality, trust radius, barrier
 FEASIBILITY_TOL = 1e-6
+#: SLSQP's stopping tolerance on the change of the scaled cost J / J(start).
+SLSQP_FTOL = 1e-8
 #: After a round that left a kind of limit violated on the dense grid by v (normalized), the
 #: sampled rows of that kind are enforced ROUND_MARGIN + v inside their limit, so the smooth
 #: overshoot between samples stays inside it.
@@ -651,14 +653,17 @@ def _solve_round(tr, z, solver, derivatives, maxiter, rnd, progress, history, ke
             viol = float(max(0.0, cons(xk).max(initial=0.0)))
             record(xk, viol)
 
+        # SLSQP is sensitive to scaling: its cost is divided by the start's, so that J and the
+        # normalized constraint rows are of order 1 (the reported cost is not scaled).
+        scale = max(tr.cost(z), 1.0)
         result = minimize(
-            fun,
+            lambda x: fun(x) / scale,
             z,
             method="SLSQP",
-            jac=None if fd else grad,
+            jac=None if fd else (lambda x: grad(x) / scale),
             constraints=constraints,
             callback=callback,
-            options={"maxiter": maxiter, "ftol": 1e-12},
+            options={"maxiter": maxiter, "ftol": SLSQP_FTOL},
         )
     info = {
         "nfev": counts["nfev"] + cache.nfev,

@@ -112,3 +112,15 @@ def test_descent_and_level_walking_are_feasible(command, rise, tmp_path):
     tau, grf = ref.inverse_dynamics_batch(sol.q, sol.dq, sol.ddq)
     assert m["max_abs_tau_v"] == pytest.approx(np.abs(tau[:, 0]).max(), rel=1e-6, abs=1e-7)
     assert m["max_friction"] == pytest.approx(np.max(np.abs(grf[:, 0]) / grf[:, 1]), rel=1e-7)
+
+
+def test_slsqp_reaches_a_feasible_optimum_of_the_climb():
+    """The SQP route (the paper's family of methods) on the same problem and dense checks."""
+    from rabbit_pin.problem import ClimbProblem
+    from rabbit_pin.solve import solve
+
+    sol = solve(ClimbProblem(), rp.load_rabbit(), solver="SLSQP")
+    assert sol.success, sol.message
+    assert sol.metrics["max_violation"] <= 1e-6
+    assert sol.solver["method"] == "SLSQP"
+    assert 300.0 < sol.cost < 600.0  # the trust-constr optimum is J = 496
