@@ -7,10 +7,11 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from .errors import RabbitPinError
+from .errors import InvalidArgumentError, RabbitPinError
 
 
 def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
@@ -86,6 +87,40 @@ def get_argument_parser() -> argparse.ArgumentParser:
             default=None,
             help="also write a self-contained offline HTML replay",
         )
+    sweep = sub.add_parser(
+        "sweep",
+        help="solve every point of a parameter grid (local processes or a Dask cluster)",
+        description="Gait atlas: one solve per grid point; resumable (rerun to continue).",
+    )
+    for axis, default in (("rise", "0.2"), ("tread", "0.4"), ("duration", "0.5"), ("mu", "0.69")):
+        sweep.add_argument(
+            f"--{axis}",
+            default=default,
+            metavar="A:B:N",
+            help=f"N values from A to B, or one value (default {default})",
+        )
+    sweep.add_argument("--robot", default="rabbit", help="robot (default rabbit)")
+    sweep.add_argument("--solver", choices=("trust-constr", "SLSQP"), default="trust-constr")
+    sweep.add_argument("--samples", type=int, default=41, help="constraint samples (default 41)")
+    sweep.add_argument("--dense-factor", type=int, default=10, help="metrics grid refinement")
+    sweep.add_argument("--maxiter", type=int, default=3000, help="iteration limit per round")
+    sweep.add_argument(
+        "--timeout", type=float, default=300.0, help="wall-time limit per point [s] (default 300)"
+    )
+    sweep.add_argument(
+        "--workers", type=int, default=None, help="local processes (default: all cores)"
+    )
+    sweep.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run on an existing Dask cluster (tcp://HOST:PORT; needs rabbit-pin[cluster])",
+    )
+    sweep.add_argument(
+        "--axes", default=None, metavar="X,Y", help="the two axes of the map (default: varied)"
+    )
+    sweep.add_argument("--output", "-o", default="atlas", help="directory (default atlas)")
+    sweep.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     view = sub.add_parser(
         "view", help="replay a solved gait in the browser (Meshcat on 127.0.0.1 only)"
     )
@@ -203,7 +238,84 @@ def _view(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"info": _info, "climb": _step, "descend": _step, "walk": _step, "view": _view}
+def _sweep(args: argparse.Namespace) -> int:
+    from .sweep import (
+        AXES,
+        SweepError,
+        SweepSpec,
+        parse_range,
+        plot_atlas,
+        run_sweep,
+        text_progress,
+    )
+
+    axes = {a: parse_range(getattr(args, a), a) for a in AXES}
+    map_axes = None
+    if args.axes:
+        map_axes = tuple(args.axes.split(","))
+        if len(map_axes) != 2 or any(a not in AXES for a in map_axes):
+            raise InvalidArgumentError(
+                f"--axes {args.axes!r}: expected two of {AXES}, e.g. rise,duration"
+            )
+    spec = SweepSpec(
+        axes=axes,
+        robot=args.robot,
+        solver=args.solver,
+        samples=args.samples,
+        dense_factor=args.dense_factor,
+        maxiter=args.maxiter,
+        timeout=args.timeout,
+    )
+    n = len(spec.points())
+    executor, client = None, None
+    if args.scheduler:
+        try:
+            from distributed import Client
+        except ImportError:
+            raise SweepError("--scheduler needs Dask: pip install 'rabbit-pin[cluster]'") from None
+        try:
+            client = Client(args.scheduler, timeout="5s")
+        except (OSError, TimeoutError) as exc:
+            raise SweepError(f"cannot reach the Dask scheduler {args.scheduler}: {exc}") from None
+        executor = client.get_executor()
+    where = f"Dask at {args.scheduler}" if client else f"{args.workers or 'all'} local processes"
+    print(f"rabbit-pin sweep: {n} points on {where} -> {args.output}", flush=True)
+    start = time.perf_counter()
+    try:
+        rows = run_sweep(
+            spec,
+            args.output,
+            executor=executor,
+            workers=args.workers,
+            progress=None if args.quiet else text_progress(),
+        )
+    except KeyboardInterrupt:
+        print(
+            f"\nrabbit-pin sweep: interrupted; finished points are in {args.output}/rows.jsonl, "
+            "rerun the same command to resume",
+            file=sys.stderr,
+        )
+        return 130
+    finally:
+        if client is not None:
+            client.close()
+    fig = plot_atlas(spec, rows, Path(args.output) / "atlas.png", map_axes)
+    ok = sum(r["success"] for r in rows)
+    print(
+        f"rabbit-pin sweep: {ok} of {len(rows)} points feasible, {time.perf_counter() - start:.1f}"
+        f" s; wrote {Path(args.output) / 'atlas.csv'}, {fig}"
+    )
+    return 0
+
+
+COMMANDS = {
+    "info": _info,
+    "climb": _step,
+    "descend": _step,
+    "walk": _step,
+    "view": _view,
+    "sweep": _sweep,
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

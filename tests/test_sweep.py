@@ -1,0 +1,95 @@
+"""Parameter sweeps: the grid, local processes against a Dask LocalCluster, kill and resume."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from rabbit_pin.cli import main
+from rabbit_pin.errors import InvalidArgumentError
+from rabbit_pin.sweep import RUN_COLUMNS, SweepSpec, parse_range, read_rows, read_table
+
+#: A small, quick grid: SLSQP on a coarse grid solves each point in seconds.
+GRID = ["--rise", "0.0:0.1:3", "--duration", "0.5:0.6:2", "--solver", "SLSQP"]
+GRID += ["--samples", "21", "--dense-factor", "2", "-q"]
+
+
+def test_ranges_and_chains():
+    assert parse_range("0:0.25:11", "rise")[-1] == 0.25
+    assert parse_range("0.4", "tread") == [0.4]
+    for bad in ("0:1", "a:b:3", "0:1:0", "nan"):
+        with pytest.raises(InvalidArgumentError, match="--rise"):
+            parse_range(bad, "rise")
+    spec = SweepSpec(axes={"rise": [0.0, 0.1], "duration": [0.6, 0.4, 0.5]})
+    assert len(spec.points()) == 6
+    chains = spec.chains()
+    assert len(chains) == 2  # one per stairs
+    assert [p["duration"] for p in chains[0]] == [0.4, 0.5, 0.6]  # warm starts along T
+    with pytest.raises(InvalidArgumentError, match="axis"):
+        SweepSpec(axes={"height": [0.1]})
+
+
+def test_bad_sweep_arguments_exit_with_one_line(tmp_path, capsys):
+    assert main(["sweep", "--rise", "0:1", "-o", str(tmp_path)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "start:stop:count" in err[0]
+    assert main(["sweep", "--scheduler", "tcp://127.0.0.1:1", "-o", str(tmp_path)]) == 1
+    assert "cannot reach the Dask scheduler" in capsys.readouterr().err
+
+
+def _comparable(rows):
+    return [{k: v for k, v in r.items() if k not in RUN_COLUMNS} for r in rows]
+
+
+@pytest.mark.slow
+def test_local_and_dask_sweeps_give_the_same_table(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    local, remote = tmp_path / "local", tmp_path / "dask"
+    assert main(["sweep", *GRID, "--workers", "2", "-o", str(local)]) == 0
+    with distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+    ) as cluster:
+        assert (
+            main(["sweep", *GRID, "--scheduler", cluster.scheduler_address, "-o", str(remote)]) == 0
+        )
+    a, b = read_table(local / "atlas.csv"), read_table(remote / "atlas.csv")
+    assert len(a) == 6
+    assert _comparable(a) == _comparable(b)
+    assert any(r["start"] == "warm" for r in a)  # the duration chains were warm-started
+    assert (local / "atlas.png").stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_a_killed_sweep_resumes_without_losing_or_repeating_rows(tmp_path):
+    out = tmp_path / "sweep"
+    cmd = [sys.executable, "-c", "from rabbit_pin.cli import run; run()", "sweep", *GRID]
+    cmd += ["--workers", "1", "-o", str(out)]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL)
+    rows = out / "rows.jsonl"
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline:
+        if rows.exists() and len(rows.read_text().splitlines()) >= 2:
+            break
+        assert proc.poll() is None, "the sweep ended before it could be killed"
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)  # driver and worker, mid-sweep
+    proc.wait(timeout=30)
+    before = list(read_rows(rows).values())  # a half-written last line is not a row
+    assert 2 <= len(before) < 6
+    assert main(["sweep", *GRID, "--workers", "2", "-o", str(out)]) == 0
+    lines = rows.read_text().splitlines()
+    after = [json.loads(x) for x in lines]
+    keys = [(r["rise"], r["duration"]) for r in after]
+    assert len(keys) == len(set(keys)) == 6  # nothing repeated, nothing missing
+    assert after[: len(before)] == before  # finished rows kept as they were
+    assert len(read_rows(rows)) == 6 and len(read_table(out / "atlas.csv")) == 6
