@@ -59,6 +59,11 @@ def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
         default="bound",
         help="tau_v bounded at the samples, or = 0 at collocation points",
     )
+    p.add_argument(
+        "--periodic",
+        action="store_true",
+        help="the step repeats through the impact: dq(0) = impact(q(T), dq(T)).dq",
+    )
     p.add_argument("--solver", choices=("trust-constr", "SLSQP"), default="trust-constr")
     p.add_argument("--maxiter", type=int, default=3000, help="iteration limit per round")
     p.add_argument("--output", "-o", default="out", help="directory for solution.json + PNGs")
@@ -162,6 +167,7 @@ def _problem(args: argparse.Namespace, robot):
         samples=args.samples,
         zero_dynamics=args.zero_dynamics,
         dense_factor=args.dense_factor,
+        periodic=args.periodic,
     )
     posture = {
         k: v

@@ -112,6 +112,10 @@ class ClimbProblem:
         ``collocation_points`` Gauss-Legendre points (the paper's equality).
     collocation_points : int
     dense_factor : int
+    periodic : bool
+        The step repeats through the impact: dq(0) = impact(q(T), dq(T)).dq, with the impulse
+        into the tread and inside the friction cone and the old stance foot lifting off (see
+        :mod:`rabbit_pin.periodic`). Needs q_start = relabel(q_end).
     """
 
     stairs: Stairs = field(default_factory=Stairs)
@@ -126,6 +130,7 @@ class ClimbProblem:
     zero_dynamics: str = "bound"
     collocation_points: int = 5
     dense_factor: int = 10
+    periodic: bool = False
 
     def __post_init__(self) -> None:
         _finite("duration", self.duration)

@@ -35,6 +35,14 @@ from scipy.optimize import BFGS, LinearConstraint, NonlinearConstraint, least_sq
 from threadpoolctl import threadpool_limits
 
 from .errors import InvalidArgumentError, RabbitPinError, SolutionFileError
+from .periodic import (
+    MIN_IMPULSE,
+    MIN_LIFTOFF_SPEED,
+    check_periodic_ends,
+    impact_metrics,
+    periodic_rows,
+    project,
+)
 from .problem import ClimbProblem
 from .robot import Biped, load_rabbit
 from .trajectory import Polynomial
@@ -127,6 +135,13 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq) -> dict:
     if problem.zero_dynamics == "bound":
         violations["tau_v"] = max(0.0, float(np.abs(tau_v).max() - lim.tau_v))
         scales["tau_v"] = 1.0
+    imp = impact_metrics(robot, problem, q, dq)
+    if problem.periodic:
+        F = imp["impact_impulse"]
+        violations["periodicity"] = imp["periodicity_residual"]
+        violations["impact"] = max(0.0, MIN_IMPULSE - F[1], abs(F[0]) - lim.mu * F[1])
+        violations["liftoff"] = max(0.0, MIN_LIFTOFF_SPEED - imp["liftoff_speed"])
+        scales.update(periodicity=1.0, impact=robot.total_mass, liftoff=1.0)
     boundary = max(
         float(np.abs(q[0] - np.array(problem.q_start)).max()),
         float(np.abs(q[-1] - np.array(problem.q_end)).max()),
@@ -143,6 +158,7 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq) -> dict:
         "joint_range_slack": float(range_slack),
         "boundary_error": boundary,
         "cost_trapezoid": float(np.trapezoid(np.sum(u**2, axis=1), t)),
+        **imp,
         "violations": violations,
         "max_violation": float(max(violations[k] / scales[k] for k in violations)),
     }
@@ -264,6 +280,29 @@ class Solution:
                 f"{path}: not a rabbit_pin solution (bad or missing field: {exc})"
             ) from None
 
+    def _impact_rows(self) -> list[tuple[str, str, str]]:
+        m, per = self.metrics, self.problem.periodic
+        if "periodicity_residual" not in m:  # a solution.json from before the impact metrics
+            return []
+        F = m["impact_impulse"]
+        return [
+            (
+                "periodicity |dq(0) - dq+| [rad/s]",
+                f"{m['periodicity_residual']:.2e}",
+                "0 (periodic)" if per else "not required",
+            ),
+            (
+                "impact impulse Fx, Fz [N s]; |Fx|/Fz",
+                f"{F[0]:.2f}, {F[1]:.2f}; {m['impact_friction']:.3f}",
+                f"Fz > 0, <= {self.problem.limits.mu:g}" if per else "not required",
+            ),
+            (
+                "old stance foot lift-off speed [m/s]",
+                f"{m['liftoff_speed']:.3f}",
+                "> 0" if per else "not required",
+            ),
+        ]
+
     def table(self) -> str:
         """Metrics beside the paper's figures, as aligned text."""
         m, lim = self.metrics, self.problem.limits
@@ -276,6 +315,7 @@ class Solution:
             ("max |tau_v| [N m]", f"{m['max_abs_tau_v']:.4g}", "~0"),
             ("min clearance [m]", f"{m['min_clearance']:.4f}", f">= {lim.clearance:g}"),
             ("boundary error [rad]", f"{m['boundary_error']:.2e}", "0"),
+            *self._impact_rows(),
             ("max violation (normalized)", f"{m['max_violation']:.2e}", "0"),
             ("iterations / wall time", f"{self.iterations} / {self.wall_time:.2f} s", "-"),
         ]
@@ -433,6 +473,10 @@ def solve(
                 f"initial has shape {np.shape(initial)}; expected ({tr.size},) or "
                 f"(5, {problem.degree + 1})"
             )
+    if problem.periodic:
+        check_periodic_ends(robot, problem)
+        per = periodic_rows(tr)
+        z = project(z, per["A_eq"], per["b_eq"])  # start on the periodicity plane
     guess_time = time.perf_counter() - start
     history: list[dict] = []
     total_iter, nfev, njev = 0, 0, 0
@@ -568,6 +612,7 @@ def _solve_round(tr, z, solver, derivatives, maxiter, rnd, progress, history, ke
         return cache.get(x).jacobian
 
     collocation = tr.problem.zero_dynamics == "collocation"
+    per = periodic_rows(tr) if tr.problem.periodic else None
     it = {"n": 0}
 
     def record(x, viol, cost=None):
@@ -592,6 +637,9 @@ def _solve_round(tr, z, solver, derivatives, maxiter, rnd, progress, history, ke
             )
         if lmask.any():
             constraints.append(LinearConstraint(G[lmask], -np.inf, h[lmask]))
+        if per is not None:
+            constraints.append(LinearConstraint(per["A_eq"], per["b_eq"], per["b_eq"]))
+            constraints.append(LinearConstraint(per["G"], -np.inf, per["h"]))
         if collocation:
             constraints.append(
                 NonlinearConstraint(
@@ -640,6 +688,10 @@ def _solve_round(tr, z, solver, derivatives, maxiter, rnd, progress, history, ke
         if lmask.any():
             Gm, hm = G[lmask], h[lmask]
             constraints.append({"type": "ineq", "fun": lambda x: hm - Gm @ x, "jac": lambda x: -Gm})
+        if per is not None:
+            Ae, be, Gp, hp = per["A_eq"], per["b_eq"], per["G"], per["h"]
+            constraints.append({"type": "eq", "fun": lambda x: Ae @ x - be, "jac": lambda x: Ae})
+            constraints.append({"type": "ineq", "fun": lambda x: hp - Gp @ x, "jac": lambda x: -Gp})
         if collocation:
             constraints.append(
                 {
