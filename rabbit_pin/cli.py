@@ -60,6 +60,13 @@ def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
         help="tau_v bounded at the samples, or = 0 at collocation points",
     )
     p.add_argument(
+        "--exact",
+        action="store_true",
+        help="exact zero dynamics: virtual constraints in a phase variable, tau_v = 0 along "
+        "the whole step (degree = Bezier degree; implies --periodic unless --no-periodic)",
+    )
+    p.add_argument("--no-periodic", action="store_true", help="with --exact: not periodic")
+    p.add_argument(
         "--periodic",
         action="store_true",
         help="the step repeats through the impact: dq(0) = impact(q(T), dq(T)).dq",
@@ -167,8 +174,10 @@ def _problem(args: argparse.Namespace, robot):
         samples=args.samples,
         zero_dynamics=args.zero_dynamics,
         dense_factor=args.dense_factor,
-        periodic=args.periodic,
+        periodic=args.periodic or (args.exact and not args.no_periodic),
     )
+    if args.exact:
+        common["zero_dynamics"] = "exact"
     posture = {
         k: v
         for k, v in (

@@ -19,7 +19,7 @@ from .stairs import Stairs
 #: The paper's Table 2 (stance leg = the leading leg, on the middle tread), rad.
 TABLE2_START = (0.2618, 1.3140, -1.2267, -0.0219, 0.0)
 TABLE2_END = (0.1964, 0.0, 0.0219, 1.2267, 1.3140)
-ZERO_DYNAMICS_MODES = ("bound", "collocation")
+ZERO_DYNAMICS_MODES = ("bound", "collocation", "exact")
 
 
 def _finite(name: str, value: float) -> None:
@@ -109,7 +109,9 @@ class ClimbProblem:
         Gauss-Legendre nodes of the cost integral.
     zero_dynamics : str
         "bound": |tau_v| <= limits.tau_v at the samples; "collocation": tau_v = 0 at
-        ``collocation_points`` Gauss-Legendre points (the paper's equality).
+        ``collocation_points`` Gauss-Legendre points (the paper's equality); "exact": virtual
+        constraints in a phase variable with the zero dynamics integrated, tau_v = 0 along the
+        whole step (:mod:`rabbit_pin.hzd`; ``degree`` is then the Bezier degree in the phase).
     collocation_points : int
     dense_factor : int
     periodic : bool

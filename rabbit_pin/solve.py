@@ -49,6 +49,8 @@ from .trajectory import Polynomial
 from .transcription import Rows, Transcription, _dz, joint_ranges
 
 SOLVERS = ("trust-constr", "SLSQP")
+#: |tau_v| allowed on the dense grid in zero-dynamics mode "exact" (rounding error) [N m].
+EXACT_TAU_V_TOL = 1e-6
 DERIVATIVES = ("analytic", "fd")
 #: A row joins a round when its normalized value exceeds -threshold (kind -> threshold).
 ROW_THRESHOLDS = {
@@ -132,8 +134,9 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq) -> dict:
         "clearance": max(lim.clearance, 1e-3),
         "joint_range": 1.0,
     }
-    if problem.zero_dynamics == "bound":
-        violations["tau_v"] = max(0.0, float(np.abs(tau_v).max() - lim.tau_v))
+    if problem.zero_dynamics in ("bound", "exact"):
+        bound = lim.tau_v if problem.zero_dynamics == "bound" else EXACT_TAU_V_TOL
+        violations["tau_v"] = max(0.0, float(np.abs(tau_v).max() - bound))
         scales["tau_v"] = 1.0
     imp = impact_metrics(robot, problem, q, dq)
     if problem.periodic:
@@ -165,6 +168,10 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq) -> dict:
 
 
 # ------------------------------------------------------------------------------ Solution
+#: How ``Solution.coefficients`` parametrize q: Bernstein polynomials in normalized time.
+TIME_BASIS = "bernstein in s = t/T, shape (5, degree+1)"
+
+
 @dataclass(frozen=True)
 class Solution:
     """The result of :func:`solve`: status, timings, cost, metrics and the dense trajectory.
@@ -193,13 +200,16 @@ class Solution:
     grf: np.ndarray
     robot: str = "rabbit"
     history: list = field(default_factory=list)
+    basis: str = TIME_BASIS
 
     @property
     def polynomial(self) -> Polynomial:
         return Polynomial(self.coefficients, self.problem.duration)
 
     def to_dict(self) -> dict:
-        poly = self.polynomial
+        coefficients = {"basis": self.basis, "bernstein": self.coefficients.tolist()}
+        if self.basis == TIME_BASIS:
+            coefficients["monomial"] = self.polynomial.monomial().tolist()
         return {
             "format": "rabbit_pin.solution/1",
             "robot": self.robot,
@@ -213,11 +223,7 @@ class Solution:
             "metrics": self.metrics,
             "problem": self.problem.to_dict(),
             "solver": self.solver,
-            "coefficients": {
-                "basis": "bernstein in s = t/T, shape (5, degree+1)",
-                "bernstein": self.coefficients.tolist(),
-                "monomial": poly.monomial().tolist(),
-            },
+            "coefficients": coefficients,
             "t": self.t.tolist(),
             "q": self.q.tolist(),
             "dq": self.dq.tolist(),
@@ -273,6 +279,7 @@ class Solution:
                 tau_v=np.array(d["tau_v"], dtype=float),
                 robot=str(d.get("robot", "rabbit")),
                 history=list(d.get("history", [])),
+                basis=str(d["coefficients"].get("basis", TIME_BASIS)),
                 **arr,
             )
         except (KeyError, TypeError, ValueError, RabbitPinError) as exc:
@@ -458,6 +465,12 @@ def solve(
     robot = load_rabbit() if robot is None else robot
     if solver not in SOLVERS:
         raise InvalidArgumentError(f"solver={solver!r}; expected one of {SOLVERS}")
+    if problem.zero_dynamics == "exact":
+        from .hzd import solve_exact
+
+        return solve_exact(
+            problem, robot, solver, maxiter=min(maxiter, 1000), initial=initial, progress=progress
+        )
     if derivatives not in DERIVATIVES:
         raise InvalidArgumentError(f"derivatives={derivatives!r}; expected one of {DERIVATIVES}")
     start = time.perf_counter()
