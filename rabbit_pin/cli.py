@@ -133,6 +133,28 @@ def get_argument_parser() -> argparse.ArgumentParser:
     )
     sweep.add_argument("--output", "-o", default="atlas", help="directory (default atlas)")
     sweep.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    sim = sub.add_parser(
+        "simulate",
+        help="closed-loop hybrid simulation of a solved gait up a flight of stairs",
+        description="Track DIR/solution.json with input-output linearization (torques "
+        "saturated), impacts at touch-down, and print the Poincare return map's eigenvalues.",
+    )
+    sim.add_argument("dir", metavar="DIR", help="folder with solution.json")
+    sim.add_argument("--stairs", type=int, default=10, help="steps to climb (default 10)")
+    sim.add_argument(
+        "--perturb",
+        type=float,
+        default=0.0,
+        metavar="DQ1",
+        help="push: add DQ1 [rad/s] to the stance tibia's initial angular velocity",
+    )
+    sim.add_argument(
+        "--omega", type=float, default=20.0, help="output-dynamics bandwidth [rad/s] (20)"
+    )
+    sim.add_argument("--no-poincare", action="store_true", help="skip the return-map analysis")
+    sim.add_argument(
+        "--output", "-o", default=None, help="where to write simulation.json (default DIR)"
+    )
     view = sub.add_parser(
         "view", help="replay a solved gait in the browser (Meshcat on 127.0.0.1 only)"
     )
@@ -145,6 +167,11 @@ def get_argument_parser() -> argparse.ArgumentParser:
     )
     view.add_argument("--steps", type=int, default=5, metavar="K", help="stairs (default 5)")
     view.add_argument("--port", type=int, default=None, help="port of the live page")
+    view.add_argument(
+        "--simulation",
+        action="store_true",
+        help="replay DIR/simulation.json (written by simulate) instead of the solution",
+    )
     return parser
 
 
@@ -235,11 +262,109 @@ def _step(args: argparse.Namespace) -> int:
     return 0
 
 
+def _simulate(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .robot import load_rabbit
+    from .simulate import Simulator, write_simulation
+    from .solve import Solution
+
+    if args.stairs < 1:
+        raise InvalidArgumentError(f"--stairs {args.stairs}; expected at least 1")
+    sol = Solution.load(args.dir)
+    robot = load_rabbit()
+    sim = Simulator(robot, sol, omega=args.omega)
+    push = np.array([args.perturb, 0, 0, 0, 0], dtype=float)
+    print(
+        f"rabbit-pin simulate: {args.dir} ({sim.ref.kind}), {args.stairs} stairs, push "
+        f"{args.perturb:g} rad/s, bandwidth {args.omega:g} rad/s",
+        flush=True,
+    )
+    reports, samples, states = sim.run(args.stairs, push)
+    head = (
+        f"{'step':>4} {'ok':>3} {'t_td [s]':>9} {'x_td, z_td [m]':>16} {'|y| max':>8} "
+        f"{'|u| max':>8} {'mu req':>7} {'clear [m]':>9} {'imp mu':>7} {'lift [m/s]':>10} flags"
+    )
+    print(head)
+    for r in reports:
+        flags = [
+            n
+            for n, f in (
+                ("no-touchdown", not r.touchdown),
+                ("scuff", r.scuffed),
+                ("slip", r.slipped),
+                ("bad-impact", r.touchdown and not r.valid_impact),
+                ("saturated", r.saturated),
+            )
+            if f
+        ]
+        x, z = r.touchdown_position
+        print(
+            f"{r.step:>4} {'yes' if r.ok else 'no':>3} {r.touchdown_time:9.4f} "
+            f"{x:7.4f}, {z:7.4f} {r.max_tracking_error:8.2e} {r.max_torque:8.2f} "
+            f"{r.max_friction:7.3f} {r.min_clearance:9.4f} {r.impact_friction:7.3f} "
+            f"{r.liftoff_speed:10.3f} {' '.join(flags)}"
+        )
+    climbed = sum(r.touchdown for r in reports)
+    clean = all(r.ok for r in reports) and len(reports) == args.stairs
+    extra = {
+        "solution": str(Path(args.dir).resolve()),
+        "push": args.perturb,
+        "omega": args.omega,
+        "climbed": climbed,
+        "clean": clean,
+    }
+    dist = [float(np.abs(np.concatenate(s) - np.concatenate(states[-1])).max()) for s in states]
+    extra["distance_to_last_state"] = dist
+    if not args.no_poincare and climbed == len(reports) and len(states) >= 2:
+        x_star = np.concatenate(states[-1])
+        stance = sol.problem.stance if len(states) % 2 == 1 else other_stance(sol.problem.stance)
+        residual = sim.return_map(x_star, stance)
+        fixed = None if residual is None else float(np.abs(residual - x_star).max())
+        try:
+            _, eig = sim.poincare(x_star, stance)
+        except RabbitPinError as exc:
+            print(f"Poincare map: {exc}")
+        else:
+            mags = np.sort(np.abs(eig))[::-1]
+            extra["poincare"] = {
+                "fixed_point_residual": fixed,
+                "eigenvalues": [[float(e.real), float(e.imag)] for e in eig],
+                "max_abs_eigenvalue": float(mags[0]),
+            }
+            print(
+                f"Poincare return map at the last post-impact state (|P(x) - x| = {fixed:.2e}): "
+                f"|eigenvalues| = {', '.join(f'{m:.3g}' for m in mags)}"
+            )
+            print(
+                "  stable (all |eigenvalues| < 1)"
+                if mags[0] < 1.0
+                else "  NOT stable: an eigenvalue has magnitude >= 1"
+            )
+    path = write_simulation(args.output or args.dir, robot.model.name, reports, samples, extra)
+    print(f"wrote {path}")
+    if not clean:
+        bad = next((r for r in reports if not r.ok), None)
+        why = "it stopped early" if bad is None else f"step {bad.step} failed"
+        print(f"rabbit-pin simulate: the climb was not clean: {why}", file=sys.stderr)
+        return 2
+    print(f"rabbit-pin simulate: climbed {climbed} stairs, no slip, no scuff, valid impacts")
+    return 0
+
+
+def other_stance(stance: str) -> str:
+    from .robot import other_leg
+
+    return other_leg(stance)
+
+
 def _view(args: argparse.Namespace) -> int:
     from .robot import load_rabbit
     from .solve import Solution
     from .viewer import serve_replay, write_replay_html
 
+    if args.simulation:
+        return _view_simulation(args)
     sol = Solution.load(args.dir)
     robot = load_rabbit()
     st, stance = sol.problem.stairs, sol.problem.stance
@@ -323,6 +448,37 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _view_simulation(args: argparse.Namespace) -> int:
+    import json
+
+    from .robot import load_rabbit
+    from .simulate import simulation_frames
+    from .solve import Solution, SolutionFileError
+    from .viewer import Viewer
+
+    path = Path(args.dir) / "simulation.json"
+    try:
+        data = json.loads(path.read_text())
+        sol_dir = data["solution"]
+    except (OSError, ValueError, KeyError) as exc:
+        raise SolutionFileError(f"{path}: not a readable simulation ({exc})") from None
+    st = Solution.load(sol_dir).problem.stairs
+    robot = load_rabbit()
+    times, frames = simulation_frames(robot, data)
+    with Viewer(robot, port=args.port) as v:
+        v.set_scene(frames, st.rise, st.tread)
+        if args.html:
+            v.record(times, frames, loop=True)
+            print(f"wrote {v.write_html(args.html)}")
+        else:
+            print(f"Meshcat replay at {v.url}  (Ctrl-C to stop)", flush=True)
+            try:
+                v.play(times, frames, loop=True, realtime=True)
+            except KeyboardInterrupt:
+                pass
+    return 0
+
+
 COMMANDS = {
     "info": _info,
     "climb": _step,
@@ -330,6 +486,7 @@ COMMANDS = {
     "walk": _step,
     "view": _view,
     "sweep": _sweep,
+    "simulate": _simulate,
 }
 
 

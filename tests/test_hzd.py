@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from reference_model import reference_biped
 
 import rabbit_pin as rp
+from rabbit_pin.cli import main
 from rabbit_pin.hzd import ExactTranscription
 from rabbit_pin.problem import stair_problem
 from rabbit_pin.solve import Solution, solve
@@ -74,12 +77,17 @@ def test_velocity_and_acceleration_are_consistent_along_the_step(tr):
     assert np.allclose(qd_num[5:-5], dq[5:-5], atol=1e-4 * np.abs(dq).max())
 
 
+@pytest.fixture(scope="module")
+def exact(robot):
+    p = stair_problem(robot, rise=0.2, tread=0.4, hip_back=0.4, degree=6, periodic=True)
+    return p, solve(p.with_(zero_dynamics="exact"), robot, solver="SLSQP")
+
+
 @pytest.mark.slow
-def test_exact_periodic_climb(robot, tmp_path):
+def test_exact_periodic_climb(robot, exact, tmp_path):
     """Periodic, tau_v = 0 along the step: every limit of the climb on the dense grid, tau_v
     through the independent sympy model, periodicity through the impact map from the file."""
-    p = stair_problem(robot, rise=0.2, tread=0.4, hip_back=0.4, degree=6, periodic=True)
-    sol = solve(p.with_(zero_dynamics="exact"), robot, solver="SLSQP")
+    p, sol = exact
     assert sol.success, sol.message
     sol.save(tmp_path)
     back = Solution.load(tmp_path)
@@ -99,3 +107,22 @@ def test_exact_periodic_climb(robot, tmp_path):
     assert m["min_clearance_slack"] >= -1e-6
     assert np.abs(back.q[0] - p.q_start).max() <= 1e-9
     assert np.abs(back.q[-1] - p.q_end).max() <= 1e-9
+
+
+@pytest.mark.slow
+def test_closed_loop_climb_of_ten_stairs_recovers_from_a_push(robot, exact, tmp_path, capsys):
+    """Input-output linearization of the virtual constraints, torques saturated: 10 stairs
+    with no slip, no scuff, valid impacts, from a pushed start back to the planned step; the
+    return map's eigenvalues inside the unit circle."""
+    _, sol = exact
+    sol.save(tmp_path)
+    assert main(["simulate", str(tmp_path), "--stairs", "10", "--perturb", "0.1"]) == 0
+    out = capsys.readouterr().out
+    assert "stable (all |eigenvalues| < 1)" in out
+    data = json.loads((tmp_path / "simulation.json").read_text())
+    steps = data["steps"]
+    assert len(steps) == 10 and all(s["ok"] for s in steps)
+    assert all(s["max_torque"] <= 150.0 + 1e-9 for s in steps)
+    assert steps[0]["touchdown_time"] < 0.49  # the push shortens the first step ...
+    assert abs(steps[-1]["touchdown_time"] - 0.5) < 1e-3  # ... and the gait returns to T
+    assert data["poincare"]["max_abs_eigenvalue"] < 1.0
