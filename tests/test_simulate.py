@@ -66,3 +66,12 @@ def test_simulate_cli_flags_the_paper_steps_impact(paper, tmp_path, capsys):
     assert code == 2 and "bad-impact" in out.out
     assert (tmp_path / "simulation.json").exists()
     assert main(["simulate", str(tmp_path / "missing")]) == 1
+
+
+def test_view_replays_a_simulation_offline(paper, tmp_path):
+    paper.save(tmp_path)
+    assert main(["simulate", str(tmp_path), "--stairs", "2", "--no-poincare"]) in (0, 2)
+    html = tmp_path / "sim.html"
+    assert main(["view", str(tmp_path), "--simulation", "--html", str(html)]) == 0
+    text = html.read_text()
+    assert text.lstrip().startswith("<!DOCTYPE html>") and len(text) > 100_000
