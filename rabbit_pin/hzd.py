@@ -170,7 +170,7 @@ class ExactTranscription:
     def cost(self, x: np.ndarray) -> float:
         t, q, dq, ddq, _ = self.state(x, self.cost_s)
         u = self.robot.inverse_dynamics(q, dq, ddq, self.problem.stance).u
-        rate = (self.c @ dq.T) / 1.0  # theta_dot
+        rate = dq @ self.c  # theta_dot
         return float(self.span * np.sum(self.cost_w * np.sum(u**2, axis=1) / rate))
 
     def equalities(self, x: np.ndarray) -> np.ndarray:
