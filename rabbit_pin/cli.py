@@ -10,21 +10,57 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from .errors import RabbitPinError
+from .errors import RabbitPinError, RobotSpecError
+
+
+def _robot_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--robot",
+        default=None,
+        metavar="NAME_OR_URDF",
+        help="'rabbit' (default), 'bolt', a URDF path or a robot spec TOML",
+    )
+    p.add_argument(
+        "--spec", default=None, metavar="FILE", help="robot spec TOML: legs, feet, locked joints"
+    )
+
+
+def _load_robot(args: argparse.Namespace, default: str = "rabbit"):
+    from .robot import load_biped
+
+    source = args.robot
+    if source is None:
+        source = args.spec if args.spec is not None else default
+        spec = None
+    else:
+        spec = args.spec
+    return load_biped(source, spec=spec)
 
 
 def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
+    _robot_arguments(p)
     p.add_argument("--rise", type=float, default=rise, help=f"step rise h [m] (default {rise})")
     p.add_argument("--tread", type=float, default=0.4, help="tread width w [m] (default 0.4)")
     p.add_argument("--duration", type=float, default=0.5, help="step duration T [s]")
     p.add_argument("--degree", type=int, default=4, help="polynomial degree n (default 4)")
     p.add_argument("--mu", type=float, default=0.69, help="friction available (default 0.69)")
-    p.add_argument("--torque", type=float, default=150.0, help="torque limit [N m]")
-    p.add_argument("--speed", type=float, default=10.0, help="speed limit [rad/s]")
-    p.add_argument("--tau-v", type=float, default=1.0, help="|tau_v| bound at samples [N m]")
-    p.add_argument("--clearance", type=float, default=0.02, help="swing-leg clearance [m]")
     p.add_argument(
-        "--clearance-ramp", type=float, default=0.1, help="clearance ramp, fraction of T"
+        "--torque", type=float, default=None, help="torque limit [N m] (default: URDF effort)"
+    )
+    p.add_argument(
+        "--speed", type=float, default=None, help="speed limit [rad/s] (default: URDF velocity)"
+    )
+    p.add_argument(
+        "--tau-v", type=float, default=None, help="|tau_v| bound at samples [N m] (default 1)"
+    )
+    p.add_argument(
+        "--normal-force", type=float, default=None, help="minimum F_z [N] (default 10)"
+    )
+    p.add_argument(
+        "--clearance", type=float, default=None, help="swing-leg clearance [m] (default 0.02)"
+    )
+    p.add_argument(
+        "--clearance-ramp", type=float, default=None, help="clearance ramp, fraction of T"
     )
     p.add_argument(
         "--torso-lean",
@@ -73,6 +109,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     info = sub.add_parser("info", help="load a biped URDF and print its model summary")
     info.add_argument("--urdf", default=None, help="URDF path (default: the built-in RABBIT)")
+    _robot_arguments(info)
     climb = sub.add_parser("climb", help="optimize one step up the stairs (default: the paper's)")
     _step_arguments(climb, 0.2)
     descend = sub.add_parser("descend", help="optimize one step down 20 cm stairs")
@@ -98,25 +135,28 @@ def get_argument_parser() -> argparse.ArgumentParser:
     )
     view.add_argument("--steps", type=int, default=5, metavar="K", help="stairs (default 5)")
     view.add_argument("--port", type=int, default=None, help="port of the live page")
+    _robot_arguments(view)
     return parser
 
 
 def _info(args: argparse.Namespace) -> int:
-    from .robot import load_rabbit
-
-    print(load_rabbit(args.urdf).summary())
+    if args.urdf is not None and args.robot is None:
+        args.robot = args.urdf
+    print(_load_robot(args).summary())
     return 0
 
 
 def _problem(args: argparse.Namespace, robot):
-    from .problem import ClimbProblem, Limits, stair_problem
+    from .problem import ClimbProblem, limits_for, stair_problem
     from .stairs import Stairs
 
-    limits = Limits(
+    limits = limits_for(
+        robot,
         torque=args.torque,
         speed=args.speed,
         mu=args.mu,
         tau_v=args.tau_v,
+        normal_force=args.normal_force,
         clearance=args.clearance,
         clearance_ramp=args.clearance_ramp,
     )
@@ -137,20 +177,20 @@ def _problem(args: argparse.Namespace, robot):
         )
         if v is not None
     }
-    if args.rise == 0.2 and args.tread == 0.4 and not posture:  # the paper's: Table 2 ends
+    if robot.name == "rabbit" and args.rise == 0.2 and args.tread == 0.4 and not posture:
+        # the paper's climb: Table 2's ends
         return ClimbProblem(stairs=Stairs(args.tread, args.rise), **common)
     return stair_problem(robot, rise=args.rise, tread=args.tread, **posture, **common)
 
 
 def _step(args: argparse.Namespace) -> int:
     from .plots import write_figures
-    from .robot import load_rabbit
     from .solve import solve
 
-    robot = load_rabbit()
+    robot = _load_robot(args)
     problem = _problem(args, robot)
     print(
-        f"rabbit-pin {args.command}: rise {problem.stairs.rise} m, tread {problem.stairs.tread} m,"
+        f"rabbit-pin {args.command}: robot {robot.name}, rise {problem.stairs.rise} m, tread {problem.stairs.tread} m,"
         f" T {problem.duration} s, degree {problem.degree}, solver {args.solver}"
     )
 
@@ -186,12 +226,20 @@ def _step(args: argparse.Namespace) -> int:
 
 
 def _view(args: argparse.Namespace) -> int:
-    from .robot import load_rabbit
     from .solve import Solution
+    from .spec import BUILTIN_ROBOTS
     from .viewer import serve_replay, write_replay_html
 
     sol = Solution.load(args.dir)
-    robot = load_rabbit()
+    if args.robot is None and args.spec is None:
+        if sol.robot not in BUILTIN_ROBOTS:
+            raise RobotSpecError(
+                args.dir,
+                f"the solution was solved for robot {sol.robot!r}, not a built-in one "
+                f"{BUILTIN_ROBOTS}; expected --robot URDF_OR_SPEC",
+            )
+        args.robot = sol.robot
+    robot = _load_robot(args)
     st, stance = sol.problem.stairs, sol.problem.stance
     if args.html:
         path = write_replay_html(

@@ -62,5 +62,19 @@ class LegStructureError(URDFError):
     """The kinematic tree is not two legs of hip, knee and foot frame below one torso."""
 
 
+class RobotSpecError(RabbitPinError):
+    """A robot spec (TOML file, built-in name or arguments) is malformed or names nothing usable.
+
+    Attributes
+    ----------
+    source : str
+        The spec file, or the robot name.
+    """
+
+    def __init__(self, source: str, message: str) -> None:
+        self.source = str(source)
+        super().__init__(f"{self.source}: {message}")
+
+
 class SolutionFileError(RabbitPinError):
     """A solution.json is missing, unreadable or not a rabbit_pin solution."""

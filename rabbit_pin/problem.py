@@ -85,6 +85,25 @@ class Limits:
                 raise InvalidArgumentError(f"limits.knee={self.knee}; expected lower < upper")
 
 
+def limits_for(robot: Biped, **overrides) -> Limits:
+    """Limits for ``robot``: torque and speed from its URDF, the rest from its spec.
+
+    ``torque`` is the smallest ``<limit effort>`` and ``speed`` the smallest ``<limit
+    velocity>`` of its four hips and knees (RABBIT: 150 N m and 10 rad/s, all equal; the speed
+    bound applies to all five paper rates, as in the paper). The joint ranges are always taken
+    from the URDF by the transcription. Other fields come from the robot spec's ``[limits]``
+    (``robot.limit_defaults``), then ``overrides`` (None values are ignored).
+    """
+    joints = [j for leg in robot.legs.values() for j in (leg.hip_joint, leg.knee_joint)]
+    values = {
+        "torque": min(robot.joint_limits[j].effort for j in joints),
+        "speed": min(robot.joint_limits[j].velocity for j in joints),
+        **getattr(robot, "limit_defaults", {}),
+    }
+    values.update({k: v for k, v in overrides.items() if v is not None})
+    return Limits(**values)
+
+
 @dataclass(frozen=True)
 class ClimbProblem:
     """One single-support step over stairs, from ``q_start`` to ``q_end`` in ``duration``.

@@ -26,7 +26,7 @@ import pinocchio as pin
 
 from .errors import InvalidArgumentError, JointAxisError, LegStructureError, URDFSyntaxError
 from .kinematics import PlanarPoints
-from .urdf import JointLimits, URDFTree, read_urdf
+from .urdf import JointLimits, URDFTree, lock_joints, mesh_package_dirs, read_urdf
 
 if TYPE_CHECKING:
     from .dynamics import ForwardDynamics, Impact, InverseDynamics
@@ -186,10 +186,18 @@ class Biped:
         urdf_path: str | Path,
         legs: Mapping[str, tuple[str, str, str]] | None = None,
         head_frame: str | None = None,
+        lock: Mapping[str, float] | None = None,
+        name: str | None = None,
+        limit_defaults: Mapping | None = None,
     ) -> None:
         tree = read_urdf(urdf_path)
         self.urdf_path = tree.path
-        self.model, self.visual_model = _build_models(tree)
+        self.lock = dict(lock or {})
+        if self.lock:
+            tree = lock_joints(tree, self.lock)
+        self.model, self.visual_model = _build_models(tree, self.lock)
+        self.name = name or self.model.name
+        self.limit_defaults = dict(limit_defaults or {})
         self.data = self.model.createData()
         self.joint_limits: dict[str, JointLimits] = dict(tree.limits)
         self.total_mass = float(pin.computeTotalMass(self.model))
@@ -406,13 +414,23 @@ class Biped:
 
 
 # ---------------------------------------------------------------------- building
-def _build_models(tree: URDFTree) -> tuple[pin.Model, pin.GeometryModel]:
+def _build_models(
+    tree: URDFTree, lock: Mapping[str, float]
+) -> tuple[pin.Model, pin.GeometryModel]:
     path = str(tree.path)
     try:
         fixed = pin.buildModelFromUrdf(path)
         geom = pin.buildGeomFromUrdf(
-            fixed, path, pin.GeometryType.VISUAL, package_dirs=[str(tree.path.parent)]
+            fixed, path, pin.GeometryType.VISUAL, package_dirs=mesh_package_dirs(tree.path)
         )
+        if lock:
+            q_ref = pin.neutral(fixed)
+            ids = []
+            for name, value in lock.items():
+                jid = fixed.getJointId(name)
+                q_ref[fixed.idx_qs[jid]] = value
+                ids.append(jid)
+            fixed, geom = pin.buildReducedModel(fixed, geom, ids, q_ref)
     except Exception as exc:  # pinocchio raises plain ValueError/RuntimeError
         raise URDFSyntaxError(tree.path, f"Pinocchio could not load it: {exc}") from None
     base = pin.Model()
@@ -551,6 +569,21 @@ def _identify_legs(
                 f"{[f.name for f in model.frames if f.type == pin.FrameType.BODY]}",
             )
         hid, kid = model.getJointId(hip), model.getJointId(knee)
+        above = model.parents[hid]
+        if above != model.getJointId("base_pitch"):
+            raise LegStructureError(
+                tree.path,
+                f"the {side} leg has joint {model.names[above]!r} between the torso and hip "
+                f"{hip!r}: three joints; expected hip, knee and a foot frame (lock the extra "
+                f"joint, e.g. [lock] {model.names[above]} = 0.0)",
+            )
+        below = [model.names[j] for j in range(1, model.njoints) if model.parents[j] == kid]
+        if below:
+            raise LegStructureError(
+                tree.path,
+                f"the {side} leg has more than two joints: {', '.join(below)} below knee "
+                f"{knee!r}; expected hip, knee and a foot frame (lock the extra joint)",
+            )
         if model.parents[kid] != hid:
             raise LegStructureError(
                 tree.path, f"{side} knee {knee!r} is not the child joint of hip {hip!r}"
@@ -731,28 +764,80 @@ def _stance_map(robot: Biped, stance: str) -> StanceMap:
 
 
 def load_biped(
-    urdf_path: str | Path,
+    source: str | Path = "rabbit",
     legs: Mapping[str, tuple[str, str, str]] | None = None,
     head_frame: str | None = None,
+    lock: Mapping[str, float] | None = None,
+    spec: str | Path | Mapping | None = None,
 ) -> Biped:
-    """Load a planar point-foot biped from a URDF.
+    """Load a planar point-foot biped: a built-in robot, any URDF, or a robot spec file.
 
     Parameters
     ----------
-    urdf_path : path
+    source : str or path
+        ``"rabbit"``, ``"bolt"`` (example-robot-data's Bolt, hip abduction locked at 0), the
+        path of a URDF, or the path of a spec TOML (``*.toml``, see :mod:`rabbit_pin.spec`).
     legs : {"left": (hip, knee, foot_frame), "right": (...)}, optional
         Names in the URDF; found automatically when omitted (two revolute chains of two joints
         below the root link, each with one link fixed to the tibia as the foot).
     head_frame : str, optional
-        The frame at the top of the torso; by default a fixed child of the root named "head".
+        The frame at the top of the torso; by default a fixed child of the root named "head",
+        else the torso COM gives the torso's direction.
+    lock : {joint: angle [rad]}, optional
+        Revolute joints held fixed (e.g. hip abduction), removed with ``pin.buildReducedModel``.
+    spec : path of a spec TOML, or its content as a mapping, optional
+        Legs, head frame, locks and limit defaults; the keyword arguments above override it.
 
     Raises
     ------
-    URDFError subclasses, naming the file, element and value.
+    URDFError subclasses, naming the file, element and value; RobotSpecError for a bad spec.
     """
-    return Biped(urdf_path, legs, head_frame)
+    from .spec import resolve_spec
+
+    extra = {
+        k: v
+        for k, v in (("legs", legs), ("head_frame", head_frame), ("lock", lock))
+        if v is not None
+    }
+    if extra and spec is not None and not isinstance(spec, Mapping):
+        from .spec import read_spec
+
+        sp = read_spec(spec)
+        spec = {
+            "legs": {
+                side: dict(zip(("hip", "knee", "foot"), names, strict=True))
+                for side, names in (sp.legs or {}).items()
+            },
+            "head_frame": sp.head_frame,
+            "lock": sp.lock,
+            "limits": sp.limits,
+        }
+        spec = {k: v for k, v in spec.items() if v}
+    if extra:
+        merged = dict(spec or {})
+        if "legs" in extra:
+            merged["legs"] = {
+                side: dict(zip(("hip", "knee", "foot"), names, strict=True))
+                for side, names in extra["legs"].items()
+            }
+        if "head_frame" in extra:
+            merged["head_frame"] = extra["head_frame"]
+        if "lock" in extra:
+            merged["lock"] = {**dict(merged.get("lock", {})), **dict(extra["lock"])}
+        spec = merged
+    rs = resolve_spec(source, spec)
+    return Biped(
+        rs.urdf,
+        rs.legs,
+        rs.head_frame,
+        lock=rs.lock,
+        name=rs.name,
+        limit_defaults=rs.limits,
+    )
 
 
 def load_rabbit(urdf_path: str | Path | None = None) -> Biped:
     """RABBIT from ``models/rabbit.urdf`` (the paper's Table 1), or a RABBIT-like URDF."""
-    return Biped(rabbit_urdf_path() if urdf_path is None else urdf_path)
+    if urdf_path is None:
+        return Biped(rabbit_urdf_path(), name="rabbit")
+    return Biped(urdf_path)

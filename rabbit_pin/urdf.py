@@ -18,6 +18,7 @@ from .errors import (
     InvalidInertiaError,
     InvalidMassError,
     JointLimitError,
+    LegStructureError,
     UnsupportedJointError,
     URDFNotFoundError,
     URDFSyntaxError,
@@ -104,6 +105,13 @@ def read_urdf(path: str | Path) -> URDFTree:
     if root.tag != "robot":
         raise URDFSyntaxError(path, f"the root element is <{root.tag}>; expected <robot>")
 
+    # Links hung on a fixed joint may be massless frames (e.g. a foot marker with mass 0).
+    fixed_children = {
+        c.get("link")
+        for j in root.findall("joint")
+        if j.get("type") == "fixed"
+        for c in j.findall("child")
+    }
     links = {}
     massive = set()
     for link in root.findall("link"):
@@ -113,8 +121,8 @@ def read_urdf(path: str | Path) -> URDFTree:
         links[name] = link
         inertial = link.find("inertial")
         if inertial is not None:
-            _check_inertial(path, name, inertial)
-            massive.add(name)
+            if _check_inertial(path, name, inertial, name in fixed_children):
+                massive.add(name)
 
     joints: dict[str, tuple[str, str, str]] = {}
     limits: dict[str, JointLimits] = {}
@@ -163,12 +171,15 @@ def read_urdf(path: str | Path) -> URDFTree:
     return URDFTree(path, roots[0], joints, limits, frozenset(massive), axis_sources)
 
 
-def _check_inertial(path: Path, link: str, inertial: etree._Element) -> None:
+def _check_inertial(path: Path, link: str, inertial: etree._Element, may_be_massless: bool) -> bool:
+    """Check one ``<inertial>``; False if it is a massless frame (allowed on a fixed joint)."""
     where = f"link '{link}' (line {inertial.sourceline})"
     mass = inertial.find("mass")
     if mass is None:
         raise InvalidMassError(path, f"{where}: <inertial> has no <mass>; expected a positive mass")
     m = _number(path, mass, "value", f"{where} <mass>", InvalidMassError)
+    if m == 0.0 and may_be_massless:
+        return False
     if m <= 0.0:
         raise InvalidMassError(
             path, f"{where}: mass value={mass.get('value')!r}; expected a positive mass in kg"
@@ -200,6 +211,7 @@ def _check_inertial(path: Path, link: str, inertial: etree._Element) -> None:
             f"{where}: inertia ({values}) violates the triangle inequality (principal moments "
             f"{eig[0]:.6g} + {eig[1]:.6g} < {eig[2]:.6g}); no rigid body has it",
         )
+    return True
 
 
 def _read_limit(path: Path, joint: etree._Element, where: str) -> JointLimits:
@@ -220,3 +232,63 @@ def _read_limit(path: Path, joint: etree._Element, where: str) -> JointLimits:
         if vals[a] <= 0.0:
             raise JointLimitError(path, f"{where}: {a}={vals[a]}; expected a positive limit")
     return JointLimits(**vals)
+
+
+def lock_joints(tree: URDFTree, lock: dict[str, float]) -> URDFTree:
+    """The tree with the revolute joints of ``lock`` made fixed (at the given angles, rad).
+
+    Raises
+    ------
+    LegStructureError
+        A joint to lock is not a revolute joint of the URDF (the message lists the candidates).
+    JointLimitError
+        A lock value is outside the joint's URDF range.
+    """
+    joints = dict(tree.joints)
+    limits = dict(tree.limits)
+    axis_sources = dict(tree.axis_sources)
+    for name, value in lock.items():
+        if name not in tree.limits:
+            raise LegStructureError(
+                tree.path,
+                f"joint to lock {name!r} is not a revolute joint of the URDF; candidates: "
+                f"{sorted(tree.limits)}",
+            )
+        lim = tree.limits[name]
+        if not (isinstance(value, (int, float)) and math.isfinite(value)):
+            raise JointLimitError(tree.path, f"lock value of joint {name!r} = {value!r}; expected a finite angle in rad")
+        if not lim.lower <= value <= lim.upper:
+            raise JointLimitError(
+                tree.path,
+                f"joint {name!r} locked at {value} rad, outside its range "
+                f"[{lim.lower}, {lim.upper}]",
+            )
+        _, parent, child = joints[name]
+        joints[name] = ("fixed", parent, child)
+        del limits[name], axis_sources[name]
+    return URDFTree(tree.path, tree.root_link, joints, limits, tree.massive_links, axis_sources)
+
+
+def mesh_package_dirs(path: Path) -> list[str]:
+    """Directories that resolve the URDF's ``package://NAME/...`` mesh references.
+
+    For each package NAME the URDF's own folder and its ancestors are searched for a child
+    folder NAME (how installed description packages such as example-robot-data are laid out).
+    """
+    path = Path(path).resolve()
+    names = set()
+    try:
+        for el in etree.parse(str(path)).getroot().iter("mesh"):
+            fn = el.get("filename", "")
+            if fn.startswith("package://"):
+                names.add(fn[len("package://") :].split("/", 1)[0])
+    except (OSError, etree.XMLSyntaxError):
+        pass
+    dirs = [str(path.parent)]
+    for name in sorted(names):
+        for folder in path.parents:
+            if (folder / name).is_dir():
+                if str(folder) not in dirs:
+                    dirs.append(str(folder))
+                break
+    return dirs

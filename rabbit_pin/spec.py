@@ -1,0 +1,249 @@
+"""Robot specs: which URDF, which joints are the hips and knees, which frames the feet, what to lock.
+
+A spec is a small TOML file (or the same as keyword arguments of :func:`rabbit_pin.load_biped`)::
+
+    urdf = "bolt.urdf"              # relative to the spec file (optional if given separately)
+    head_frame = "head"             # optional: the frame at the top of the torso
+
+    [legs.left]                     # optional: found automatically when omitted
+    hip = "FL_HFE"
+    knee = "FL_KFE"
+    foot = "FL_FOOT"
+
+    [legs.right]
+    hip = "FR_HFE"
+    knee = "FR_KFE"
+    foot = "FR_FOOT"
+
+    [lock]                          # revolute joints to hold at an angle [rad]
+    FL_HAA = 0.0
+    FR_HAA = 0.0
+
+    [limits]                        # defaults of the problem's Limits for this robot
+    normal_force = 0.3
+    tau_v = 0.01
+
+Built-in robots: ``"rabbit"`` (the package's ``models/rabbit.urdf``) and ``"bolt"`` (ODRI's
+Bolt from the installed example-robot-data distribution, its hip abduction joints locked).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+from .errors import RobotSpecError
+
+BUILTIN_ROBOTS = ("rabbit", "bolt")
+LEG_KEYS = ("hip", "knee", "foot")
+SPEC_KEYS = ("urdf", "head_frame", "legs", "lock", "limits")
+#: Path of Bolt's URDF inside the example-robot-data distribution (6.0.0 ships no Python module).
+BOLT_URDF = "share/example-robot-data/robots/bolt_description/robots/bolt.urdf"
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """What :func:`rabbit_pin.load_biped` needs besides the URDF's own content.
+
+    Attributes
+    ----------
+    urdf : pathlib.Path or None
+    name : str
+        A short name (built-in name, or the spec/URDF file stem).
+    legs : {"left": (hip, knee, foot), "right": (...)} or None
+        None: found automatically.
+    head_frame : str or None
+    lock : dict joint -> angle [rad]
+    limits : dict
+        Defaults for :class:`~rabbit_pin.problem.Limits` fields.
+    source : str
+        Where the spec came from (file path or "built-in").
+    """
+
+    urdf: Path | None
+    name: str
+    legs: dict[str, tuple[str, str, str]] | None = None
+    head_frame: str | None = None
+    lock: dict[str, float] = field(default_factory=dict)
+    limits: dict = field(default_factory=dict)
+    source: str = "arguments"
+
+
+def bolt_urdf_path() -> Path:
+    """Bolt's URDF in the installed example-robot-data distribution.
+
+    Raises
+    ------
+    RobotSpecError
+        If example-robot-data is not installed or has no Bolt.
+    """
+    import importlib.metadata
+
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        raise RobotSpecError(
+            "bolt", "example-robot-data is not installed; pip install example-robot-data"
+        ) from None
+    for f in dist.files or ():
+        if str(f).replace("\\", "/").endswith(BOLT_URDF):
+            path = Path(str(dist.locate_file(f)))
+            if path.is_file():
+                return path
+    raise RobotSpecError(
+        "bolt",
+        f"example-robot-data {dist.version} has no file ending in {BOLT_URDF}; expected Bolt's "
+        "URDF there (pip install 'example-robot-data>=4')",
+    )
+
+
+def builtin_spec(name: str) -> RobotSpec:
+    """The spec of a built-in robot, ``"rabbit"`` or ``"bolt"``."""
+    if name == "rabbit":
+        from .robot import rabbit_urdf_path
+
+        return RobotSpec(urdf=rabbit_urdf_path(), name="rabbit", source="built-in")
+    if name == "bolt":
+        legs = {
+            "left": ("FL_HFE", "FL_KFE", "FL_FOOT"),
+            "right": ("FR_HFE", "FR_KFE", "FR_FOOT"),
+        }
+        return RobotSpec(
+            urdf=bolt_urdf_path(),
+            name="bolt",
+            legs=legs,
+            lock={"FL_HAA": 0.0, "FR_HAA": 0.0},
+            # RABBIT's 10 N and 1 N m scaled to Bolt's weight (12.3 N vs 392 N) and size.
+            limits={"normal_force": 0.3, "tau_v": 0.01},
+            source="built-in",
+        )
+    raise RobotSpecError(name, f"no built-in robot {name!r}; expected one of {BUILTIN_ROBOTS}")
+
+
+def _load_toml(path: Path) -> dict:
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover
+        try:
+            import tomli as tomllib
+        except ImportError:
+            raise RobotSpecError(path, "reading TOML on Python 3.10 needs: pip install tomli") from None
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise RobotSpecError(path, "no such file; expected a robot spec (TOML)") from None
+    except OSError as exc:
+        raise RobotSpecError(path, f"cannot be read: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise RobotSpecError(path, f"not valid TOML: {exc}") from None
+
+
+def spec_from_dict(d: Mapping, source: str, base_dir: Path | None = None) -> RobotSpec:
+    """Validate a spec given as a mapping (the parsed TOML)."""
+    unknown = sorted(set(d) - set(SPEC_KEYS))
+    if unknown:
+        raise RobotSpecError(source, f"unknown keys {unknown}; expected some of {SPEC_KEYS}")
+    urdf = d.get("urdf")
+    if urdf is not None:
+        if not isinstance(urdf, str):
+            raise RobotSpecError(source, f"urdf = {urdf!r}; expected a file path (string)")
+        urdf = Path(urdf)
+        if not urdf.is_absolute() and base_dir is not None:
+            urdf = base_dir / urdf
+    head = d.get("head_frame")
+    if head is not None and not isinstance(head, str):
+        raise RobotSpecError(source, f"head_frame = {head!r}; expected a frame name (string)")
+    legs = None
+    if "legs" in d:
+        raw = d["legs"]
+        if not isinstance(raw, Mapping) or set(raw) != {"left", "right"}:
+            got = sorted(raw) if isinstance(raw, Mapping) else raw
+            raise RobotSpecError(
+                source, f"[legs] has {got!r}; expected exactly the tables [legs.left], [legs.right]"
+            )
+        legs = {}
+        for side in ("left", "right"):
+            leg = raw[side]
+            if not isinstance(leg, Mapping) or set(leg) != set(LEG_KEYS):
+                got = sorted(leg) if isinstance(leg, Mapping) else leg
+                raise RobotSpecError(
+                    source, f"[legs.{side}] has {got!r}; expected the keys {list(LEG_KEYS)}"
+                )
+            names = tuple(leg[k] for k in LEG_KEYS)
+            for k, v in zip(LEG_KEYS, names, strict=True):
+                if not isinstance(v, str):
+                    raise RobotSpecError(
+                        source, f"[legs.{side}] {k} = {v!r}; expected a joint or frame name"
+                    )
+            legs[side] = names
+    lock = {}
+    for joint, value in dict(d.get("lock", {})).items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(
+            value
+        ):
+            raise RobotSpecError(
+                source, f"[lock] {joint} = {value!r}; expected a finite angle in rad"
+            )
+        lock[str(joint)] = float(value)
+    from .problem import Limits
+
+    valid = [f.name for f in fields(Limits)]
+    limits = dict(d.get("limits", {}))
+    bad = sorted(set(limits) - set(valid))
+    if bad:
+        raise RobotSpecError(source, f"[limits] has unknown keys {bad}; expected some of {valid}")
+    if "knee" in limits and limits["knee"] is not None:
+        limits["knee"] = tuple(limits["knee"])
+    return RobotSpec(
+        urdf=urdf,
+        name=Path(source).stem if source not in ("arguments",) else "robot",
+        legs=legs,
+        head_frame=head,
+        lock=lock,
+        limits=limits,
+        source=source,
+    )
+
+
+def read_spec(path: str | Path) -> RobotSpec:
+    """Read a robot spec TOML file (see the module docstring)."""
+    path = Path(path)
+    return spec_from_dict(_load_toml(path), str(path), path.resolve().parent)
+
+
+def resolve_spec(source: str | Path, spec: str | Path | Mapping | RobotSpec | None) -> RobotSpec:
+    """The spec for ``source`` (built-in name, URDF path or spec TOML path) and an optional spec.
+
+    A spec given separately adds to (and overrides) the source's legs, head, locks and limits;
+    its ``urdf`` is ignored: ``source`` names the robot.
+    """
+    src = str(source)
+    if src in BUILTIN_ROBOTS:
+        base = builtin_spec(src)
+    elif src.lower().endswith(".toml"):
+        base = read_spec(src)
+        if base.urdf is None:
+            raise RobotSpecError(src, "no urdf = ...; expected the path of the robot's URDF")
+    else:
+        base = RobotSpec(urdf=Path(src), name=Path(src).stem, source=src)
+    if spec is None:
+        return base
+    if isinstance(spec, RobotSpec):
+        extra = spec
+    elif isinstance(spec, Mapping):
+        extra = spec_from_dict(spec, "arguments")
+    else:
+        extra = read_spec(spec)
+    return RobotSpec(
+        urdf=base.urdf,  # the source names the URDF
+        name=base.name,
+        legs=extra.legs if extra.legs is not None else base.legs,
+        head_frame=extra.head_frame if extra.head_frame is not None else base.head_frame,
+        lock={**base.lock, **extra.lock},
+        limits={**base.limits, **extra.limits},
+        source=extra.source,
+    )
