@@ -53,9 +53,7 @@ def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
     p.add_argument(
         "--tau-v", type=float, default=None, help="|tau_v| bound at samples [N m] (default 1)"
     )
-    p.add_argument(
-        "--normal-force", type=float, default=None, help="minimum F_z [N] (default 10)"
-    )
+    p.add_argument("--normal-force", type=float, default=None, help="minimum F_z [N] (default 10)")
     p.add_argument(
         "--clearance", type=float, default=None, help="swing-leg clearance [m] (default 0.02)"
     )
@@ -190,7 +188,8 @@ def _step(args: argparse.Namespace) -> int:
     robot = _load_robot(args)
     problem = _problem(args, robot)
     print(
-        f"rabbit-pin {args.command}: robot {robot.name}, rise {problem.stairs.rise} m, tread {problem.stairs.tread} m,"
+        f"rabbit-pin {args.command}: robot {robot.name}, rise {problem.stairs.rise} m, "
+        f"tread {problem.stairs.tread} m,"
         f" T {problem.duration} s, degree {problem.degree}, solver {args.solver}"
     )
 

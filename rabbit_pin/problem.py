@@ -220,12 +220,15 @@ def default_hip_back(rise: float) -> float:
     return TABLE2_HIP_BACK if rise > 0.0 else 0.5
 
 
-def _leg_angles(foot: np.ndarray, hip: np.ndarray, tibia: float, femur: float) -> tuple:
-    """Tibia (foot -> knee) and femur (knee -> hip) angles of a leg, knee bent forward."""
+def _leg_angles(
+    foot: np.ndarray, hip: np.ndarray, tibia: float, femur: float, knee: float = 1.0
+) -> tuple:
+    """Tibia (foot -> knee) and femur (knee -> hip) angles of a leg, knee bent forward
+    (``knee=1``, q2, q5 >= 0) or backward (``knee=-1``)."""
     d = float(np.linalg.norm(hip - foot))
     beta = math.atan2(*(hip - foot))
     gamma = math.acos(np.clip((tibia**2 + d**2 - femur**2) / (2.0 * tibia * d), -1.0, 1.0))
-    phi_t = beta + gamma
+    phi_t = beta + knee * gamma
     knee = foot + tibia * np.array([math.sin(phi_t), math.cos(phi_t)])
     return phi_t, math.atan2(*(hip - knee))
 
@@ -243,7 +246,8 @@ def boundary_configurations(
     At lift-off the stance (leading) foot is in the middle of its tread at the origin and the
     trailing foot in the middle of the tread behind, (-w, -h). The hip is ``hip_back * w``
     behind the stance foot, as high as the more stretched leg allows with its knee bent by
-    ``knee_bend`` (0: straight); the other leg reaches it with its knee bent forward. The torso
+    ``knee_bend`` (0: straight); the other leg reaches it with its knee bent forward (backward
+    if ``robot.knee_direction`` is -1, from the robot spec's ``knee = "backward"``). The torso
     leans forward by ``torso_lean`` (absolute, from vertical). The final configuration is the
     initial one relabeled, so the step repeats on alternating legs. With the defaults
     (``hip_back`` from :func:`default_hip_back`) a 20 x 40 cm climb gives the paper's Table 2 to
@@ -282,8 +286,9 @@ def boundary_configurations(
                 f"the hip would be {hip[1] - foot[1]:.3f} m above the {name} foot; expected at "
                 f"least half the leg length ({0.5 * length:.3f} m)"
             )
-    phi1, phi2 = _leg_angles(feet["stance"][0], hip, st.tibia_length, st.femur_length)
-    phi5, phi4 = _leg_angles(feet["trailing"][0], hip, sw.tibia_length, sw.femur_length)
+    knee = float(getattr(robot, "knee_direction", 1.0))  # -1: knees bend backward (Bolt)
+    phi1, phi2 = _leg_angles(feet["stance"][0], hip, st.tibia_length, st.femur_length, knee)
+    phi5, phi4 = _leg_angles(feet["trailing"][0], hip, sw.tibia_length, sw.femur_length, knee)
     phi3 = torso_lean
     q = np.array([phi1, phi1 - phi2, phi2 - phi3, phi3 - phi4, phi5 - phi4])
     # The URDF may put the paper angles at an offset from its joints: go through the robot's map.

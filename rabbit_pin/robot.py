@@ -179,6 +179,14 @@ class Biped:
         Per actuated joint, from the URDF.
     planar_points : PlanarPoints
         Closed-form kinematics of the model's points relative to the base origin.
+    name : str
+        Built-in name, spec or URDF stem (the URDF's robot name otherwise).
+    lock : dict[str, float]
+        Joints locked at angles [rad] (removed from the model).
+    limit_defaults : dict
+        The robot spec's defaults for :class:`~rabbit_pin.problem.Limits`.
+    knee_direction : float
+        +1 if the knees bend forward (human-like, q2, q5 >= 0), -1 backward.
     """
 
     def __init__(
@@ -189,6 +197,7 @@ class Biped:
         lock: Mapping[str, float] | None = None,
         name: str | None = None,
         limit_defaults: Mapping | None = None,
+        knee_direction: float = 1.0,
     ) -> None:
         tree = read_urdf(urdf_path)
         self.urdf_path = tree.path
@@ -198,6 +207,9 @@ class Biped:
         self.model, self.visual_model = _build_models(tree, self.lock)
         self.name = name or self.model.name
         self.limit_defaults = dict(limit_defaults or {})
+        if knee_direction not in (1.0, -1.0):
+            raise InvalidArgumentError(f"knee_direction={knee_direction!r}; expected 1 or -1")
+        self.knee_direction = float(knee_direction)
         self.data = self.model.createData()
         self.joint_limits: dict[str, JointLimits] = dict(tree.limits)
         self.total_mass = float(pin.computeTotalMass(self.model))
@@ -414,9 +426,7 @@ class Biped:
 
 
 # ---------------------------------------------------------------------- building
-def _build_models(
-    tree: URDFTree, lock: Mapping[str, float]
-) -> tuple[pin.Model, pin.GeometryModel]:
+def _build_models(tree: URDFTree, lock: Mapping[str, float]) -> tuple[pin.Model, pin.GeometryModel]:
     path = str(tree.path)
     try:
         fixed = pin.buildModelFromUrdf(path)
@@ -792,40 +802,17 @@ def load_biped(
     ------
     URDFError subclasses, naming the file, element and value; RobotSpecError for a bad spec.
     """
-    from .spec import resolve_spec
+    from dataclasses import replace
 
-    extra = {
-        k: v
-        for k, v in (("legs", legs), ("head_frame", head_frame), ("lock", lock))
-        if v is not None
-    }
-    if extra and spec is not None and not isinstance(spec, Mapping):
-        from .spec import read_spec
+    from .spec import KNEE_DIRECTIONS, resolve_spec
 
-        sp = read_spec(spec)
-        spec = {
-            "legs": {
-                side: dict(zip(("hip", "knee", "foot"), names, strict=True))
-                for side, names in (sp.legs or {}).items()
-            },
-            "head_frame": sp.head_frame,
-            "lock": sp.lock,
-            "limits": sp.limits,
-        }
-        spec = {k: v for k, v in spec.items() if v}
-    if extra:
-        merged = dict(spec or {})
-        if "legs" in extra:
-            merged["legs"] = {
-                side: dict(zip(("hip", "knee", "foot"), names, strict=True))
-                for side, names in extra["legs"].items()
-            }
-        if "head_frame" in extra:
-            merged["head_frame"] = extra["head_frame"]
-        if "lock" in extra:
-            merged["lock"] = {**dict(merged.get("lock", {})), **dict(extra["lock"])}
-        spec = merged
     rs = resolve_spec(source, spec)
+    if legs is not None:
+        rs = replace(rs, legs={side: tuple(names) for side, names in legs.items()})
+    if head_frame is not None:
+        rs = replace(rs, head_frame=head_frame)
+    if lock is not None:
+        rs = replace(rs, lock={**rs.lock, **dict(lock)})
     return Biped(
         rs.urdf,
         rs.legs,
@@ -833,6 +820,7 @@ def load_biped(
         lock=rs.lock,
         name=rs.name,
         limit_defaults=rs.limits,
+        knee_direction=KNEE_DIRECTIONS[rs.knee or "forward"],
     )
 
 

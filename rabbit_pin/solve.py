@@ -287,6 +287,8 @@ class Solution:
 # ------------------------------------------------------------------------------ initial guess
 #: The least-squares stages of the initial guess: which limits each one penalizes.
 GUESS_STAGES = (("clearance",), ("clearance", "torque", "friction", "normal", "speed"))
+#: RABBIT's weight x leg length [N m] (40 kg, 0.8 m): the initial guess's torque unit.
+GUESS_TORQUE_SCALE = 40.0 * 9.81 * 0.8
 
 
 def initial_guess(tr: Transcription, stages: int = 2) -> np.ndarray:
@@ -306,13 +308,17 @@ def initial_guess(tr: Transcription, stages: int = 2) -> np.ndarray:
         for d5 in (0.0, 0.4, 0.8, 1.2, 1.6):
             z = z0.copy()
             z[3] += d4 * prof
-            z[4] += d5 * prof
+            z[4] += d5 * getattr(tr.robot, "knee_direction", 1.0) * prof
             val = worst_clearance(z)
             if val < best_val - 1e-9:
                 best, best_val = z, val
     z = best.ravel()
 
-    quad_w = np.sqrt(tr.quad_weights)
+    # torques in units of the robot's weight x leg length, relative to RABBIT's (1 for RABBIT),
+    # so that the weights below balance tau_v, u and the penalties alike on any robot
+    leg = tr.robot.legs[tr.problem.stance]
+    tq = tr.weight * (leg.femur_length + leg.tibia_length) / GUESS_TORQUE_SCALE
+    quad_w = np.sqrt(tr.quad_weights) / tq
 
     G, h, _ = tr.linear_rows()
 
@@ -328,7 +334,7 @@ def initial_guess(tr: Transcription, stages: int = 2) -> np.ndarray:
         relu = np.maximum(rows.values[cl], 0.0)
         r = np.concatenate(
             (
-                idd.tau_v,
+                idd.tau_v / tq,
                 30.0 * relu,
                 30.0 * np.maximum(lin, 0.0),
                 0.03 * (quad_w[:, None] * iq.u).ravel(),
@@ -336,7 +342,7 @@ def initial_guess(tr: Transcription, stages: int = 2) -> np.ndarray:
         )
         if not jac:
             return r
-        J_tv = _dz(idd.dtau_dq, idd.dtau_dv, idd.dtau_da, tr.grid_basis)[:, 0]
+        J_tv = _dz(idd.dtau_dq, idd.dtau_dv, idd.dtau_da, tr.grid_basis)[:, 0] / tq
         J_cl = 30.0 * rows.jacobian[cl] * (rows.values[cl] > 0.0)[:, None]
         J_u = _dz(iq.dtau_dq[:, 1:], iq.dtau_dv[:, 1:], iq.dtau_da[:, 1:], tr.quad_basis)
         J_u = 0.03 * (quad_w[:, None, None] * J_u).reshape(-1, len(z))

@@ -1,9 +1,10 @@
-"""Robot specs: which URDF, which joints are the hips and knees, which frames the feet, what to lock.
+"""Robot specs: the URDF, its hip and knee joints, its foot frames, the joints to lock.
 
 A spec is a small TOML file (or the same as keyword arguments of :func:`rabbit_pin.load_biped`)::
 
     urdf = "bolt.urdf"              # relative to the spec file (optional if given separately)
     head_frame = "head"             # optional: the frame at the top of the torso
+    knee = "backward"               # optional: the way the knees bend ("forward": human-like)
 
     [legs.left]                     # optional: found automatically when omitted
     hip = "FL_HFE"
@@ -39,7 +40,8 @@ from .errors import RobotSpecError
 
 BUILTIN_ROBOTS = ("rabbit", "bolt")
 LEG_KEYS = ("hip", "knee", "foot")
-SPEC_KEYS = ("urdf", "head_frame", "legs", "lock", "limits")
+SPEC_KEYS = ("urdf", "head_frame", "knee", "legs", "lock", "limits")
+KNEE_DIRECTIONS = {"forward": 1.0, "backward": -1.0}
 #: Path of Bolt's URDF inside the example-robot-data distribution (6.0.0 ships no Python module).
 BOLT_URDF = "share/example-robot-data/robots/bolt_description/robots/bolt.urdf"
 
@@ -56,6 +58,9 @@ class RobotSpec:
     legs : {"left": (hip, knee, foot), "right": (...)} or None
         None: found automatically.
     head_frame : str or None
+    knee : str
+        "forward" (human-like, paper knee flexions q2, q5 >= 0) or "backward" (q2, q5 <= 0):
+        the way the boundary configurations and the initial guess bend the knees.
     lock : dict joint -> angle [rad]
     limits : dict
         Defaults for :class:`~rabbit_pin.problem.Limits` fields.
@@ -67,6 +72,7 @@ class RobotSpec:
     name: str
     legs: dict[str, tuple[str, str, str]] | None = None
     head_frame: str | None = None
+    knee: str | None = None
     lock: dict[str, float] = field(default_factory=dict)
     limits: dict = field(default_factory=dict)
     source: str = "arguments"
@@ -115,9 +121,11 @@ def builtin_spec(name: str) -> RobotSpec:
             urdf=bolt_urdf_path(),
             name="bolt",
             legs=legs,
+            knee="backward",  # as on the robot (its SRDF's standing pose: KFE = -pi/2)
             lock={"FL_HAA": 0.0, "FR_HAA": 0.0},
-            # RABBIT's 10 N and 1 N m scaled to Bolt's weight (12.3 N vs 392 N) and size.
-            limits={"normal_force": 0.3, "tau_v": 0.01},
+            # RABBIT's 10 N and 1 N m scaled to Bolt's weight (12.3 N vs 392 N) and size; its
+            # knees kept bent the robot's way (the URDF's +-10 rad range does not).
+            limits={"normal_force": 0.3, "tau_v": 0.01, "knee": (-2.6, 0.0)},
             source="built-in",
         )
     raise RobotSpecError(name, f"no built-in robot {name!r}; expected one of {BUILTIN_ROBOTS}")
@@ -130,7 +138,9 @@ def _load_toml(path: Path) -> dict:
         try:
             import tomli as tomllib
         except ImportError:
-            raise RobotSpecError(path, "reading TOML on Python 3.10 needs: pip install tomli") from None
+            raise RobotSpecError(
+                path, "reading TOML on Python 3.10 needs: pip install tomli"
+            ) from None
     try:
         with open(path, "rb") as f:
             return tomllib.load(f)
@@ -157,6 +167,9 @@ def spec_from_dict(d: Mapping, source: str, base_dir: Path | None = None) -> Rob
     head = d.get("head_frame")
     if head is not None and not isinstance(head, str):
         raise RobotSpecError(source, f"head_frame = {head!r}; expected a frame name (string)")
+    knee = d.get("knee")
+    if knee is not None and knee not in KNEE_DIRECTIONS:
+        raise RobotSpecError(source, f"knee = {knee!r}; expected one of {tuple(KNEE_DIRECTIONS)}")
     legs = None
     if "legs" in d:
         raw = d["legs"]
@@ -182,8 +195,10 @@ def spec_from_dict(d: Mapping, source: str, base_dir: Path | None = None) -> Rob
             legs[side] = names
     lock = {}
     for joint, value in dict(d.get("lock", {})).items():
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(
-            value
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or not math.isfinite(value)
         ):
             raise RobotSpecError(
                 source, f"[lock] {joint} = {value!r}; expected a finite angle in rad"
@@ -203,6 +218,7 @@ def spec_from_dict(d: Mapping, source: str, base_dir: Path | None = None) -> Rob
         name=Path(source).stem if source not in ("arguments",) else "robot",
         legs=legs,
         head_frame=head,
+        knee=knee,
         lock=lock,
         limits=limits,
         source=source,
@@ -243,6 +259,7 @@ def resolve_spec(source: str | Path, spec: str | Path | Mapping | RobotSpec | No
         name=base.name,
         legs=extra.legs if extra.legs is not None else base.legs,
         head_frame=extra.head_frame if extra.head_frame is not None else base.head_frame,
+        knee=extra.knee if extra.knee is not None else base.knee,
         lock={**base.lock, **extra.lock},
         limits={**base.limits, **extra.limits},
         source=extra.source,

@@ -256,7 +256,10 @@ def lock_joints(tree: URDFTree, lock: dict[str, float]) -> URDFTree:
             )
         lim = tree.limits[name]
         if not (isinstance(value, (int, float)) and math.isfinite(value)):
-            raise JointLimitError(tree.path, f"lock value of joint {name!r} = {value!r}; expected a finite angle in rad")
+            raise JointLimitError(
+                tree.path,
+                f"lock value of joint {name!r} = {value!r}; expected a finite angle in rad",
+            )
         if not lim.lower <= value <= lim.upper:
             raise JointLimitError(
                 tree.path,

@@ -119,7 +119,25 @@ def test_bolt_limits_come_from_its_urdf(bolt):
     lim = limits_for(bolt)
     assert (lim.torque, lim.speed) == (1000.0, 1000.0)
     assert (lim.normal_force, lim.tau_v) == (0.3, 0.01)  # the built-in spec's defaults
+    assert lim.knee == (-2.6, 0.0)  # knees bent backward, as on the robot
     assert limits_for(bolt, torque=2.0).torque == 2.0
+
+
+def test_bolt_boundary_configurations_bend_its_knees_backward(bolt):
+    problem = stair_problem(bolt, rise=0.05, tread=0.10, limits=limits_for(bolt))
+    for q in (problem.q_start, problem.q_end):
+        assert q[1] <= 1e-12 and q[4] <= 1e-12  # paper knee flexions: backward is negative
+    q0 = np.array(problem.q_start)
+    pts = bolt.points(q0)
+    np.testing.assert_allclose(pts["swing_foot"], [-0.10, -0.05], atol=1e-12)
+    np.testing.assert_allclose(bolt.points(np.array(problem.q_end))["swing_foot"], [0.1, 0.05])
+    # the bent (stance) knee lies behind the foot-hip line, Bolt's bird-like posture
+    foot, knee, hip = pts["stance_foot"], pts["stance_knee"], pts["hip"]
+    d, k = hip - foot, knee - foot
+    assert d[0] * k[1] - d[1] * k[0] > 0.01 * np.dot(d, d)  # k is left of d: behind it
+    # the same robot with knee = "forward" bends the other way
+    fwd = rp.load_biped("bolt", spec={"knee": "forward"})
+    assert stair_problem(fwd, rise=0.05, tread=0.10).q_start[1] > 0.5
 
 
 def test_bolt_paper_coordinates_put_the_feet_where_pinocchio_does(bolt):
@@ -190,7 +208,9 @@ def test_bolt_inverse_dynamics_reproduced_by_constrained_forward_dynamics(bolt, 
         acc = pin.forwardDynamics(model, data, x, v, tau_pin, J, drift)
         scale = np.abs(a).max()
         np.testing.assert_allclose(acc, a, rtol=0, atol=1e-9 * scale)
-        np.testing.assert_allclose(data.lambda_c, out.grf[i], rtol=0, atol=1e-9 * np.abs(out.grf[i]).max())
+        np.testing.assert_allclose(
+            data.lambda_c, out.grf[i], rtol=0, atol=1e-9 * np.abs(out.grf[i]).max()
+        )
 
 
 @pytest.mark.parametrize("stance", STANCES)
@@ -257,7 +277,9 @@ def _bolt_planar_params(urdf: Path) -> PlanarBipedParams:
         return float(el.find("mass").get("value")), c, float(el.find("inertia").get("iyy"))
 
     def origin(joint):
-        return np.array([float(v) for v in root.find(f"joint[@name='{joint}']/origin").get("xyz").split()])
+        return np.array(
+            [float(v) for v in root.find(f"joint[@name='{joint}']/origin").get("xyz").split()]
+        )
 
     parts = [inertial("base_link")]
     for side in ("FL", "FR"):
@@ -305,14 +327,14 @@ def test_bolt_matches_independent_lagrangian_of_its_sagittal_parameters(tmp_path
     """The sympy model with Bolt's x-z parameters (read from the XML). Bolt's femur COM is
     1.4e-5 m off the hip-knee line, which the five-link reference cannot represent: with it
     moved onto the line (a copy of the URDF) the agreement is to 1e-8; Bolt itself agrees to
-    the size of that offset."""
+    the size of that offset (4.3e-5 relative)."""
     ref = ReferenceBiped(_bolt_planar_params(bolt_urdf_path()))
     spec = rp.spec.builtin_spec("bolt")
     on_axis = rp.load_biped(
         _bolt_copy_with_femur_com_on_axis(tmp_path), legs=spec.legs, lock=spec.lock
     )
     assert_matches_reference(on_axis, ref, seed=31, tol=1e-8)
-    assert_matches_reference(rp.load_biped("bolt"), ref, seed=31, tol=1e-3)
+    assert_matches_reference(rp.load_biped("bolt"), ref, seed=31, tol=2e-4)
 
 
 # ---------------------------------------------------------------------- specs and errors
@@ -412,16 +434,20 @@ def test_spec_leg_with_three_joints(tmp_path, walker_urdf):
     doc = etree.parse(str(walker_urdf))
     root = doc.getroot()
     pelvis = etree.SubElement(root, "link", name="pelvis_l")
-    pelvis.append(etree.fromstring(
-        '<inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" '
-        'izz="0.01"/></inertial>'
-    ))
+    pelvis.append(
+        etree.fromstring(
+            '<inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" '
+            'izz="0.01"/></inertial>'
+        )
+    )
     hip = root.find("joint[@name='jl1']")
     hip.find("parent").set("link", "pelvis_l")
-    root.append(etree.fromstring(
-        '<joint name="jl0" type="revolute"><parent link="body"/><child link="pelvis_l"/>'
-        '<axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="10" velocity="10"/></joint>'
-    ))
+    root.append(
+        etree.fromstring(
+            '<joint name="jl0" type="revolute"><parent link="body"/><child link="pelvis_l"/>'
+            '<axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="10" velocity="10"/></joint>'
+        )
+    )
     path = tmp_path / "three.urdf"
     doc.write(str(path))
     text = (
@@ -445,6 +471,7 @@ def test_spec_leg_with_three_joints(tmp_path, walker_urdf):
         ("[lock]\nFL_HAA = 'zero'\n", "[lock] FL_HAA"),
         ("[limits]\ntorq = 2\n", "unknown keys ['torq']"),
         ("robot = 'bolt'\n", "unknown keys ['robot']"),
+        ("knee = 'sideways'\n", "expected one of ('forward', 'backward')"),
         ("[lock\n", "not valid TOML"),
     ],
 )
