@@ -291,6 +291,17 @@ GUESS_STAGES = (("clearance",), ("clearance", "torque", "friction", "normal", "s
 GUESS_TORQUE_SCALE = 40.0 * 9.81 * 0.8
 
 
+def torque_unit(tr: Transcription) -> float:
+    """The robot's weight x leg length relative to RABBIT's (exactly 1.0 for RABBIT).
+
+    The initial guess's residuals and the cost the optimizer sees are divided by it (the cost
+    by its square), so that their fixed weights and tolerances, tuned on RABBIT, mean the same
+    on a robot of another size; the optimum and the reported cost are unchanged.
+    """
+    leg = tr.robot.legs[tr.problem.stance]
+    return tr.weight * (leg.femur_length + leg.tibia_length) / GUESS_TORQUE_SCALE
+
+
 def initial_guess(tr: Transcription, stages: int = 2) -> np.ndarray:
     """Deterministic start: straight line, swing leg bent to clear the stairs, then a
     least-squares fit of tau_v -> 0 with every violated limit as a penalty (and weak torque)."""
@@ -316,8 +327,7 @@ def initial_guess(tr: Transcription, stages: int = 2) -> np.ndarray:
 
     # torques in units of the robot's weight x leg length, relative to RABBIT's (1 for RABBIT),
     # so that the weights below balance tau_v, u and the penalties alike on any robot
-    leg = tr.robot.legs[tr.problem.stance]
-    tq = tr.weight * (leg.femur_length + leg.tibia_length) / GUESS_TORQUE_SCALE
+    tq = torque_unit(tr)
     quad_w = np.sqrt(tr.quad_weights) / tq
 
     G, h, _ = tr.linear_rows()
@@ -552,13 +562,18 @@ def _solve_round(tr, z, solver, derivatives, maxiter, rnd, progress, history, ke
     fd = derivatives == "fd"
     counts = {"nfev": 0, "njev": 0}
 
+    cost_unit = torque_unit(tr) ** 2  # 1.0 for RABBIT
+
     def fun(x):
         counts["nfev"] += 1
-        return tr.cost(x)
+        return tr.cost(x) / cost_unit
 
     def grad(x):
         counts["njev"] += 1
-        return tr.cost(x, gradient=True)[1]
+        return tr.cost(x, gradient=True)[1] / cost_unit
+
+    def hess(x):
+        return tr.cost_gauss_newton(x) / cost_unit
 
     def cons(x):
         return cache.get(x).values
@@ -609,7 +624,7 @@ def _solve_round(tr, z, solver, derivatives, maxiter, rnd, progress, history, ke
             z,
             method="trust-constr",
             jac="2-point" if fd else grad,
-            hess=BFGS() if fd else tr.cost_gauss_newton,
+            hess=BFGS() if fd else hess,
             constraints=constraints,
             callback=callback,
             options={
