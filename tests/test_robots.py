@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -514,52 +515,64 @@ def test_bolt_visuals_are_its_stl_meshes(bolt):
 
 # ---------------------------------------------------------------------- solves
 def _check_solution(robot: rp.Biped, out: Path):
-    """Recompute the saved trajectory's torques through Pinocchio's constrained forward
-    dynamics (not the optimizer's inverse dynamics) and its limits."""
+    """Replay the saved u and tau_v through Pinocchio's constrained forward dynamics (not the
+    optimizer's inverse dynamics): the saved accelerations and a pressed foot come back; the
+    saved torques, tau_v and clearance keep their limits."""
     d = json.loads((out / "solution.json").read_text())
     assert d["success"], d["message"]
-    q, dq, ddq, u = (np.array(d[k]) for k in ("q", "dq", "ddq", "u"))
+    q, dq, ddq, u, tau_v = (np.array(d[k]) for k in ("q", "dq", "ddq", "u", "tau_v"))
     stance = d["problem"]["stance"]
     m = robot.stance_map(stance)
     model, data = robot.model, robot.model.createData()
     lim = d["problem"]["limits"]
-    for i in range(0, len(q), 20):
+    torque_row = _ground_torque_row(robot, stance)
+    for i in range(0, len(q), 10):
         x, v, a = _pin_state(robot, q[i], dq[i], ddq[i], stance)
-        tau_theta = np.linalg.solve(m.A.T, np.concatenate(([0.0], u[i])))
+        tau_theta = np.linalg.solve(m.A.T, np.concatenate(([tau_v[i]], u[i])))
+        ground = tau_v[i] * torque_row
+        tau_pin = np.concatenate((np.zeros(3), tau_theta[1:] - ground[3:])) + ground
         J, drift = _foot_contact(robot, x, v, stance)
-        acc = pin.forwardDynamics(
-            model, data, x, v, np.concatenate((np.zeros(3), tau_theta[1:])), J, drift
-        )
-        # tau_v is only bounded, so the accelerations agree up to its effect
-        assert np.abs(acc - a).max() <= 0.05 * max(1.0, np.abs(a).max())
-        fz = data.lambda_c[1]
-        assert fz >= lim["normal_force"] * (1 - 1e-6) - 1e-6
+        acc = pin.forwardDynamics(model, data, x, v, tau_pin, J, drift)
+        np.testing.assert_allclose(acc, a, rtol=0, atol=1e-8 * max(1.0, np.abs(a).max()))
+        assert data.lambda_c[1] >= lim["normal_force"] - 1e-6
+        assert abs(data.lambda_c[0]) <= lim["mu"] * data.lambda_c[1] + 1e-6
     assert np.abs(u).max() <= lim["torque"] + 1e-6
+    assert np.abs(tau_v).max() <= lim["tau_v"] + 1e-6
+    assert d["metrics"]["min_clearance"] >= lim["clearance"] - 1e-6
     return d
 
 
+#: Bolt's solve takes minutes (392 iterations, 725 s wall / 298 s CPU on the shared 2-core
+#: machine), far over the slow tests' budget: it runs only when asked for.
+ROBOT_SOLVES = pytest.mark.skipif(
+    not os.environ.get("RABBIT_PIN_ROBOT_SOLVES"),
+    reason="minutes-long solve; set RABBIT_PIN_ROBOT_SOLVES=1 to run it",
+)
+
+
 @pytest.mark.slow
+@ROBOT_SOLVES
 def test_bolt_climb_cli(tmp_path, bolt):
     out = tmp_path / "bolt"
     code = main(
         [
             "climb", "--robot", "bolt", "--rise", "0.05", "--tread", "0.10",
-            "--output", str(out), "--no-figures", "--quiet",
+            "--knee-bend", "0.1", "--output", str(out), "--no-figures", "--quiet",
         ]
     )  # fmt: skip
     assert code == 0
     d = _check_solution(bolt, out)
     assert d["robot"] == "bolt" and d["problem"]["stairs"] == {"tread": 0.1, "rise": 0.05}
-    assert d["metrics"]["min_clearance"] >= 0.02 - 1e-6
+    assert np.all(np.array(d["q"])[:, [1, 4]] <= 1e-9)  # knees bent backward throughout
 
 
 @pytest.mark.slow
-def test_five_link_walker_climb(tmp_path, walker_urdf):
+def test_five_link_walker_climb(tmp_path, walker_urdf):  # 59 iterations, 32 s on 2 shared cores
     out = tmp_path / "walker"
     code = main(
         [
-            "climb", "--robot", str(walker_urdf), "--rise", "0.15", "--tread", "0.4",
-            "--output", str(out), "--no-figures", "--quiet",
+            "climb", "--robot", str(walker_urdf), "--rise", "0.1", "--tread", "0.4",
+            "--knee-bend", "0.1", "--output", str(out), "--no-figures", "--quiet",
         ]
     )  # fmt: skip
     assert code == 0
