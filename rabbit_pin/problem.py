@@ -221,14 +221,14 @@ def default_hip_back(rise: float) -> float:
 
 
 def _leg_angles(
-    foot: np.ndarray, hip: np.ndarray, tibia: float, femur: float, knee: float = 1.0
+    foot: np.ndarray, hip: np.ndarray, tibia: float, femur: float, bend: float = 1.0
 ) -> tuple:
     """Tibia (foot -> knee) and femur (knee -> hip) angles of a leg, knee bent forward
-    (``knee=1``, q2, q5 >= 0) or backward (``knee=-1``)."""
+    (``bend=1``, q2, q5 >= 0) or backward (``bend=-1``)."""
     d = float(np.linalg.norm(hip - foot))
     beta = math.atan2(*(hip - foot))
     gamma = math.acos(np.clip((tibia**2 + d**2 - femur**2) / (2.0 * tibia * d), -1.0, 1.0))
-    phi_t = beta + knee * gamma
+    phi_t = beta + bend * gamma
     knee = foot + tibia * np.array([math.sin(phi_t), math.cos(phi_t)])
     return phi_t, math.atan2(*(hip - knee))
 
