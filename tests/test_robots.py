@@ -542,8 +542,8 @@ def _check_solution(robot: rp.Biped, out: Path):
     return d
 
 
-#: Bolt's solve takes minutes (392 iterations, 725 s wall / 298 s CPU on the shared 2-core
-#: machine), far over the slow tests' budget: it runs only when asked for.
+#: Bolt's solve took 392 iterations, 725 s wall / 298 s CPU on the heavily shared 2-core
+#: machine (where RABBIT's 19 s climb took 450 s): not timed idle, so it runs only when asked.
 ROBOT_SOLVES = pytest.mark.skipif(
     not os.environ.get("RABBIT_PIN_ROBOT_SOLVES"),
     reason="minutes-long solve; set RABBIT_PIN_ROBOT_SOLVES=1 to run it",
