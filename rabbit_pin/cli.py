@@ -11,21 +11,55 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from .errors import InvalidArgumentError, RabbitPinError
+from .errors import InvalidArgumentError, RabbitPinError, RobotSpecError
+
+
+def _robot_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--robot",
+        default=None,
+        metavar="NAME_OR_URDF",
+        help="'rabbit' (default), 'bolt', a URDF path or a robot spec TOML",
+    )
+    p.add_argument(
+        "--spec", default=None, metavar="FILE", help="robot spec TOML: legs, feet, locked joints"
+    )
+
+
+def _load_robot(args: argparse.Namespace, default: str = "rabbit"):
+    from .robot import load_biped
+
+    source = args.robot
+    if source is None:
+        source = args.spec if args.spec is not None else default
+        spec = None
+    else:
+        spec = args.spec
+    return load_biped(source, spec=spec)
 
 
 def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
+    _robot_arguments(p)
     p.add_argument("--rise", type=float, default=rise, help=f"step rise h [m] (default {rise})")
     p.add_argument("--tread", type=float, default=0.4, help="tread width w [m] (default 0.4)")
     p.add_argument("--duration", type=float, default=0.5, help="step duration T [s]")
     p.add_argument("--degree", type=int, default=4, help="polynomial degree n (default 4)")
     p.add_argument("--mu", type=float, default=0.69, help="friction available (default 0.69)")
-    p.add_argument("--torque", type=float, default=150.0, help="torque limit [N m]")
-    p.add_argument("--speed", type=float, default=10.0, help="speed limit [rad/s]")
-    p.add_argument("--tau-v", type=float, default=1.0, help="|tau_v| bound at samples [N m]")
-    p.add_argument("--clearance", type=float, default=0.02, help="swing-leg clearance [m]")
     p.add_argument(
-        "--clearance-ramp", type=float, default=0.1, help="clearance ramp, fraction of T"
+        "--torque", type=float, default=None, help="torque limit [N m] (default: URDF effort)"
+    )
+    p.add_argument(
+        "--speed", type=float, default=None, help="speed limit [rad/s] (default: URDF velocity)"
+    )
+    p.add_argument(
+        "--tau-v", type=float, default=None, help="|tau_v| bound at samples [N m] (default 1)"
+    )
+    p.add_argument("--normal-force", type=float, default=None, help="minimum F_z [N] (default 10)")
+    p.add_argument(
+        "--clearance", type=float, default=None, help="swing-leg clearance [m] (default 0.02)"
+    )
+    p.add_argument(
+        "--clearance-ramp", type=float, default=None, help="clearance ramp, fraction of T"
     )
     p.add_argument(
         "--torso-lean",
@@ -86,6 +120,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     info = sub.add_parser("info", help="load a biped URDF and print its model summary")
     info.add_argument("--urdf", default=None, help="URDF path (default: the built-in RABBIT)")
+    _robot_arguments(info)
     climb = sub.add_parser("climb", help="optimize one step up the stairs (default: the paper's)")
     _step_arguments(climb, 0.2)
     descend = sub.add_parser("descend", help="optimize one step down 20 cm stairs")
@@ -152,6 +187,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
         "--omega", type=float, default=20.0, help="output-dynamics bandwidth [rad/s] (20)"
     )
     sim.add_argument("--no-poincare", action="store_true", help="skip the return-map analysis")
+    _robot_arguments(sim)
     sim.add_argument(
         "--output", "-o", default=None, help="where to write simulation.json (default DIR)"
     )
@@ -172,25 +208,28 @@ def get_argument_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="replay DIR/simulation.json (written by simulate) instead of the solution",
     )
+    _robot_arguments(view)
     return parser
 
 
 def _info(args: argparse.Namespace) -> int:
-    from .robot import load_rabbit
-
-    print(load_rabbit(args.urdf).summary())
+    if args.urdf is not None and args.robot is None:
+        args.robot = args.urdf
+    print(_load_robot(args).summary())
     return 0
 
 
 def _problem(args: argparse.Namespace, robot):
-    from .problem import ClimbProblem, Limits, stair_problem
+    from .problem import ClimbProblem, limits_for, stair_problem
     from .stairs import Stairs
 
-    limits = Limits(
+    limits = limits_for(
+        robot,
         torque=args.torque,
         speed=args.speed,
         mu=args.mu,
         tau_v=args.tau_v,
+        normal_force=args.normal_force,
         clearance=args.clearance,
         clearance_ramp=args.clearance_ramp,
     )
@@ -214,20 +253,21 @@ def _problem(args: argparse.Namespace, robot):
         )
         if v is not None
     }
-    if args.rise == 0.2 and args.tread == 0.4 and not posture:  # the paper's: Table 2 ends
+    if robot.name == "rabbit" and args.rise == 0.2 and args.tread == 0.4 and not posture:
+        # the paper's climb: Table 2's ends
         return ClimbProblem(stairs=Stairs(args.tread, args.rise), **common)
     return stair_problem(robot, rise=args.rise, tread=args.tread, **posture, **common)
 
 
 def _step(args: argparse.Namespace) -> int:
     from .plots import write_figures
-    from .robot import load_rabbit
     from .solve import solve
 
-    robot = load_rabbit()
+    robot = _load_robot(args)
     problem = _problem(args, robot)
     print(
-        f"rabbit-pin {args.command}: rise {problem.stairs.rise} m, tread {problem.stairs.tread} m,"
+        f"rabbit-pin {args.command}: robot {robot.name}, rise {problem.stairs.rise} m, "
+        f"tread {problem.stairs.tread} m,"
         f" T {problem.duration} s, degree {problem.degree}, solver {args.solver}"
     )
 
@@ -265,14 +305,13 @@ def _step(args: argparse.Namespace) -> int:
 def _simulate(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .robot import load_rabbit
     from .simulate import Simulator, write_simulation
     from .solve import Solution
 
     if args.stairs < 1:
         raise InvalidArgumentError(f"--stairs {args.stairs}; expected at least 1")
     sol = Solution.load(args.dir)
-    robot = load_rabbit()
+    robot = _solution_robot(args, sol, args.dir)
     sim = Simulator(robot, sol, omega=args.omega)
     push = np.array([args.perturb, 0, 0, 0, 0], dtype=float)
     print(
@@ -358,15 +397,29 @@ def other_stance(stance: str) -> str:
     return other_leg(stance)
 
 
+def _solution_robot(args: argparse.Namespace, sol, where) -> object:
+    """The robot a solution was solved for: built in by name, else --robot/--spec."""
+    from .spec import BUILTIN_ROBOTS
+
+    if args.robot is None and args.spec is None:
+        if sol.robot not in BUILTIN_ROBOTS:
+            raise RobotSpecError(
+                where,
+                f"the solution was solved for robot {sol.robot!r}, not a built-in one "
+                f"{BUILTIN_ROBOTS}; expected --robot URDF_OR_SPEC",
+            )
+        args.robot = sol.robot
+    return _load_robot(args)
+
+
 def _view(args: argparse.Namespace) -> int:
-    from .robot import load_rabbit
     from .solve import Solution
     from .viewer import serve_replay, write_replay_html
 
     if args.simulation:
         return _view_simulation(args)
     sol = Solution.load(args.dir)
-    robot = load_rabbit()
+    robot = _solution_robot(args, sol, args.dir)
     st, stance = sol.problem.stairs, sol.problem.stance
     if args.html:
         path = write_replay_html(
@@ -406,6 +459,9 @@ def _sweep(args: argparse.Namespace) -> int:
         maxiter=args.maxiter,
         timeout=args.timeout,
     )
+    from .robot import load_biped
+
+    load_biped(args.robot)  # a bad robot fails here, in one line, not on every worker
     n = len(spec.points())
     executor, client = None, None
     if args.scheduler:
@@ -451,7 +507,6 @@ def _sweep(args: argparse.Namespace) -> int:
 def _view_simulation(args: argparse.Namespace) -> int:
     import json
 
-    from .robot import load_rabbit
     from .simulate import simulation_frames
     from .solve import Solution, SolutionFileError
     from .viewer import Viewer
@@ -462,8 +517,9 @@ def _view_simulation(args: argparse.Namespace) -> int:
         sol_dir = data["solution"]
     except (OSError, ValueError, KeyError) as exc:
         raise SolutionFileError(f"{path}: not a readable simulation ({exc})") from None
-    st = Solution.load(sol_dir).problem.stairs
-    robot = load_rabbit()
+    sol = Solution.load(sol_dir)
+    st = sol.problem.stairs
+    robot = _solution_robot(args, sol, path)
     times, frames = simulation_frames(robot, data)
     with Viewer(robot, port=args.port) as v:
         v.set_scene(frames, st.rise, st.tread)

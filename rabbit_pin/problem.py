@@ -85,6 +85,25 @@ class Limits:
                 raise InvalidArgumentError(f"limits.knee={self.knee}; expected lower < upper")
 
 
+def limits_for(robot: Biped, **overrides) -> Limits:
+    """Limits for ``robot``: torque and speed from its URDF, the rest from its spec.
+
+    ``torque`` is the smallest ``<limit effort>`` and ``speed`` the smallest ``<limit
+    velocity>`` of its four hips and knees (RABBIT: 150 N m and 10 rad/s, all equal; the speed
+    bound applies to all five paper rates, as in the paper). The joint ranges are always taken
+    from the URDF by the transcription. Other fields come from the robot spec's ``[limits]``
+    (``robot.limit_defaults``), then ``overrides`` (None values are ignored).
+    """
+    joints = [j for leg in robot.legs.values() for j in (leg.hip_joint, leg.knee_joint)]
+    values = {
+        "torque": min(robot.joint_limits[j].effort for j in joints),
+        "speed": min(robot.joint_limits[j].velocity for j in joints),
+        **getattr(robot, "limit_defaults", {}),
+    }
+    values.update({k: v for k, v in overrides.items() if v is not None})
+    return Limits(**values)
+
+
 @dataclass(frozen=True)
 class ClimbProblem:
     """One single-support step over stairs, from ``q_start`` to ``q_end`` in ``duration``.
@@ -208,12 +227,15 @@ def default_hip_back(rise: float) -> float:
     return TABLE2_HIP_BACK if rise > 0.0 else 0.5
 
 
-def _leg_angles(foot: np.ndarray, hip: np.ndarray, tibia: float, femur: float) -> tuple:
-    """Tibia (foot -> knee) and femur (knee -> hip) angles of a leg, knee bent forward."""
+def _leg_angles(
+    foot: np.ndarray, hip: np.ndarray, tibia: float, femur: float, bend: float = 1.0
+) -> tuple:
+    """Tibia (foot -> knee) and femur (knee -> hip) angles of a leg, knee bent forward
+    (``bend=1``, q2, q5 >= 0) or backward (``bend=-1``)."""
     d = float(np.linalg.norm(hip - foot))
     beta = math.atan2(*(hip - foot))
     gamma = math.acos(np.clip((tibia**2 + d**2 - femur**2) / (2.0 * tibia * d), -1.0, 1.0))
-    phi_t = beta + gamma
+    phi_t = beta + bend * gamma
     knee = foot + tibia * np.array([math.sin(phi_t), math.cos(phi_t)])
     return phi_t, math.atan2(*(hip - knee))
 
@@ -231,7 +253,8 @@ def boundary_configurations(
     At lift-off the stance (leading) foot is in the middle of its tread at the origin and the
     trailing foot in the middle of the tread behind, (-w, -h). The hip is ``hip_back * w``
     behind the stance foot, as high as the more stretched leg allows with its knee bent by
-    ``knee_bend`` (0: straight); the other leg reaches it with its knee bent forward. The torso
+    ``knee_bend`` (0: straight); the other leg reaches it with its knee bent forward (backward
+    if ``robot.knee_direction`` is -1, from the robot spec's ``knee = "backward"``). The torso
     leans forward by ``torso_lean`` (absolute, from vertical). The final configuration is the
     initial one relabeled, so the step repeats on alternating legs. With the defaults
     (``hip_back`` from :func:`default_hip_back`) a 20 x 40 cm climb gives the paper's Table 2 to
@@ -270,8 +293,9 @@ def boundary_configurations(
                 f"the hip would be {hip[1] - foot[1]:.3f} m above the {name} foot; expected at "
                 f"least half the leg length ({0.5 * length:.3f} m)"
             )
-    phi1, phi2 = _leg_angles(feet["stance"][0], hip, st.tibia_length, st.femur_length)
-    phi5, phi4 = _leg_angles(feet["trailing"][0], hip, sw.tibia_length, sw.femur_length)
+    knee = float(getattr(robot, "knee_direction", 1.0))  # -1: knees bend backward (Bolt)
+    phi1, phi2 = _leg_angles(feet["stance"][0], hip, st.tibia_length, st.femur_length, knee)
+    phi5, phi4 = _leg_angles(feet["trailing"][0], hip, sw.tibia_length, sw.femur_length, knee)
     phi3 = torso_lean
     q = np.array([phi1, phi1 - phi2, phi2 - phi3, phi3 - phi4, phi5 - phi4])
     # The URDF may put the paper angles at an offset from its joints: go through the robot's map.

@@ -337,6 +337,19 @@ class Solution:
 # ------------------------------------------------------------------------------ initial guess
 #: The least-squares stages of the initial guess: which limits each one penalizes.
 GUESS_STAGES = (("clearance",), ("clearance", "torque", "friction", "normal", "speed"))
+#: RABBIT's weight x leg length [N m] (40 kg, 0.8 m): the initial guess's torque unit.
+GUESS_TORQUE_SCALE = 40.0 * 9.81 * 0.8
+
+
+def torque_unit(tr: Transcription) -> float:
+    """The robot's weight x leg length relative to RABBIT's (exactly 1.0 for RABBIT).
+
+    The initial guess's residuals and the cost the optimizer sees are divided by it (the cost
+    by its square), so that their fixed weights and tolerances, tuned on RABBIT, mean the same
+    on a robot of another size; the optimum and the reported cost are unchanged.
+    """
+    leg = tr.robot.legs[tr.problem.stance]
+    return tr.weight * (leg.femur_length + leg.tibia_length) / GUESS_TORQUE_SCALE
 
 
 def initial_guess(tr: Transcription, stages: int = 2) -> np.ndarray:
@@ -356,13 +369,16 @@ def initial_guess(tr: Transcription, stages: int = 2) -> np.ndarray:
         for d5 in (0.0, 0.4, 0.8, 1.2, 1.6):
             z = z0.copy()
             z[3] += d4 * prof
-            z[4] += d5 * prof
+            z[4] += d5 * getattr(tr.robot, "knee_direction", 1.0) * prof
             val = worst_clearance(z)
             if val < best_val - 1e-9:
                 best, best_val = z, val
     z = best.ravel()
 
-    quad_w = np.sqrt(tr.quad_weights)
+    # torques in units of the robot's weight x leg length, relative to RABBIT's (1 for RABBIT),
+    # so that the weights below balance tau_v, u and the penalties alike on any robot
+    tq = torque_unit(tr)
+    quad_w = np.sqrt(tr.quad_weights) / tq
 
     G, h, _ = tr.linear_rows()
 
@@ -378,7 +394,7 @@ def initial_guess(tr: Transcription, stages: int = 2) -> np.ndarray:
         relu = np.maximum(rows.values[cl], 0.0)
         r = np.concatenate(
             (
-                idd.tau_v,
+                idd.tau_v / tq,
                 30.0 * relu,
                 30.0 * np.maximum(lin, 0.0),
                 0.03 * (quad_w[:, None] * iq.u).ravel(),
@@ -386,7 +402,7 @@ def initial_guess(tr: Transcription, stages: int = 2) -> np.ndarray:
         )
         if not jac:
             return r
-        J_tv = _dz(idd.dtau_dq, idd.dtau_dv, idd.dtau_da, tr.grid_basis)[:, 0]
+        J_tv = _dz(idd.dtau_dq, idd.dtau_dv, idd.dtau_da, tr.grid_basis)[:, 0] / tq
         J_cl = 30.0 * rows.jacobian[cl] * (rows.values[cl] > 0.0)[:, None]
         J_u = _dz(iq.dtau_dq[:, 1:], iq.dtau_dv[:, 1:], iq.dtau_da[:, 1:], tr.quad_basis)
         J_u = 0.03 * (quad_w[:, None, None] * J_u).reshape(-1, len(z))
@@ -610,13 +626,18 @@ def _solve_round(tr, z, solver, derivatives, maxiter, rnd, progress, history, ke
     fd = derivatives == "fd"
     counts = {"nfev": 0, "njev": 0}
 
+    cost_unit = torque_unit(tr) ** 2  # 1.0 for RABBIT
+
     def fun(x):
         counts["nfev"] += 1
-        return tr.cost(x)
+        return tr.cost(x) / cost_unit
 
     def grad(x):
         counts["njev"] += 1
-        return tr.cost(x, gradient=True)[1]
+        return tr.cost(x, gradient=True)[1] / cost_unit
+
+    def hess(x):
+        return tr.cost_gauss_newton(x) / cost_unit
 
     def cons(x):
         return cache.get(x).values
@@ -666,14 +687,14 @@ def _solve_round(tr, z, solver, derivatives, maxiter, rnd, progress, history, ke
 
         def callback(intermediate_result):
             r = intermediate_result
-            record(r.x, float(r.constr_violation), r.fun)
+            record(r.x, float(r.constr_violation), r.fun * cost_unit)
 
         result = minimize(
             fun,
             z,
             method="trust-constr",
             jac="2-point" if fd else grad,
-            hess=BFGS() if fd else tr.cost_gauss_newton,
+            hess=BFGS() if fd else hess,
             constraints=constraints,
             callback=callback,
             options={

@@ -147,16 +147,14 @@ class _Timeout(Exception):
 
 @lru_cache(maxsize=4)
 def _robot(name: str):
-    from .robot import load_rabbit
+    from .robot import load_biped
 
-    if name != "rabbit":
-        raise InvalidArgumentError(f"robot {name!r}; the sweep knows 'rabbit'")
-    return load_rabbit()
+    return load_biped(name)
 
 
 def solve_point(point: dict, settings: dict, initial: list | None = None) -> dict:
     """Solve one grid point; never raises (a failure is a row). Runs on the workers."""
-    from .problem import Limits, stair_problem
+    from .problem import limits_for, stair_problem
     from .solve import solve
 
     start = time.perf_counter()
@@ -173,7 +171,7 @@ def solve_point(point: dict, settings: dict, initial: list | None = None) -> dic
             rise=point["rise"],
             tread=point["tread"],
             duration=point["duration"],
-            limits=Limits(mu=point["mu"]),
+            limits=limits_for(robot, mu=point["mu"]),
             samples=settings["samples"],
             dense_factor=settings["dense_factor"],
         )
