@@ -315,7 +315,11 @@ class Solution:
         m, lim = self.metrics, self.problem.limits
         rows = [
             ("cost J [N^2 m^2 s]", f"{self.cost:.6g}", "-"),
-            ("max |u| per joint [N m]", " ".join(f"{v:.1f}" for v in m["max_abs_u"]), "< 150"),
+            (
+                "max |u| per joint [N m]",
+                " ".join(f"{v:.1f}" for v in m["max_abs_u"]),
+                f"<= {lim.torque:g}",
+            ),
             ("max |dq| [rad/s]", f"{m['max_abs_dq']:.3f}", f"<= {lim.speed:g}"),
             ("max friction |Fx|/Fz", f"{m['max_friction']:.4f}", "0.69"),
             ("min Fz [N]", f"{m['min_fz']:.2f}", f">= {lim.normal_force:g}"),

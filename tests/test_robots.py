@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
@@ -542,16 +541,7 @@ def _check_solution(robot: rp.Biped, out: Path):
     return d
 
 
-#: Bolt's solve took 392 iterations, 725 s wall / 298 s CPU on the heavily shared 2-core
-#: machine (where RABBIT's 19 s climb took 450 s): not timed idle, so it runs only when asked.
-ROBOT_SOLVES = pytest.mark.skipif(
-    not os.environ.get("RABBIT_PIN_ROBOT_SOLVES"),
-    reason="minutes-long solve; set RABBIT_PIN_ROBOT_SOLVES=1 to run it",
-)
-
-
 @pytest.mark.slow
-@ROBOT_SOLVES
 def test_bolt_climb_cli(tmp_path, bolt):
     out = tmp_path / "bolt"
     code = main(
