@@ -60,6 +60,15 @@ def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
     )
     p.add_argument("--solver", choices=("trust-constr", "SLSQP"), default="trust-constr")
     p.add_argument("--maxiter", type=int, default=3000, help="iteration limit per round")
+    p.add_argument(
+        "--starts",
+        type=int,
+        default=1,
+        metavar="N",
+        help="multi-start: the best of N local solves (the usual guess, then seeded random "
+        "starts around the straight line) starts the rounds (default 1: the usual guess only)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
     p.add_argument("--output", "-o", default="out", help="directory for solution.json + PNGs")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", "-q", action="store_true", help="no per-iteration progress")
@@ -162,7 +171,21 @@ def _step(args: argparse.Namespace) -> int:
                 flush=True,
             )
 
-    sol = solve(problem, robot, solver=args.solver, maxiter=args.maxiter, progress=progress)
+    sol = solve(
+        problem,
+        robot,
+        solver=args.solver,
+        maxiter=args.maxiter,
+        progress=progress,
+        starts=args.starts,
+        seed=args.seed,
+    )
+    for rec in sol.solver["starts"]:
+        print(
+            f"  start {rec['start']:3d}: cost {rec['cost']:12.6g}  violation "
+            f"{rec['violation']:.2e}  {'feasible' if rec['feasible'] else 'infeasible'}  "
+            f"({rec['time']:.1f} s)"
+        )
     out = Path(args.output)
     path = sol.save(out)
     print(sol.table())

@@ -357,6 +357,140 @@ def initial_guess(tr: Transcription, stages: int = 2) -> np.ndarray:
     return z
 
 
+#: Multi-start: spread [rad] of the seeded random starts around the straight line.
+START_SPREAD = 0.5
+
+
+def _penalty_fit(tr: Transcription, z: np.ndarray, max_nfev: int = 100) -> np.ndarray:
+    """Least squares on every violated row at the samples (plus a weak cost term): a point
+    near the feasible set, from any start."""
+    G, h, _ = tr.linear_rows()
+    quad_w = np.sqrt(tr.quad_weights)
+    w = 1e-4
+
+    def residual(z, jac=False):
+        rows = tr.nonlinear_rows(z, jac=jac)
+        lin = G @ z - h
+        qq, qd, qdd = tr.trajectory(z, tr.quad_basis)
+        iq = tr.robot.inverse_dynamics(qq, qd, qdd, tr.problem.stance, derivatives=jac)
+        r = np.concatenate(
+            (w * (quad_w[:, None] * iq.u).ravel(), np.maximum(rows.values, 0.0), np.maximum(lin, 0))
+        )
+        if not jac:
+            return r
+        J_u = _dz(iq.dtau_dq[:, 1:], iq.dtau_dv[:, 1:], iq.dtau_da[:, 1:], tr.quad_basis)
+        J_u = w * (quad_w[:, None, None] * J_u).reshape(-1, len(z))
+        return np.vstack(
+            (J_u, rows.jacobian * (rows.values > 0.0)[:, None], G * (lin > 0.0)[:, None])
+        )
+
+    fit = least_squares(
+        residual,
+        z,
+        jac=lambda z: residual(z, jac=True),
+        method="trf",
+        max_nfev=max_nfev,
+        xtol=1e-12,
+        ftol=1e-12,
+    )
+    return fit.x
+
+
+def _sample_violation(tr: Transcription, z: np.ndarray, times: np.ndarray | None = None) -> float:
+    rows = tr.nonlinear_rows(z, times, jac=False)
+    lin = tr.linear_values(z, times)
+    return max(float(rows.values.max()), float(lin.values.max()))
+
+
+def _slsqp_all_rows(tr: Transcription, z: np.ndarray, maxiter: int = 200):
+    """SLSQP with every row at the optimizer's samples (no pruning; the cost scaled by its
+    value at the start). Fast for the few coefficients of a step, but fragile far from the
+    feasible set: used on near-feasible starts only."""
+    G, h, _ = tr.linear_rows()
+    cache = _Cache(tr, np.ones(len(tr.nonlinear_rows(z, jac=False).values), dtype=bool))
+    scale = max(tr.cost(z), 1.0)
+    cons = [
+        {
+            "type": "ineq",
+            "fun": lambda x: -cache.get(x).values,
+            "jac": lambda x: -cache.get(x).jacobian,
+        },
+        {"type": "ineq", "fun": lambda x: h - G @ x, "jac": lambda x: -G},
+    ]
+    with np.errstate(all="ignore"):
+        res = minimize(
+            lambda x: tr.cost(x) / scale,
+            z,
+            jac=lambda x: tr.cost(x, gradient=True)[1] / scale,
+            method="SLSQP",
+            constraints=cons,
+            options={"maxiter": maxiter, "ftol": 1e-9},
+        )
+    return res
+
+
+def multistart(
+    tr: Transcription, starts: int, first: np.ndarray | None = None, seed: int = 0
+) -> tuple[np.ndarray, list[dict]]:
+    """Best of several local solves at the optimizer's samples, then refined on the dense grid.
+
+    Start 0 is ``first`` (default :func:`initial_guess`); the others are the straight line plus
+    seeded normal noise of ``START_SPREAD`` rad on every free coefficient. Each start is pulled
+    near the feasible set by a least-squares fit of the violated rows, then solved by SLSQP with
+    every row at the samples. The cheapest start feasible at the samples is then refined by
+    SLSQP with dense-grid exchange (the violated dense times join ``tr``'s grid, which the
+    caller's rounds keep). Returns z and one record per start (``cost``, ``violation``).
+    """
+    rng = np.random.default_rng(seed)
+    line = tr.param.straight_line()
+    records, best, best_cost = [], None, np.inf
+    for k in range(starts):
+        if k == 0:
+            z = initial_guess(tr) if first is None else first
+        else:
+            z = line + START_SPREAD * rng.standard_normal(line.shape)
+        t0 = time.perf_counter()
+        z = _penalty_fit(tr, z)
+        res = _slsqp_all_rows(tr, z)
+        z = res.x
+        viol = _sample_violation(tr, z) if np.all(np.isfinite(z)) else np.inf
+        cost = tr.cost(z) if np.isfinite(viol) else np.inf
+        ok = viol <= FEASIBILITY_TOL and np.isfinite(cost)
+        records.append(
+            {
+                "start": k,
+                "cost": float(cost),
+                "violation": float(viol),
+                "feasible": bool(ok),
+                "slsqp_status": int(res.status),
+                "time": time.perf_counter() - t0,
+            }
+        )
+        if ok and cost < best_cost:
+            best, best_cost = z, cost
+    if best is None:  # nothing feasible at the samples: the rounds start from start 0
+        return (initial_guess(tr) if first is None else first), records
+    dense = tr.dense_times
+    z = best
+    for _ in range(10):  # dense-grid exchange, SLSQP on every row
+        rows = tr.nonlinear_rows(z, dense, jac=False)
+        lin = tr.linear_values(z, dense)
+        bad = np.concatenate(
+            (
+                rows.time[rows.values > 0.1 * FEASIBILITY_TOL],
+                lin.time[lin.values > 0.1 * FEASIBILITY_TOL],
+            )
+        )
+        if not len(bad):
+            break
+        tr.set_times(np.concatenate((tr.times, np.unique(bad))))
+        res = _slsqp_all_rows(tr, z)
+        if _sample_violation(tr, res.x) > FEASIBILITY_TOL or not np.isfinite(tr.cost(res.x)):
+            break  # keep the last feasible point; the rounds take over
+        z = res.x
+    return z, records
+
+
 # ------------------------------------------------------------------------------ driver
 @dataclass
 class _Cache:
@@ -385,6 +519,8 @@ def solve(
     max_rounds: int = 6,
     maxiter: int = 2000,
     progress: Callable[[dict], None] | None = None,
+    starts: int = 1,
+    seed: int = 0,
 ) -> Solution:
     """Optimize one step.
 
@@ -402,6 +538,12 @@ def solve(
         Iteration limit per round.
     progress : callable(dict), optional
         Called every iteration with ``round``, ``iteration``, ``cost``, ``violation``.
+    starts : int
+        1: the rounds start from ``initial`` (or :func:`initial_guess`). More: :func:`multistart`
+        with that many starts (``initial`` or the guess first, then seeded random ones) picks
+        the start, and the rounds certify it.
+    seed : int
+        Seed of the random starts.
 
     Returns
     -------
@@ -415,8 +557,10 @@ def solve(
         raise InvalidArgumentError(f"derivatives={derivatives!r}; expected one of {DERIVATIVES}")
     start = time.perf_counter()
     tr = Transcription(robot, problem)
+    if not isinstance(starts, int) or starts < 1:
+        raise InvalidArgumentError(f"starts={starts!r}; expected an integer >= 1")
     if initial is None:
-        z = initial_guess(tr)
+        z = None if starts > 1 else initial_guess(tr)
     else:
         z = np.asarray(initial, dtype=float)
         if z.shape == (5, problem.degree + 1):
@@ -426,6 +570,9 @@ def solve(
                 f"initial has shape {np.shape(initial)}; expected ({tr.size},) or "
                 f"(5, {problem.degree + 1})"
             )
+    start_records: list[dict] = []
+    if starts > 1:
+        z, start_records = multistart(tr, starts, z, seed)
     guess_time = time.perf_counter() - start
     history: list[dict] = []
     total_iter, nfev, njev = 0, 0, 0
@@ -485,6 +632,7 @@ def solve(
         guess_time,
         rounds,
         history,
+        start_records,
     )
 
 
@@ -678,6 +826,7 @@ def _make_solution(
     guess_time,
     rounds,
     history,
+    start_records=(),
 ) -> Solution:
     p = tr.problem
     t = tr.dense_times
@@ -713,6 +862,7 @@ def _make_solution(
             "derivatives": derivatives,
             "hessian": _hessian_name(solver, derivatives),
             "initial_guess_time": guess_time,
+            "starts": list(start_records),
             "rounds": rounds,
             "quadrature": f"Gauss-Legendre, {p.quadrature} nodes",
         },
