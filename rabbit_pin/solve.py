@@ -439,11 +439,13 @@ def multistart(
     near the feasible set by a least-squares fit of the violated rows, then solved by SLSQP with
     every row at the samples. The cheapest start feasible at the samples is then refined by
     SLSQP with dense-grid exchange (the violated dense times join ``tr``'s grid, which the
-    caller's rounds keep). Returns z and one record per start (``cost``, ``violation``).
+    caller's rounds keep). Returns z, one record per start (``cost``, ``violation``) and the
+    refinement's ``converged`` (SLSQP converged and every limit met on the dense grid),
+    ``iterations`` and ``message``.
     """
     rng = np.random.default_rng(seed)
     line = tr.param.straight_line()
-    records, best, best_cost = [], None, np.inf
+    records, best, best_cost, best_status = [], None, np.inf, -1
     for k in range(starts):
         if k == 0:
             z = initial_guess(tr) if first is None else first
@@ -467,12 +469,17 @@ def multistart(
             }
         )
         if ok and cost < best_cost:
-            best, best_cost = z, cost
-    if best is None:  # nothing feasible at the samples: the rounds start from start 0
-        return (initial_guess(tr) if first is None else first), records
+            best, best_cost, best_status = z, cost, int(res.status)
+    none = {"converged": False, "iterations": 0, "message": "no start feasible at the samples"}
+    if best is None:  # the rounds start from start 0
+        return (initial_guess(tr) if first is None else first), records, none
     dense = tr.dense_times
-    z = best
+    z, last = best, best_status
+    refined = {"converged": False, "iterations": 0, "message": f"SLSQP status {last}"}
     for _ in range(10):  # dense-grid exchange, SLSQP on every row
+        if _sample_violation(tr, z, dense) <= FEASIBILITY_TOL:
+            refined["converged"] = last == 0
+            break
         rows = tr.nonlinear_rows(z, dense, jac=False)
         lin = tr.linear_values(z, dense)
         bad = np.concatenate(
@@ -481,14 +488,15 @@ def multistart(
                 lin.time[lin.values > 0.1 * FEASIBILITY_TOL],
             )
         )
-        if not len(bad):
-            break
         tr.set_times(np.concatenate((tr.times, np.unique(bad))))
         res = _slsqp_all_rows(tr, z)
-        if _sample_violation(tr, res.x) > FEASIBILITY_TOL or not np.isfinite(tr.cost(res.x)):
-            break  # keep the last feasible point; the rounds take over
+        refined["iterations"] += int(res.nit)
+        refined["message"] = f"SLSQP status {res.status}: {res.message}"
+        last = int(res.status)
+        if res.status != 0 or not np.isfinite(tr.cost(res.x)):
+            break  # the rounds take over from the last point
         z = res.x
-    return z, records
+    return z, records, refined
 
 
 # ------------------------------------------------------------------------------ driver
@@ -571,8 +579,9 @@ def solve(
                 f"(5, {problem.degree + 1})"
             )
     start_records: list[dict] = []
+    refined = {"converged": False}
     if starts > 1:
-        z, start_records = multistart(tr, starts, z, seed)
+        z, start_records, refined = multistart(tr, starts, z, seed)
     guess_time = time.perf_counter() - start
     history: list[dict] = []
     total_iter, nfev, njev = 0, 0, 0
@@ -581,6 +590,10 @@ def solve(
     rounds = []
     kept: set = set()  # rows that joined a round stay in the later ones
     margins: dict[str, float] = {}  # kind -> normalized tightening of its sampled rows
+    if refined["converged"]:  # already a dense-feasible SLSQP optimum: no rounds needed
+        max_rounds = 0
+        total_iter, converged, status = refined["iterations"], True, 0
+        message = f"multi-start refinement, {refined['message']}"
     for rnd in range(max_rounds):
         result, info = _solve_round(
             tr, z, solver, derivatives, maxiter, rnd, progress, history, kept, margins
