@@ -445,7 +445,7 @@ def multistart(
     """
     rng = np.random.default_rng(seed)
     line = tr.param.straight_line()
-    records, best, best_cost, best_status = [], None, np.inf, -1
+    records, best, best_cost, best_status, best_nit = [], None, np.inf, -1, 0
     for k in range(starts):
         if k == 0:
             z = initial_guess(tr) if first is None else first
@@ -465,17 +465,18 @@ def multistart(
                 "violation": float(viol),
                 "feasible": bool(ok),
                 "slsqp_status": int(res.status),
+                "iterations": int(res.nit),
                 "time": time.perf_counter() - t0,
             }
         )
         if ok and cost < best_cost:
-            best, best_cost, best_status = z, cost, int(res.status)
+            best, best_cost, best_status, best_nit = z, cost, int(res.status), int(res.nit)
     none = {"converged": False, "iterations": 0, "message": "no start feasible at the samples"}
     if best is None:  # the rounds start from start 0
         return (initial_guess(tr) if first is None else first), records, none
     dense = tr.dense_times
     z, last = best, best_status
-    refined = {"converged": False, "iterations": 0, "message": f"SLSQP status {last}"}
+    refined = {"converged": False, "iterations": best_nit, "message": f"SLSQP status {last}"}
     for _ in range(10):  # dense-grid exchange, SLSQP on every row
         if _sample_violation(tr, z, dense) <= FEASIBILITY_TOL:
             refined["converged"] = last == 0
