@@ -112,3 +112,27 @@ def test_descent_and_level_walking_are_feasible(command, rise, tmp_path):
     tau, grf = ref.inverse_dynamics_batch(sol.q, sol.dq, sol.ddq)
     assert m["max_abs_tau_v"] == pytest.approx(np.abs(tau[:, 0]).max(), rel=1e-6, abs=1e-7)
     assert m["max_friction"] == pytest.approx(np.max(np.abs(grf[:, 0]) / grf[:, 1]), rel=1e-7)
+
+
+@pytest.mark.parametrize("dense_factor", [1, 10])
+def test_calibration_optimum_is_reached_by_multistart(dense_factor, tmp_path):
+    """Issue 3's calibration: degree 4, Table 2 ends, 2 cm clearance from the first sample after
+    lift-off; an independent implementation found J ~= 2.18e3 N^2 m^2 s with limits at the 41
+    samples. Multi-start must do at least as well there, and on the 10x grid stay feasible."""
+    args = ["climb", "--clearance-ramp", "0.025", "--starts", "10", "--dense-factor"]
+    assert main([*args, str(dense_factor), "--output", str(tmp_path), "-q", "--no-figures"]) == 0
+    sol = Solution.load(tmp_path)
+    m = sol.metrics
+    assert sol.success and m["max_violation"] <= 1e-6
+    assert len(sol.t) == 40 * dense_factor + 1
+    assert m["max_abs_dq"] <= 10.0 + 1e-6 and m["max_friction"] <= 0.69 + 1e-6
+    assert m["min_fz"] >= 10.0 - 1e-6 and m["max_abs_tau_v"] <= 1.0 + 1e-6
+    assert m["min_clearance"] >= 0.02 - 1e-6 and m["min_clearance_slack"] >= -1e-6
+    if dense_factor == 1:
+        assert sol.cost <= 2.185e3
+    else:  # the dense grid costs a little more, but far less than the single start's 3.95e3
+        assert sol.cost <= 2.4e3
+    ref = reference_biped()
+    tau, grf = ref.inverse_dynamics_batch(sol.q, sol.dq, sol.ddq)
+    assert m["max_abs_tau_v"] == pytest.approx(np.abs(tau[:, 0]).max(), rel=1e-6, abs=1e-7)
+    assert m["max_friction"] == pytest.approx(np.max(np.abs(grf[:, 0]) / grf[:, 1]), rel=1e-7)
