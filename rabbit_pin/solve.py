@@ -20,6 +20,12 @@ swing foot through the stair nosing, so (1) the swing hip and knee coefficients 
 amount, from a fixed small grid, that gives the largest clearance, then (2) a least-squares fit
 drives tau_v toward 0 at the samples, penalizing lost clearance and (weakly) torque, and (3) a
 second fit from there penalizes every violated limit (torque, friction, F_z, speed) as well.
+
+Multi-start (``starts > 1``, :func:`multistart`): that guess and seeded random starts around the
+straight line, each made near-feasible by least squares and solved by SLSQP on every row at the
+samples (cheap for 5 (n - 1) coefficients); the best is refined by SLSQP with dense-grid
+exchange. If that ends converged and feasible on the dense grid it is the solution; otherwise
+the rounds above continue from it.
 """
 
 from __future__ import annotations
