@@ -20,6 +20,12 @@ swing foot through the stair nosing, so (1) the swing hip and knee coefficients 
 amount, from a fixed small grid, that gives the largest clearance, then (2) a least-squares fit
 drives tau_v toward 0 at the samples, penalizing lost clearance and (weakly) torque, and (3) a
 second fit from there penalizes every violated limit (torque, friction, F_z, speed) as well.
+
+Multi-start (``starts > 1``, :func:`multistart`): that guess and seeded random starts around the
+straight line, each made near-feasible by least squares and solved by SLSQP on every row at the
+samples (cheap for 5 (n - 1) coefficients); the best is refined by SLSQP with dense-grid
+exchange. If that ends converged and feasible on the dense grid it is the solution; otherwise
+the rounds above continue from it.
 """
 
 from __future__ import annotations
@@ -427,6 +433,149 @@ def initial_guess(tr: Transcription, stages: int = 2) -> np.ndarray:
     return z
 
 
+#: Multi-start: spread [rad] of the seeded random starts around the straight line.
+START_SPREAD = 0.5
+
+
+def _penalty_fit(tr: Transcription, z: np.ndarray, max_nfev: int = 100) -> np.ndarray:
+    """Least squares on every violated row at the samples (plus a weak cost term): a point
+    near the feasible set, from any start."""
+    G, h, _ = tr.linear_rows()
+    quad_w = np.sqrt(tr.quad_weights)
+    w = 1e-4
+
+    def residual(z, jac=False):
+        rows = tr.nonlinear_rows(z, jac=jac)
+        lin = G @ z - h
+        qq, qd, qdd = tr.trajectory(z, tr.quad_basis)
+        iq = tr.robot.inverse_dynamics(qq, qd, qdd, tr.problem.stance, derivatives=jac)
+        r = np.concatenate(
+            (w * (quad_w[:, None] * iq.u).ravel(), np.maximum(rows.values, 0.0), np.maximum(lin, 0))
+        )
+        if not jac:
+            return r
+        J_u = _dz(iq.dtau_dq[:, 1:], iq.dtau_dv[:, 1:], iq.dtau_da[:, 1:], tr.quad_basis)
+        J_u = w * (quad_w[:, None, None] * J_u).reshape(-1, len(z))
+        return np.vstack(
+            (J_u, rows.jacobian * (rows.values > 0.0)[:, None], G * (lin > 0.0)[:, None])
+        )
+
+    fit = least_squares(
+        residual,
+        z,
+        jac=lambda z: residual(z, jac=True),
+        method="trf",
+        max_nfev=max_nfev,
+        xtol=1e-12,
+        ftol=1e-12,
+    )
+    return fit.x
+
+
+def _sample_violation(tr: Transcription, z: np.ndarray, times: np.ndarray | None = None) -> float:
+    rows = tr.nonlinear_rows(z, times, jac=False)
+    lin = tr.linear_values(z, times)
+    return max(float(rows.values.max()), float(lin.values.max()))
+
+
+def _slsqp_all_rows(tr: Transcription, z: np.ndarray, maxiter: int = 200):
+    """SLSQP with every row at the optimizer's samples (no pruning; the cost scaled by its
+    value at the start). Fast for the few coefficients of a step, but fragile far from the
+    feasible set: used on near-feasible starts only."""
+    G, h, _ = tr.linear_rows()
+    cache = _Cache(tr, np.ones(len(tr.nonlinear_rows(z, jac=False).values), dtype=bool))
+    scale = max(tr.cost(z), 1.0)
+    cons = [
+        {
+            "type": "ineq",
+            "fun": lambda x: -cache.get(x).values,
+            "jac": lambda x: -cache.get(x).jacobian,
+        },
+        {"type": "ineq", "fun": lambda x: h - G @ x, "jac": lambda x: -G},
+    ]
+    with np.errstate(all="ignore"):
+        res = minimize(
+            lambda x: tr.cost(x) / scale,
+            z,
+            jac=lambda x: tr.cost(x, gradient=True)[1] / scale,
+            method="SLSQP",
+            constraints=cons,
+            options={"maxiter": maxiter, "ftol": 1e-9},
+        )
+    return res
+
+
+def multistart(
+    tr: Transcription, starts: int, first: np.ndarray | None = None, seed: int = 0
+) -> tuple[np.ndarray, list[dict]]:
+    """Best of several local solves at the optimizer's samples, then refined on the dense grid.
+
+    Start 0 is ``first`` (default :func:`initial_guess`); the others are the straight line plus
+    seeded normal noise of ``START_SPREAD`` rad on every free coefficient. Each start is pulled
+    near the feasible set by a least-squares fit of the violated rows, then solved by SLSQP with
+    every row at the samples. The cheapest start feasible at the samples is then refined by
+    SLSQP with dense-grid exchange (the violated dense times join ``tr``'s grid, which the
+    caller's rounds keep). Returns z, one record per start (``cost``, ``violation``) and the
+    refinement's ``converged`` (SLSQP converged and every limit met on the dense grid),
+    ``iterations`` and ``message``.
+    """
+    rng = np.random.default_rng(seed)
+    line = tr.param.straight_line()
+    records, best, best_cost, best_status, best_nit = [], None, np.inf, -1, 0
+    for k in range(starts):
+        if k == 0:
+            z = initial_guess(tr) if first is None else first
+        else:
+            z = line + START_SPREAD * rng.standard_normal(line.shape)
+        t0 = time.perf_counter()
+        z = _penalty_fit(tr, z)
+        res = _slsqp_all_rows(tr, z)
+        z = res.x
+        viol = _sample_violation(tr, z) if np.all(np.isfinite(z)) else np.inf
+        cost = tr.cost(z) if np.isfinite(viol) else np.inf
+        ok = viol <= FEASIBILITY_TOL and np.isfinite(cost)
+        records.append(
+            {
+                "start": k,
+                "cost": float(cost),
+                "violation": float(viol),
+                "feasible": bool(ok),
+                "slsqp_status": int(res.status),
+                "iterations": int(res.nit),
+                "time": time.perf_counter() - t0,
+            }
+        )
+        if ok and cost < best_cost:
+            best, best_cost, best_status, best_nit = z, cost, int(res.status), int(res.nit)
+    none = {"converged": False, "iterations": 0, "message": "no start feasible at the samples"}
+    if best is None:  # the rounds start from start 0
+        return (initial_guess(tr) if first is None else first), records, none
+    dense = tr.dense_times
+    z, last = best, best_status
+    refined = {"converged": False, "iterations": best_nit, "message": f"SLSQP status {last}"}
+    for _ in range(10):  # dense-grid exchange, SLSQP on every row
+        if _sample_violation(tr, z, dense) <= FEASIBILITY_TOL:
+            refined["converged"] = last == 0
+            break
+        rows = tr.nonlinear_rows(z, dense, jac=False)
+        lin = tr.linear_values(z, dense)
+        bad = np.concatenate(
+            (
+                rows.time[rows.values > 0.1 * FEASIBILITY_TOL],
+                lin.time[lin.values > 0.1 * FEASIBILITY_TOL],
+            )
+        )
+        tr.set_times(np.concatenate((tr.times, np.unique(bad))))
+        res = _slsqp_all_rows(tr, z)
+        refined["iterations"] += int(res.nit)
+        refined["message"] = f"SLSQP status {res.status}: {res.message}"
+        last = int(res.status)
+        if res.status != 0 or not np.isfinite(tr.cost(res.x)):
+            break  # the rounds take over from the last point
+        z = res.x
+    return z, records, refined
+
+
 # ------------------------------------------------------------------------------ driver
 @dataclass
 class _Cache:
@@ -459,6 +608,8 @@ def solve(
     max_rounds: int = 6,
     maxiter: int = 2000,
     progress: Callable[[dict], None] | None = None,
+    starts: int = 1,
+    seed: int = 0,
 ) -> Solution:
     """Optimize one step.
 
@@ -476,6 +627,12 @@ def solve(
         Iteration limit per round.
     progress : callable(dict), optional
         Called every iteration with ``round``, ``iteration``, ``cost``, ``violation``.
+    starts : int
+        1: the rounds start from ``initial`` (or :func:`initial_guess`). More: :func:`multistart`
+        with that many starts (``initial`` or the guess first, then seeded random ones) picks
+        the start, and the rounds certify it.
+    seed : int
+        Seed of the random starts.
 
     Returns
     -------
@@ -495,8 +652,10 @@ def solve(
         raise InvalidArgumentError(f"derivatives={derivatives!r}; expected one of {DERIVATIVES}")
     start = time.perf_counter()
     tr = Transcription(robot, problem)
+    if not isinstance(starts, int) or starts < 1:
+        raise InvalidArgumentError(f"starts={starts!r}; expected an integer >= 1")
     if initial is None:
-        z = initial_guess(tr)
+        z = None if starts > 1 else initial_guess(tr)
     else:
         z = np.asarray(initial, dtype=float)
         if z.shape == (5, problem.degree + 1):
@@ -506,10 +665,19 @@ def solve(
                 f"initial has shape {np.shape(initial)}; expected ({tr.size},) or "
                 f"(5, {problem.degree + 1})"
             )
+    start_records: list[dict] = []
+    refined = {"converged": False}
     if problem.periodic:
+        if starts > 1:
+            raise InvalidArgumentError(
+                f"starts={starts} with periodic=True: the multi-start does not know the "
+                "periodicity rows; expected starts=1"
+            )
         check_periodic_ends(robot, problem)
         per = periodic_rows(tr)
         z = project(z, per["A_eq"], per["b_eq"])  # start on the periodicity plane
+    if starts > 1:
+        z, start_records, refined = multistart(tr, starts, z, seed)
     guess_time = time.perf_counter() - start
     history: list[dict] = []
     total_iter, nfev, njev = 0, 0, 0
@@ -518,6 +686,10 @@ def solve(
     rounds = []
     kept: set = set()  # rows that joined a round stay in the later ones
     margins: dict[str, float] = {}  # kind -> normalized tightening of its sampled rows
+    if refined["converged"]:  # already a dense-feasible SLSQP optimum: no rounds needed
+        max_rounds = 0
+        total_iter, converged, status = refined["iterations"], True, 0
+        message = f"multi-start refinement, {refined['message']}"
     for rnd in range(max_rounds):
         result, info = _solve_round(
             tr, z, solver, derivatives, maxiter, rnd, progress, history, kept, margins
@@ -569,6 +741,7 @@ def solve(
         guess_time,
         rounds,
         history,
+        start_records,
     )
 
 
@@ -784,6 +957,7 @@ def _make_solution(
     guess_time,
     rounds,
     history,
+    start_records=(),
 ) -> Solution:
     p = tr.problem
     t = tr.dense_times
@@ -819,6 +993,7 @@ def _make_solution(
             "derivatives": derivatives,
             "hessian": _hessian_name(solver, derivatives),
             "initial_guess_time": guess_time,
+            "starts": list(start_records),
             "rounds": rounds,
             "quadrature": f"Gauss-Legendre, {p.quadrature} nodes",
         },
