@@ -297,7 +297,7 @@ def _step(args: argparse.Namespace) -> int:
         starts=args.starts,
         seed=args.seed,
     )
-    for rec in sol.solver["starts"]:
+    for rec in sol.solver.get("starts", []):
         print(
             f"  start {rec['start']:3d}: cost {rec['cost']:12.6g}  violation "
             f"{rec['violation']:.2e}  {'feasible' if rec['feasible'] else 'infeasible'}  "

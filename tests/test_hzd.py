@@ -12,7 +12,7 @@ import rabbit_pin as rp
 from rabbit_pin.cli import main
 from rabbit_pin.hzd import ExactTranscription
 from rabbit_pin.problem import stair_problem
-from rabbit_pin.solve import Solution, solve
+from rabbit_pin.solve import Solution
 
 
 @pytest.fixture(scope="module")
@@ -78,9 +78,14 @@ def test_velocity_and_acceleration_are_consistent_along_the_step(tr):
 
 
 @pytest.fixture(scope="module")
-def exact(robot):
-    p = stair_problem(robot, rise=0.2, tread=0.4, hip_back=0.4, degree=6, periodic=True)
-    return p, solve(p.with_(zero_dynamics="exact"), robot, solver="SLSQP")
+def exact(tmp_path_factory):
+    """The CLI's exact periodic climb (what the README quotes)."""
+    out = tmp_path_factory.mktemp("exact")
+    args = ["climb", "--exact", "--hip-back", "0.4", "--degree", "6", "--solver", "SLSQP"]
+    assert main([*args, "--output", str(out), "-q", "--no-figures"]) in (0, 2)
+    sol = Solution.load(out)
+    assert sol.problem.zero_dynamics == "exact" and sol.problem.periodic
+    return sol.problem, sol
 
 
 @pytest.mark.slow
