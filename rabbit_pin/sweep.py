@@ -389,8 +389,14 @@ def plot_atlas(spec: SweepSpec, rows: list[dict], path: str | Path, axes=None) -
         bx, by = zip(*bad, strict=True)
         ax.plot(bx, by, "kx", ms=9, label="no feasible optimum")
         ax.legend(loc="upper right")
-    ax.set_xlabel(ax_x)
-    ax.set_ylabel(ax_y)
+    units = {
+        "rise": "rise h [m]",
+        "tread": "tread w [m]",
+        "duration": "step duration T [s]",
+        "mu": "friction available mu",
+    }
+    ax.set_xlabel(units[ax_x])
+    ax.set_ylabel(units[ax_y])
     ax.set_title(f"{spec.robot}: feasible steps and their cost ({len(rows)} points)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
