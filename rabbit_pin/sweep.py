@@ -57,8 +57,21 @@ METRIC_COLUMNS = (
     "min_fz",
     "max_abs_tau_v",
     "min_clearance",
+    "min_clearance_slack",
+    "joint_range_slack",
     "boundary_error",
+    "cost_trapezoid",
+    "periodicity_residual",
+    "impact_friction",
+    "liftoff_speed",
     "max_violation",
+)
+#: max |u| per joint (stance knee, stance hip, swing hip, swing knee), from metrics["max_abs_u"].
+U_COLUMNS = (
+    "max_abs_u_stance_knee",
+    "max_abs_u_stance_hip",
+    "max_abs_u_swing_hip",
+    "max_abs_u_swing_knee",
 )
 
 
@@ -201,6 +214,7 @@ def solve_point(point: dict, settings: dict, initial: list | None = None) -> dic
             start=used,
         )
         row.update({k: float(sol.metrics[k]) for k in METRIC_COLUMNS})
+        row.update(zip(U_COLUMNS, map(float, sol.metrics["max_abs_u"]), strict=True))
         row["coefficients"] = np.asarray(sol.coefficients).tolist()
     except _Timeout:
         row.update(_failed(f"timed out after {settings['timeout']:g} s"))
@@ -218,7 +232,7 @@ def _failed(reason: str) -> dict:
         "cost": float("nan"),
         "iterations": 0,
         "start": "",
-        **{k: float("nan") for k in METRIC_COLUMNS},
+        **{k: float("nan") for k in (*METRIC_COLUMNS, *U_COLUMNS)},
         "coefficients": None,
     }
 
@@ -343,6 +357,7 @@ def table_columns() -> list[str]:
         "message",
         "cost",
         *METRIC_COLUMNS,
+        *U_COLUMNS,
         "iterations",
         "start",
         "wall_time",
