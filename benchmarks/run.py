@@ -13,7 +13,7 @@ Sections (each figure the median of repeated runs, with min-max spread):
 5. an independent baseline: the same inverse dynamics through the sympy model the tests use.
 
 ``--quick`` (under a minute) uses fewer repetitions and solves only the analytic trust-constr
-climb, once. The JSON holds the machine, Python, numpy, scipy and pin versions.
+climb, once; the full run solves each of the four variants three times (about 6 minutes). The JSON holds the machine, Python, numpy, scipy and pin versions.
 """
 
 from __future__ import annotations
@@ -164,7 +164,7 @@ def solve_rows(robot, quick: bool) -> list[dict]:
     """Section 4: whole default climbs."""
     configs = [("trust-constr", "analytic", 1 if quick else 3)]
     if not quick:
-        configs += [("trust-constr", "fd", 1), ("SLSQP", "analytic", 3), ("SLSQP", "fd", 1)]
+        configs += [("trust-constr", "fd", 3), ("SLSQP", "analytic", 3), ("SLSQP", "fd", 3)]
     out = []
     for solver, deriv, repeats in configs:
         walls, sol = [], None
