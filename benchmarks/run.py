@@ -13,7 +13,8 @@ Sections (each figure the median of repeated runs, with min-max spread):
 5. an independent baseline: the same inverse dynamics through the sympy model the tests use.
 
 ``--quick`` (under a minute) uses fewer repetitions and solves only the analytic trust-constr
-climb, once; the full run solves each of the four variants three times (about 6 minutes). The JSON holds the machine, Python, numpy, scipy and pin versions.
+climb, once; the full run solves each of the four variants three times (about 6 minutes).
+The JSON holds the machine, Python, numpy, scipy and pin versions.
 """
 
 from __future__ import annotations

@@ -328,6 +328,7 @@ def _step(args: argparse.Namespace) -> int:
 def _simulate(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from .robot import other_leg
     from .simulate import Simulator, write_simulation
     from .solve import Solution
 
@@ -380,7 +381,7 @@ def _simulate(args: argparse.Namespace) -> int:
     extra["distance_to_last_state"] = dist
     if not args.no_poincare and climbed == len(reports) and len(states) >= 2:
         x_star = np.concatenate(states[-1])
-        stance = sol.problem.stance if len(states) % 2 == 1 else other_stance(sol.problem.stance)
+        stance = sol.problem.stance if len(states) % 2 == 1 else other_leg(sol.problem.stance)
         residual = sim.return_map(x_star, stance)
         fixed = None if residual is None else float(np.abs(residual - x_star).max())
         try:
@@ -412,12 +413,6 @@ def _simulate(args: argparse.Namespace) -> int:
         return 2
     print(f"rabbit-pin simulate: climbed {climbed} stairs, no slip, no scuff, valid impacts")
     return 0
-
-
-def other_stance(stance: str) -> str:
-    from .robot import other_leg
-
-    return other_leg(stance)
 
 
 def _solution_robot(args: argparse.Namespace, sol, where) -> object:

@@ -205,7 +205,8 @@ class ExactTranscription:
             add("joint_range", np.column_stack(((val - hi) / (hi - lo), (lo - val) / (hi - lo))))
         zd = self._zero_dynamics(x)
         add("momentum", (MIN_ZETA_FRACTION * zd["zeta0"] - zeta) / max(zd["zeta0"], 1e-9))
-        T = max(float(self.state(x, np.array([1.0]))[0][0]), 1e-9)
+        t_end, _, dq_end, _, _ = self.state(x, np.array([1.0]))  # touch-down
+        T = max(float(t_end[0]), 1e-9)
         interior = (s > 0.0) & (s < 1.0)
         if lim.clearance > 0.0:
             pts = self.robot.points(q, p.stance)
@@ -222,9 +223,8 @@ class ExactTranscription:
         values = np.hstack(rows).ravel()
         kind = np.hstack(kinds).ravel()
         if self.impact is not None:
-            _, _, dqT, _, _ = self.state(x, np.array([1.0]))
-            F = self.impact.K @ dqT[0]
-            lift = (self.impact.V @ dqT[0])[1]
+            F = self.impact.K @ dq_end[0]
+            lift = (self.impact.V @ dq_end[0])[1]
             m = self.robot.total_mass
             imp = np.array(
                 (
@@ -268,7 +268,7 @@ def solve_exact(
     ``initial``: x, or None to start from the time-polynomial solution of the same step
     (periodic if ``problem.periodic``, |tau_v| <= 1 at the samples), fitted to the phase.
     """
-    from .solve import Solution, metrics, solve
+    from .solve import Solution, metrics, solve, verdict
 
     if problem.periodic:
         check_periodic_ends(robot, problem)
@@ -310,16 +310,7 @@ def solve_exact(
     met["cost_quadrature"] = tr.cost(x)
     met["duration_error"] = float(tr.equalities(x)[0])
     feasible = met["max_violation"] <= 1e-6 and abs(met["duration_error"]) <= 1e-6
-    if converged and feasible:
-        msg = f"converged: {message}"
-    elif not converged:
-        msg = f"optimizer did not converge (status {status}): {message}"
-    else:
-        worst = max(met["violations"], key=lambda k: met["violations"][k])
-        msg = (
-            f"converged at the samples but a limit is violated on the dense grid: {worst} by "
-            f"{met['violations'][worst]:.3g}"
-        )
+    msg = verdict(converged, feasible, status, message, met)
     return Solution(
         success=bool(converged and feasible),
         status=status,

@@ -30,7 +30,6 @@ from scipy.integrate import solve_ivp
 
 from .dynamics import mass_matrix
 from .errors import InvalidArgumentError
-from .robot import other_leg
 from .trajectory import basis
 
 #: Closed-loop bandwidth of the output dynamics [rad/s] (critically damped).
@@ -318,4 +317,4 @@ def simulation_frames(robot, data: dict):
     return trajectory_frames(robot, np.array(t), np.array(q), st, np.array(ft))
 
 
-__all__ = ["Reference", "Simulator", "StepReport", "other_leg"]
+__all__ = ["Reference", "Simulator", "StepReport"]

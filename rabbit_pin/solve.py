@@ -941,6 +941,20 @@ def _solve_round(tr, z, solver, derivatives, maxiter, rnd, progress, history, ke
     return result, info
 
 
+def verdict(converged: bool, feasible: bool, status: int, message: str, met: dict, where=""):
+    """A solution's message: converged and feasible, not converged (why), or converged but
+    violating a limit on the dense grid (which, by how much)."""
+    if converged and feasible:
+        return f"converged: {message}"
+    if not converged:
+        return f"optimizer did not converge (status {status}): {message}"
+    worst = max(met["violations"], key=lambda k: met["violations"][k])
+    return (
+        f"converged at the samples but a limit is violated on the dense grid{where}: {worst} by "
+        f"{met['violations'][worst]:.3g}"
+    )
+
+
 def _make_solution(
     tr,
     z,
@@ -968,16 +982,7 @@ def _make_solution(
     met = metrics(robot, p, t, q, dq, ddq)
     met["cost_quadrature"] = tr.cost(z)
     feasible = met["max_violation"] <= FEASIBILITY_TOL
-    if converged and feasible:
-        msg = f"converged: {message}"
-    elif not converged:
-        msg = f"optimizer did not converge (status {status}): {message}"
-    else:
-        worst = max(met["violations"], key=lambda k: met["violations"][k])
-        msg = (
-            f"converged at the samples but a limit is violated on the dense grid after "
-            f"{len(rounds)} rounds: {worst} by {met['violations'][worst]:.3g}"
-        )
+    msg = verdict(converged, feasible, status, message, met, f" after {len(rounds)} rounds")
     return Solution(
         success=bool(converged and feasible),
         status=status,
