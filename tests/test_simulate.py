@@ -75,3 +75,12 @@ def test_view_replays_a_simulation_offline(paper, tmp_path):
     assert main(["view", str(tmp_path), "--simulation", "--html", str(html)]) == 0
     text = html.read_text()
     assert text.lstrip().startswith("<!DOCTYPE html>") and len(text) > 100_000
+
+
+def test_simulate_and_view_reject_bad_requests(paper, tmp_path, capsys):
+    paper.save(tmp_path)
+    assert main(["simulate", str(tmp_path), "--stairs", "0"]) == 1
+    assert main(["view", str(tmp_path / "nowhere"), "--simulation"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2
+    assert "--stairs 0" in err[0] and "simulation.json" in err[1]

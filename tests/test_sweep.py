@@ -41,6 +41,10 @@ def test_bad_sweep_arguments_exit_with_one_line(tmp_path, capsys):
     assert len(err) == 1 and "start:stop:count" in err[0]
     assert main(["sweep", "--scheduler", "tcp://127.0.0.1:1", "-o", str(tmp_path)]) == 1
     assert "cannot reach the Dask scheduler" in capsys.readouterr().err
+    missing = tmp_path / "no_such_robot.urdf"
+    assert main(["sweep", "--robot", str(missing), "-o", str(tmp_path)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no_such_robot.urdf" in err[0]
 
 
 def _comparable(rows):
