@@ -15,12 +15,21 @@ from .errors import (
     URDFNotFoundError,
     URDFSyntaxError,
 )
+from .problem import ClimbProblem, Limits, limits_for, stair_problem
 from .robot import Biped, Leg, PointKinematics, load_biped, load_rabbit, rabbit_urdf_path
+from .simulate import Simulator
+from .solve import Solution, solve
+from .stairs import Stairs
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Biped",
+    "ClimbProblem",
+    "Limits",
+    "Simulator",
+    "Solution",
+    "Stairs",
     "ForwardDynamics",
     "Impact",
     "InvalidArgumentError",
@@ -39,6 +48,9 @@ __all__ = [
     "URDFSyntaxError",
     "UnsupportedJointError",
     "load_biped",
+    "limits_for",
     "load_rabbit",
     "rabbit_urdf_path",
+    "solve",
+    "stair_problem",
 ]
