@@ -1,6 +1,5 @@
 """rabbit_pin: optimal stair-climbing gaits for planar under-actuated bipeds, on Pinocchio."""
 
-from .dynamics import ForwardDynamics, Impact, InverseDynamics
 from .errors import (
     InvalidArgumentError,
     InvalidInertiaError,
@@ -15,8 +14,18 @@ from .errors import (
     URDFNotFoundError,
     URDFSyntaxError,
 )
+from .model import (
+    Biped,
+    ForwardDynamics,
+    Impact,
+    InverseDynamics,
+    Leg,
+    PointKinematics,
+    load_biped,
+    load_rabbit,
+    rabbit_urdf_path,
+)
 from .problem import ClimbProblem, Limits, limits_for, stair_problem
-from .robot import Biped, Leg, PointKinematics, load_biped, load_rabbit, rabbit_urdf_path
 from .simulate import Simulator
 from .solve import Solution, solve
 from .stairs import Stairs

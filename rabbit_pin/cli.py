@@ -27,7 +27,7 @@ def _robot_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _load_robot(args: argparse.Namespace, default: str = "rabbit"):
-    from .robot import load_biped
+    from .model import load_biped
 
     source = args.robot
     if source is None:
@@ -328,7 +328,7 @@ def _step(args: argparse.Namespace) -> int:
 def _simulate(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .robot import other_leg
+    from .model import other_leg
     from .simulate import Simulator, write_simulation
     from .solve import Solution
 
@@ -417,7 +417,7 @@ def _simulate(args: argparse.Namespace) -> int:
 
 def _solution_robot(args: argparse.Namespace, sol, where) -> object:
     """The robot a solution was solved for: built in by name, else --robot/--spec."""
-    from .spec import BUILTIN_ROBOTS
+    from .model.spec import BUILTIN_ROBOTS
 
     if args.robot is None and args.spec is None:
         if sol.robot not in BUILTIN_ROBOTS:
@@ -477,7 +477,7 @@ def _sweep(args: argparse.Namespace) -> int:
         maxiter=args.maxiter,
         timeout=args.timeout,
     )
-    from .robot import load_biped
+    from .model import load_biped
 
     load_biped(args.robot)  # a bad robot fails here, in one line, not on every worker
     n = len(spec.points())

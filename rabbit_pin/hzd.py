@@ -35,10 +35,10 @@ import numpy as np
 from scipy.optimize import BFGS, NonlinearConstraint, minimize
 
 from .errors import InvalidArgumentError
+from .model.impact import ImpactMap
 from .periodic import (
     MIN_IMPULSE,
     MIN_LIFTOFF_SPEED,
-    ImpactMap,
     check_periodic_ends,
 )
 from .problem import ClimbProblem
@@ -145,7 +145,7 @@ class ExactTranscription:
 
     def _inertia(self, q: np.ndarray, qp: np.ndarray) -> np.ndarray:
         """I = M[0, :] dq/dtheta (sigma = I theta_dot)."""
-        from .dynamics import mass_matrix
+        from .model.dynamics import mass_matrix
 
         M = mass_matrix(self.robot, q, self.problem.stance)
         return np.einsum("ni,ni->n", M[:, 0, :], qp)

@@ -22,11 +22,10 @@ repeated motion alternates legs, so one step's periodicity is then only an appro
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from .errors import InvalidArgumentError
+from .model.impact import ImpactMap
 from .trajectory import basis
 
 #: Smallest normal impulse of the strike [N s]: the foot pushes into the tread.
@@ -35,26 +34,6 @@ MIN_IMPULSE = 1e-3
 MIN_LIFTOFF_SPEED = 0.01
 #: Tolerance on q(0) = relabel(q(T)) for a periodic problem [rad].
 RELABEL_TOL = 1e-3
-
-
-@dataclass(frozen=True)
-class ImpactMap:
-    """The strike at a fixed configuration: everything linear in the pre-impact velocity."""
-
-    L: np.ndarray  # (5, 5): dq+ (relabeled) = L dq-
-    K: np.ndarray  # (2, 5): impulse on the robot (F_x, F_z) [N s] = K dq-
-    V: np.ndarray  # (2, 5): velocity of the old stance foot after the strike = V dq-
-    q_plus: np.ndarray  # (5,): relabeled post-impact configuration
-
-    @classmethod
-    def at(cls, robot, q: np.ndarray, stance: str) -> ImpactMap:
-        cols = [robot.impact(q, e, stance) for e in np.eye(5)]
-        return cls(
-            L=np.column_stack([c.dq for c in cols]),
-            K=np.column_stack([c.impulse for c in cols]),
-            V=np.column_stack([c.liftoff_velocity for c in cols]),
-            q_plus=cols[0].q,
-        )
 
 
 def check_periodic_ends(robot, problem) -> None:

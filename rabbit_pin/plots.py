@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .robot import Biped
+from .model import Biped
 from .solve import Solution
 
 JOINT_LABELS = ("u2 stance knee", "u3 stance hip", "u4 swing hip", "u5 swing knee")

@@ -12,8 +12,8 @@ from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
 
-from .errors import InvalidArgumentError
-from .robot import Biped, check_stance, other_leg
+from .errors import InvalidArgumentError, RobotSpecError
+from .model import Biped, check_stance, other_leg
 from .stairs import Stairs
 
 #: The paper's Table 2 (stance leg = the leading leg, on the middle tread), rad.
@@ -95,10 +95,16 @@ def limits_for(robot: Biped, **overrides) -> Limits:
     (``robot.limit_defaults``), then ``overrides`` (None values are ignored).
     """
     joints = [j for leg in robot.legs.values() for j in (leg.hip_joint, leg.knee_joint)]
+    valid = [f.name for f in fields(Limits)]
+    unknown = sorted(set(robot.limit_defaults) - set(valid))
+    if unknown:
+        raise RobotSpecError(
+            robot.spec_source, f"[limits] has unknown keys {unknown}; expected some of {valid}"
+        )
     values = {
         "torque": min(robot.joint_limits[j].effort for j in joints),
         "speed": min(robot.joint_limits[j].velocity for j in joints),
-        **getattr(robot, "limit_defaults", {}),
+        **robot.limit_defaults,
     }
     values.update({k: v for k, v in overrides.items() if v is not None})
     return Limits(**values)

@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .dynamics import mass_matrix
 from .errors import InvalidArgumentError
+from .model.dynamics import mass_matrix
 from .trajectory import basis
 
 #: Closed-loop bandwidth of the output dynamics [rad/s] (critically damped).

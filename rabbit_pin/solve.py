@@ -41,6 +41,7 @@ from scipy.optimize import BFGS, LinearConstraint, NonlinearConstraint, least_sq
 from threadpoolctl import threadpool_limits
 
 from .errors import InvalidArgumentError, RabbitPinError, SolutionFileError
+from .model import Biped, load_rabbit
 from .periodic import (
     MIN_IMPULSE,
     MIN_LIFTOFF_SPEED,
@@ -50,7 +51,6 @@ from .periodic import (
     project,
 )
 from .problem import ClimbProblem
-from .robot import Biped, load_rabbit
 from .trajectory import Polynomial
 from .transcription import Rows, Transcription, _dz, joint_ranges
 

@@ -160,7 +160,7 @@ class _Timeout(Exception):
 
 @lru_cache(maxsize=4)
 def _robot(name: str):
-    from .robot import load_biped
+    from .model import load_biped
 
     return load_biped(name)
 

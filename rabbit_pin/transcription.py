@@ -29,8 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .model import Biped, other_leg
 from .problem import ClimbProblem
-from .robot import Biped, other_leg
 from .trajectory import Basis, Parametrization, basis
 
 #: Points along the swing tibia (0 = foot, 1 = knee) kept clear of the stairs.

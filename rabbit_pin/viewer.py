@@ -40,10 +40,11 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from .errors import InvalidArgumentError, RabbitPinError
-from .robot import STANCES, as_samples, check_stance, load_rabbit, other_leg
+from .model import STANCES, check_stance, load_rabbit, other_leg
+from .model.coordinates import as_samples
 
 if TYPE_CHECKING:
-    from .robot import Biped
+    from .model import Biped
 
 __all__ = [
     "SERVER_HOST",

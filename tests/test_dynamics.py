@@ -158,7 +158,7 @@ def test_coordinates_pin_the_stance_foot(robot, stance):
 def test_paper_angles_and_points(robot, ref, stance):
     """Points against Pinocchio's frames and the reference's closed form; torso pitch = phi3."""
     q, dq, _ = random_states(6, 6)
-    swing = robot.legs[rp.robot.other_leg(stance)]
+    swing = robot.legs[rp.model.other_leg(stance)]
     for i in range(6):
         x = robot.configuration(q[i], stance)
         pts = robot.points(q[i], stance)
@@ -210,7 +210,7 @@ def test_forward_dynamics_against_pinocchio_contact_kkt(robot, stance):
         x, v = robot.configuration(q[i], stance), robot.velocity(q[i], dq[i], stance)
         # joint torques: u = (stance knee, stance hip, -swing hip, swing knee) (CONVENTIONS)
         tau = np.zeros(model.nv)
-        sw = robot.legs[rp.robot.other_leg(stance)]
+        sw = robot.legs[rp.model.other_leg(stance)]
         tau[leg.knee_index], tau[leg.hip_index] = u[i, 0], u[i, 1]
         tau[sw.hip_index], tau[sw.knee_index] = -u[i, 2], u[i, 3]
         M = pin.crba(model, data, x)
@@ -242,7 +242,7 @@ def test_impact_invariants(robot, ref, stance):
     q[0] = Q_END
     for i in range(4):
         imp = robot.impact(q[i], dq[i], stance)
-        swing = robot.legs[rp.robot.other_leg(stance)]
+        swing = robot.legs[rp.model.other_leg(stance)]
         striking = robot.points(q[i], stance)["swing_foot"]
         data = robot.model.createData()
         pin.forwardKinematics(robot.model, data, imp.q_pin, imp.v_plus)
@@ -267,7 +267,7 @@ def test_impact_invariants(robot, ref, stance):
         d = dq7[2:]
         expected = np.array([d[0] - d[1] - d[2] - d[3] + d[4], d[4], -d[3], -d[2], d[1]])
         np.testing.assert_allclose(imp.dq, expected, rtol=1e-9, atol=1e-9)
-        assert imp.stance == rp.robot.other_leg(stance)
+        assert imp.stance == rp.model.other_leg(stance)
         # the new stance foot is at rest in the new coordinates
         np.testing.assert_allclose(
             robot.velocity(imp.q, imp.dq, imp.stance)[:2] + 0.0, imp.v_plus[:2], atol=1e-10

@@ -7,7 +7,8 @@ import pytest
 
 import rabbit_pin as rp
 from rabbit_pin.errors import InvalidArgumentError
-from rabbit_pin.periodic import MIN_LIFTOFF_SPEED, ImpactMap, periodic_rows
+from rabbit_pin.model import ImpactMap
+from rabbit_pin.periodic import MIN_LIFTOFF_SPEED, periodic_rows
 from rabbit_pin.problem import ClimbProblem, stair_problem
 from rabbit_pin.solve import Solution, solve
 from rabbit_pin.transcription import Transcription

@@ -17,8 +17,8 @@ from reference_model import PlanarBipedParams, ReferenceBiped
 import rabbit_pin as rp
 from rabbit_pin import errors
 from rabbit_pin.cli import main
+from rabbit_pin.model.spec import bolt_urdf_path
 from rabbit_pin.problem import limits_for, stair_problem
-from rabbit_pin.spec import bolt_urdf_path
 
 STANCES = ("left", "right")
 
@@ -148,7 +148,7 @@ def test_bolt_paper_coordinates_put_the_feet_where_pinocchio_does(bolt):
             x = bolt.configuration(q[i], stance, foot=(0.3, -0.1))
             pin.framesForwardKinematics(bolt.model, data, x)
             pts = bolt.points(q[i], stance)
-            for leg, role in ((stance, "stance_foot"), (rp.robot.other_leg(stance), "swing_foot")):
+            for leg, role in ((stance, "stance_foot"), (rp.model.other_leg(stance), "swing_foot")):
                 t = data.oMf[bolt.model.getFrameId(bolt.legs[leg].foot_frame)].translation
                 np.testing.assert_allclose([t[0], t[2]], pts[role] + [0.3, -0.1], atol=1e-12)
 
@@ -329,7 +329,7 @@ def test_bolt_matches_independent_lagrangian_of_its_sagittal_parameters(tmp_path
     moved onto the line (a copy of the URDF) the agreement is to 1e-8; Bolt itself agrees to
     the size of that offset (4.3e-5 relative)."""
     ref = ReferenceBiped(_bolt_planar_params(bolt_urdf_path()))
-    spec = rp.spec.builtin_spec("bolt")
+    spec = rp.model.spec.builtin_spec("bolt")
     on_axis = rp.load_biped(
         _bolt_copy_with_femur_com_on_axis(tmp_path), legs=spec.legs, lock=spec.lock
     )
@@ -372,7 +372,7 @@ def test_spec_file_loads_bolt_from_its_urdf(tmp_path):
 def _spec_error(tmp_path, text, error, *fragments, source=None):
     spec = _write(tmp_path / "spec.toml", text)
     with pytest.raises(error) as info:
-        rp.load_biped(source or bolt_urdf_path(), spec=spec)
+        rp.limits_for(rp.load_biped(source or "bolt", spec=spec))
     for f in fragments:
         assert f in str(info.value), str(info.value)
     return str(info.value)
@@ -426,7 +426,15 @@ def test_spec_lock_outside_the_joint_range(tmp_path):
 
 def test_bolt_unlocked_abduction_is_an_axis_out_of_the_plane(tmp_path):
     text = BOLT_SPEC.split("[lock]")[0]
-    _spec_error(tmp_path, text, errors.JointAxisError, "FL_HAA", "xyz='1 0 0'", "+y or -y")
+    _spec_error(
+        tmp_path,
+        text,
+        errors.JointAxisError,
+        "FL_HAA",
+        "xyz='1 0 0'",
+        "+y or -y",
+        source=bolt_urdf_path(),
+    )
 
 
 def test_spec_leg_with_three_joints(tmp_path, walker_urdf):

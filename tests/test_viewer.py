@@ -28,8 +28,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from rabbit_pin import load_rabbit
 from rabbit_pin.errors import InvalidArgumentError, RabbitPinError
-from rabbit_pin.robot import load_rabbit, other_leg
+from rabbit_pin.model import other_leg
 from rabbit_pin.viewer import (
     SERVER_HOST,
     Viewer,
@@ -273,7 +274,7 @@ def test_serve_replay_stops_its_server_on_ctrl_c(tmp_path, step):
     code = textwrap.dedent(
         f"""
         import numpy as np
-        from rabbit_pin.robot import load_rabbit
+        from rabbit_pin import load_rabbit
         from rabbit_pin.viewer import serve_replay
         d = np.load({str(tmp_path / "step.npz")!r})
         serve_replay(load_rabbit(), d["t"], d["q"], "left", 0.2, 0.4, 3)

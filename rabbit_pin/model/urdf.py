@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from lxml import etree
 
-from .errors import (
+from ..errors import (
     InvalidInertiaError,
     InvalidMassError,
     JointLimitError,

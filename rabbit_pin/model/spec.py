@@ -30,13 +30,14 @@ Bolt from the installed example-robot-data distribution, its hip abduction joint
 
 from __future__ import annotations
 
+import importlib.resources
 import math
 import sys
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import RobotSpecError
+from ..errors import RobotSpecError
 
 BUILTIN_ROBOTS = ("rabbit", "bolt")
 LEG_KEYS = ("hip", "knee", "foot")
@@ -78,6 +79,14 @@ class RobotSpec:
     source: str = "arguments"
 
 
+def rabbit_urdf_path() -> Path:
+    """The RABBIT URDF shipped with the package (or, in a source checkout, ``models/``)."""
+    packaged = importlib.resources.files("rabbit_pin") / "models" / "rabbit.urdf"
+    if packaged.is_file():
+        return Path(str(packaged))
+    return Path(__file__).resolve().parents[2] / "models" / "rabbit.urdf"
+
+
 def bolt_urdf_path() -> Path:
     """Bolt's URDF in the installed example-robot-data distribution.
 
@@ -109,8 +118,6 @@ def bolt_urdf_path() -> Path:
 def builtin_spec(name: str) -> RobotSpec:
     """The spec of a built-in robot, ``"rabbit"`` or ``"bolt"``."""
     if name == "rabbit":
-        from .robot import rabbit_urdf_path
-
         return RobotSpec(urdf=rabbit_urdf_path(), name="rabbit", source="built-in")
     if name == "bolt":
         legs = {
@@ -204,13 +211,10 @@ def spec_from_dict(d: Mapping, source: str, base_dir: Path | None = None) -> Rob
                 source, f"[lock] {joint} = {value!r}; expected a finite angle in rad"
             )
         lock[str(joint)] = float(value)
-    from .problem import Limits
-
-    valid = [f.name for f in fields(Limits)]
-    limits = dict(d.get("limits", {}))
-    bad = sorted(set(limits) - set(valid))
-    if bad:
-        raise RobotSpecError(source, f"[limits] has unknown keys {bad}; expected some of {valid}")
+    limits = d.get("limits", {})
+    if not isinstance(limits, Mapping):
+        raise RobotSpecError(source, f"[limits] = {limits!r}; expected a table of limit values")
+    limits = dict(limits)
     if "knee" in limits and limits["knee"] is not None:
         limits["knee"] = tuple(limits["knee"])
     return RobotSpec(
