@@ -34,8 +34,9 @@ import scipy
 
 import rabbit_pin as rp
 from rabbit_pin.problem import ClimbProblem
-from rabbit_pin.solve import initial_guess, solve
-from rabbit_pin.transcription import Transcription
+from rabbit_pin.formulations import TimePolynomial
+from rabbit_pin.guess import initial_guess
+from rabbit_pin.solve import solve
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 from reference_model import ReferenceBiped  # noqa: E402  (the tests' independent model)
@@ -127,14 +128,14 @@ def reference_rows(robot, repeat: int, scale: float) -> dict:
 
 def evaluation_rows(robot, repeat: int, scale: float) -> dict:
     """Section 3: one evaluation of everything the optimizer asks for, default climb."""
-    tr = Transcription(robot, ClimbProblem())
+    tr = TimePolynomial(robot, ClimbProblem())
     z = initial_guess(tr)
     num = max(1, int(50 * scale))
     rows = {}
 
     def uncached(fn):
         def call():
-            tr._cost_cache = None  # time the real work, not the cache
+            tr.clear_cache()  # time the real work, not the cache
             return fn()
 
         return call
@@ -143,22 +144,22 @@ def evaluation_rows(robot, repeat: int, scale: float) -> dict:
         "cost": lambda: tr.cost(z),
         "cost + gradient": uncached(lambda: tr.cost(z, gradient=True)),
         "cost Gauss-Newton Hessian": uncached(lambda: tr.cost_gauss_newton(z)),
-        "path rows + Jacobian": lambda: tr.nonlinear_rows(z),
-        "linear rows (speed, ranges; once per round)": lambda: tr.linear_rows(),
+        "path rows + Jacobian": lambda: tr.path_rows(z),
+        "linear rows (speed, ranges; once per round)": lambda: tr.linear_path_rows(),
     }
     for name, fn in parts.items():
         rows[name] = measure(fn, repeat, num)
 
     def full():
-        tr._cost_cache = None
+        tr.clear_cache()
         tr.cost(z, gradient=True)
         tr.cost_gauss_newton(z)  # shares the gradient's derivative evaluation
-        tr.nonlinear_rows(z)
+        tr.path_rows(z)
 
     rows["one iteration's evaluation (J, grad, GN, rows)"] = measure(full, repeat, num)
-    n_rows = len(tr.nonlinear_rows(z, jac=False).values)
-    n_lin = len(tr.linear_rows()[1])
-    return {"rows": rows, "samples": len(tr.times), "path_rows": n_rows, "linear_rows": n_lin}
+    n_rows = len(tr.path_rows(z, jac=False).values)
+    n_lin = len(tr.linear_path_rows()[1])
+    return {"rows": rows, "samples": len(tr.grid), "path_rows": n_rows, "linear_rows": n_lin}
 
 
 def solve_rows(robot, quick: bool) -> list[dict]:

@@ -14,7 +14,7 @@ import sys
 
 import rabbit_pin as rp
 from rabbit_pin.problem import ClimbProblem, Limits
-from rabbit_pin.solve import solve
+from rabbit_pin import solve
 
 
 def main(argv: list[str]) -> int:

@@ -27,7 +27,8 @@ from .model import (
 )
 from .problem import ClimbProblem, Limits, limits_for, stair_problem
 from .simulate import Simulator
-from .solve import Solution, solve
+from .solution import Solution
+from .solve import solve
 from .stairs import Stairs
 
 __version__ = "0.1.0"

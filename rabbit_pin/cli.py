@@ -330,7 +330,7 @@ def _simulate(args: argparse.Namespace) -> int:
 
     from .model import other_leg
     from .simulate import Simulator, write_simulation
-    from .solve import Solution
+    from .solution import Solution
 
     if args.stairs < 1:
         raise InvalidArgumentError(f"--stairs {args.stairs}; expected at least 1")
@@ -431,7 +431,7 @@ def _solution_robot(args: argparse.Namespace, sol, where) -> object:
 
 
 def _view(args: argparse.Namespace) -> int:
-    from .solve import Solution
+    from .solution import Solution
     from .viewer import serve_replay, write_replay_html
 
     if args.simulation:
@@ -525,8 +525,9 @@ def _sweep(args: argparse.Namespace) -> int:
 def _view_simulation(args: argparse.Namespace) -> int:
     import json
 
+    from .errors import SolutionFileError
     from .simulate import simulation_frames
-    from .solve import Solution, SolutionFileError
+    from .solution import Solution
     from .viewer import Viewer
 
     path = Path(args.dir) / "simulation.json"

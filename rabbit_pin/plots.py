@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .model import Biped
-from .solve import Solution
+from .solution import Solution
 
 JOINT_LABELS = ("u2 stance knee", "u3 stance hip", "u4 swing hip", "u5 swing knee")
 

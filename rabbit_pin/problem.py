@@ -1,7 +1,7 @@
 """The stair-climbing optimal control problem: stairs, timing, limits, boundary configurations.
 
-Problems are frozen dataclasses that hold numbers only; :class:`~rabbit_pin.transcription.
-Transcription` turns one into cost and constraint functions for a given robot, and
+Problems are frozen dataclasses that hold numbers only; :mod:`rabbit_pin.formulations`
+turn one into cost and constraint functions for a given robot, and
 :func:`~rabbit_pin.solve.solve` runs the optimizer.
 """
 
@@ -136,13 +136,14 @@ class ClimbProblem:
         "bound": |tau_v| <= limits.tau_v at the samples; "collocation": tau_v = 0 at
         ``collocation_points`` Gauss-Legendre points (the paper's equality); "exact": virtual
         constraints in a phase variable with the zero dynamics integrated, tau_v = 0 along the
-        whole step (:mod:`rabbit_pin.hzd`; ``degree`` is then the Bezier degree in the phase).
+        whole step (:mod:`rabbit_pin.formulations.phase`; ``degree`` is then the Bezier
+        degree in the phase).
     collocation_points : int
     dense_factor : int
     periodic : bool
         The step repeats through the impact: dq(0) = impact(q(T), dq(T)).dq, with the impulse
         into the tread and inside the friction cone and the old stance foot lifting off (see
-        :mod:`rabbit_pin.periodic`). Needs q_start = relabel(q_end).
+        :mod:`rabbit_pin.transition`). Needs q_start = relabel(q_end).
     """
 
     stairs: Stairs = field(default_factory=Stairs)

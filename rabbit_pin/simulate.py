@@ -46,13 +46,13 @@ class Reference:
 
     def __init__(self, sol) -> None:
         self.T = float(sol.problem.duration)
-        self.phase = sol.solver.get("phase") if isinstance(sol.solver, dict) else None
+        self.phase = sol.phase
         self.coefficients = np.asarray(sol.coefficients, dtype=float)
         self.degree = self.coefficients.shape[1] - 1
         if self.phase is not None:
-            self.c = np.asarray(self.phase["c"], dtype=float)
-            self.theta_plus = float(self.phase["theta_plus"])
-            self.span = float(self.phase["theta_minus"]) - self.theta_plus
+            self.c = self.phase.c
+            self.theta_plus = self.phase.theta_plus
+            self.span = self.phase.theta_minus - self.theta_plus
 
     @property
     def kind(self) -> str:

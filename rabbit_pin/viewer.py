@@ -835,7 +835,7 @@ class Viewer:
         return times, frames
 
     def replay_solution(self, solution, steps: int = 5, fps: float = 30.0, record: bool = True):
-        """:meth:`replay` of a :class:`rabbit_pin.solve.Solution` on its own stairs."""
+        """:meth:`replay` of a :class:`rabbit_pin.Solution` on its own stairs."""
         st = solution.problem.stairs
         return self.replay(
             solution.t, solution.q, solution.problem.stance, st.rise, st.tread, steps, fps, record

@@ -9,7 +9,7 @@ from reference_model import reference_biped
 import rabbit_pin as rp
 from rabbit_pin.cli import main
 from rabbit_pin.problem import TABLE2_END, TABLE2_START
-from rabbit_pin.solve import Solution
+from rabbit_pin.solution import Solution
 
 pytestmark = pytest.mark.slow
 
@@ -88,9 +88,9 @@ def test_viewer_plays_a_solution(solved):
 
 def test_analytic_gradients_at_the_optimum(solved):
     _, sol, _ = solved
-    from rabbit_pin.transcription import Transcription
+    from rabbit_pin.formulations import TimePolynomial
 
-    tr = Transcription(rp.load_rabbit(), sol.problem)
+    tr = TimePolynomial(rp.load_rabbit(), sol.problem)
     z = tr.param.decision(sol.coefficients)
     _, g = tr.cost(z, gradient=True)
     h = 1e-6

@@ -8,10 +8,11 @@ import pytest
 import rabbit_pin as rp
 from rabbit_pin.errors import InvalidArgumentError
 from rabbit_pin.model import ImpactMap
-from rabbit_pin.periodic import MIN_LIFTOFF_SPEED, periodic_rows
+from rabbit_pin.transition import MIN_LIFTOFF_SPEED
 from rabbit_pin.problem import ClimbProblem, stair_problem
-from rabbit_pin.solve import Solution, solve
-from rabbit_pin.transcription import Transcription
+from rabbit_pin.solution import Solution
+from rabbit_pin.solve import solve
+from rabbit_pin.formulations import TimePolynomial
 
 
 @pytest.fixture(scope="module")
@@ -34,8 +35,10 @@ def test_impact_is_linear_in_the_pre_impact_velocity(robot):
 def test_periodic_rows_are_the_impact_map_through_the_polynomial(robot):
     """A_eq z - b_eq = dq(0) - impact(q(T), dq(T)).dq and the inequality rows are the
     impulse and lift-off conditions, recomputed for random decision vectors."""
-    tr = Transcription(robot, ClimbProblem(periodic=True, degree=6))
-    per = periodic_rows(tr)
+    tr = TimePolynomial(robot, ClimbProblem(periodic=True, degree=6))
+    A_eq, b_eq = tr.linear_equalities()
+    G, h = tr.linear_inequalities()
+    per = {"A_eq": A_eq, "b_eq": b_eq, "G": G, "h": h}
     rng = np.random.default_rng(4)
     mu = tr.problem.limits.mu
     for _ in range(5):

@@ -17,10 +17,12 @@ from rabbit_pin.problem import (
     boundary_configurations,
     stair_problem,
 )
-from rabbit_pin.solve import Solution, SolutionFileError, solve
+from rabbit_pin.errors import SolutionFileError
+from rabbit_pin.solution import Solution
+from rabbit_pin.solve import solve
 from rabbit_pin.stairs import Stairs
 from rabbit_pin.trajectory import Parametrization, Polynomial, basis
-from rabbit_pin.transcription import Transcription
+from rabbit_pin.formulations import TimePolynomial
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +32,7 @@ def robot():
 
 @pytest.fixture(scope="module")
 def tr(robot):
-    return Transcription(robot, ClimbProblem())
+    return TimePolynomial(robot, ClimbProblem())
 
 
 def test_parametrization_meets_the_boundary_exactly():
@@ -59,7 +61,7 @@ def test_polynomial_derivatives_and_monomial_form():
 def test_quadrature_against_a_fine_grid(tr):
     z = tr.param.straight_line()
     t = np.linspace(0.0, tr.problem.duration, 20001)
-    q, dq, ddq = tr.trajectory(z, basis(4, tr.problem.duration, t))
+    q, dq, ddq = tr.param.sample(z, basis(4, tr.problem.duration, t))
     u = tr.robot.inverse_dynamics(q, dq, ddq).u
     fine = np.trapezoid(np.sum(u**2, axis=1), t)
     assert tr.cost(z) == pytest.approx(fine, rel=1e-7)
@@ -74,8 +76,8 @@ def test_cost_gradient_and_constraint_jacobian_against_finite_differences(tr):
     J, g = tr.cost(z, gradient=True)
     num = fd(tr.cost, z)
     assert np.abs(num - g).max() < 1e-6 * np.abs(g).max()
-    rows = tr.nonlinear_rows(z)
-    num = fd(lambda x: tr.nonlinear_rows(x, jac=False).values, z)
+    rows = tr.path_rows(z)
+    num = fd(lambda x: tr.path_rows(x, jac=False).values, z)
     assert np.abs(num - rows.jacobian).max() < 1e-6 * max(1.0, np.abs(num).max())
     lin = tr.linear_values(z)
     num = fd(lambda x: tr.linear_values(x).values, z)
@@ -83,16 +85,16 @@ def test_cost_gradient_and_constraint_jacobian_against_finite_differences(tr):
 
 
 def test_collocation_jacobian(robot):
-    tr = Transcription(robot, ClimbProblem(zero_dynamics="collocation"))
+    tr = TimePolynomial(robot, ClimbProblem(zero_dynamics="collocation"))
     z = tr.param.straight_line()
-    val, jac = tr.collocation_rows(z)
-    num = fd(lambda x: tr.collocation_rows(x, jac=False)[0], z)
+    val, jac = tr.equalities(z)
+    num = fd(lambda x: tr.equalities(x, jac=False)[0], z)
     assert np.abs(num - jac).max() < 1e-6 * np.abs(num).max()
 
 
 def test_linear_rows_are_the_speed_and_joint_limits(tr):
     z = tr.param.straight_line() + 0.3
-    q, dq, _ = tr.trajectory(z, tr.grid_basis)
+    q, dq, _ = tr.param.sample(z, tr.grid_basis)
     lin = tr.linear_values(z)
     speed = lin.values[lin.kind == "speed"] * 10.0 + 10.0
     assert speed.max() == pytest.approx(np.abs(dq).max())
@@ -171,7 +173,7 @@ def test_unreachable_rise(robot):
     with pytest.raises(rp.InvalidArgumentError, match="out of reach"):
         stair_problem(robot, rise=1.5)
     with pytest.raises(rp.InvalidArgumentError, match="swing foot"):
-        Transcription(robot, ClimbProblem(stairs=Stairs(0.4, 0.3)))  # Table 2 ends, wrong stairs
+        TimePolynomial(robot, ClimbProblem(stairs=Stairs(0.4, 0.3)))  # Table 2 ends, wrong stairs
 
 
 def test_cli_rejects_bad_requests(capsys):

@@ -11,7 +11,7 @@ import rabbit_pin as rp
 from rabbit_pin.cli import main
 from rabbit_pin.problem import ClimbProblem
 from rabbit_pin.simulate import ARM_FRACTION, Simulator
-from rabbit_pin.solve import solve
+from rabbit_pin import solve
 
 
 @pytest.fixture(scope="module")

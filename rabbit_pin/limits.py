@@ -1,0 +1,339 @@
+"""The limit table, once: every path limit of a step as rows c(x) <= 0 with their Jacobians.
+
+Both formulations (:mod:`rabbit_pin.formulations`) hand this module a sampled motion
+(:class:`~rabbit_pin.formulations.base.Samples`: t, q, dq, ddq and their sensitivities to the
+decision vector x) and the contact inverse dynamics along it; the rows and their Jacobians
+follow by the chain rule. Every row is normalized by its limit so that rows of different units
+are comparable:
+
+=============  =============================================  ===============
+kind           row                                            scale
+=============  =============================================  ===============
+torque         +-u_i - U                                      U
+friction       +-F_x - mu F_z                                 robot weight
+normal         F_min - F_z                                    robot weight
+tau_v          +-tau_v - eps        (mode "bound")            1 N m
+clearance      c(t) - d_box(p)      p on the swing tibia      clearance margin
+clearance      c(t) - d_nosing      signed, tibia segment     clearance margin
+speed          +-dq_i - V           (affine in q, dq)         V
+joint_range    theta_j - upper, lower - theta_j (affine)      joint range
+=============  =============================================  ===============
+
+The required clearance c(t) ramps from 0 at lift-off and touch-down (where the foot is on a
+tread) to the margin over ``clearance_ramp * T`` (:func:`required_clearance`). The speed and
+joint-range rows are affine in (q, dq): :func:`affine_rows` writes them as G x <= h for a motion
+that is affine in x (the time polynomial, which hands them to the optimizer as linear
+constraints) or for the local affine model of any other motion (the phase formulation).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .model import Biped, other_leg
+from .motion import Dynamics, Samples, chain_position
+from .problem import ClimbProblem
+
+#: Points along the swing tibia (0 = foot, 1 = knee) kept clear of the stairs.
+TIBIA_POINTS = (0.0, 0.25, 0.5, 0.75, 1.0)
+
+
+@dataclass(frozen=True)
+class Rows:
+    """Constraint rows c <= 0 at a set of grid points.
+
+    Attributes
+    ----------
+    values : (R,) array, normalized
+    jacobian : (R, nx) array or None
+    kind : (R,) array of str
+    point : (R,) array
+        The grid point of each row: time [s] (time polynomial) or phase (phase formulation).
+    scale : (R,) array
+        Multiply ``values`` by it to get physical units.
+    slot : (R,) array of int
+        The row's place among the rows of its point (its identity across grids).
+    """
+
+    values: np.ndarray
+    jacobian: np.ndarray | None
+    kind: np.ndarray
+    point: np.ndarray
+    scale: np.ndarray
+    slot: np.ndarray
+
+    def select(self, mask: np.ndarray) -> Rows:
+        return Rows(
+            self.values[mask],
+            None if self.jacobian is None else self.jacobian[mask],
+            self.kind[mask],
+            self.point[mask],
+            self.scale[mask],
+            self.slot[mask],
+        )
+
+    @staticmethod
+    def concatenate(parts: list[Rows]) -> Rows:
+        jac = None if any(p.jacobian is None for p in parts) else [p.jacobian for p in parts]
+        return Rows(
+            np.concatenate([p.values for p in parts]),
+            None if jac is None else np.vstack(jac),
+            np.concatenate([p.kind for p in parts]),
+            np.concatenate([p.point for p in parts]),
+            np.concatenate([p.scale for p in parts]),
+            np.concatenate([p.slot for p in parts]),
+        )
+
+
+def empty_rows(nx: int) -> Rows:
+    return Rows(
+        np.zeros(0), np.zeros((0, nx)), np.zeros(0, str), np.zeros(0), np.zeros(0), np.zeros(0, int)
+    )
+
+
+def joint_ranges(
+    robot: Biped, problem: ClimbProblem
+) -> list[tuple[np.ndarray, float, float, float, str]]:
+    """Joint ranges as (row over q, offset, lower, upper, name): lower <= row.q + offset <= upper.
+
+    The URDF range of every hip and knee (theta = A q + theta0), plus ``limits.knee`` on the
+    paper's knee flexions q2 and q5 when given.
+    """
+    m = robot.stance_map(problem.stance)
+    st, sw = robot.legs[problem.stance], robot.legs[other_leg(problem.stance)]
+    out = []
+    for leg in (st, sw):
+        for joint, index in ((leg.hip_joint, leg.hip_index), (leg.knee_joint, leg.knee_index)):
+            lim = robot.joint_limits[joint]
+            out.append((m.A[index - 2], m.theta0[index - 2], lim.lower, lim.upper, joint))
+    if problem.limits.knee is not None:
+        lo, hi = problem.limits.knee
+        for k in (1, 4):
+            row = np.zeros(5)
+            row[k] = 1.0
+            out.append((row, 0.0, lo, hi, f"q{k + 1}"))
+    return out
+
+
+def required_clearance(problem: ClimbProblem, t: np.ndarray, T: float) -> np.ndarray:
+    """The clearance the swing tibia needs at times t of a step of duration T [m]."""
+    lim = problem.limits
+    ramp = lim.clearance_ramp * T
+    return lim.clearance * np.clip(np.minimum(t, T - t) / ramp, 0.0, 1.0)
+
+
+def _clearance_rate(problem: ClimbProblem, t: np.ndarray, T: float):
+    """d required_clearance / dt and / dT (where the ramp is not clipped)."""
+    lim = problem.limits
+    f = lim.clearance_ramp
+    first = t <= T - t
+    m = np.where(first, t, T - t)
+    ratio = m / (f * T)
+    live = lim.clearance * ((ratio > 0.0) & (ratio < 1.0))
+    d_dt = live * np.where(first, 1.0, -1.0) / (f * T)
+    d_dT = live * (np.where(first, 0.0, 1.0) / (f * T) - m / (f * T**2))
+    return d_dt, d_dT
+
+
+def path_rows(
+    robot: Biped,
+    problem: ClimbProblem,
+    s: Samples,
+    dyn: Dynamics,
+    kinds: tuple[str, ...],
+    jac: bool,
+) -> Rows:
+    """The nonlinear rows of ``kinds`` (of torque, friction, normal, tau_v, clearance) at the
+    samples, laid out sample by sample."""
+    lim = problem.limits
+    n = len(s.t)
+    vals, jacs, kind_list, scales = [], [], [], []
+
+    def add(kind, value, scale, d=None):
+        vals.append(value)
+        kind_list.append(np.full(value.shape, kind))
+        scales.append(np.broadcast_to(scale, value.shape))
+        if jac:
+            jacs.append(d)
+
+    W = robot.total_mass * 9.81
+    dtau, dgrf = dyn.dtau_dx, dyn.dgrf_dx
+    u, fx, fz = dyn.idd.u, dyn.idd.grf[:, 0], dyn.idd.grf[:, 1]
+    U = lim.torque
+    if "torque" in kinds:
+        for sign in (1.0, -1.0):
+            add("torque", (sign * u - U) / U, U, sign * dtau[:, 1:] / U if jac else None)
+    if "friction" in kinds:
+        for sign in (1.0, -1.0):
+            val = (sign * fx - lim.mu * fz) / W
+            add(
+                "friction",
+                val[:, None],
+                W,
+                (sign * dgrf[:, :1] - lim.mu * dgrf[:, 1:2]) / W if jac else None,
+            )
+    if "normal" in kinds:
+        add("normal", ((lim.normal_force - fz) / W)[:, None], W, -dgrf[:, 1:2] / W if jac else None)
+    if "tau_v" in kinds:
+        for sign in (1.0, -1.0):
+            add(
+                "tau_v",
+                (sign * dyn.idd.tau_v - lim.tau_v)[:, None],
+                1.0,
+                sign * dtau[:, :1] if jac else None,
+            )
+    if "clearance" in kinds and lim.clearance > 0.0 and np.any(s.interior):
+        for value, d in _clearance_rows(robot, problem, s, jac):
+            add("clearance", value, lim.clearance, d)
+    if not vals:
+        return empty_rows(len(s.jq[0, 0]) if jac else 0)
+    values = np.concatenate(vals, axis=1).ravel()
+    kind = np.concatenate(kind_list, axis=1).ravel()
+    scale = np.concatenate(scales, axis=1).ravel()
+    per = len(values) // n
+    point = np.repeat(s.points, per)
+    slot = np.tile(np.arange(per), n)
+    J = np.concatenate(jacs, axis=1).reshape(len(values), -1) if jac else None
+    return Rows(values, J, kind, point, scale, slot)
+
+
+def _clearance_rows(robot: Biped, problem: ClimbProblem, s: Samples, jac: bool):
+    """(values (N, 3) or (N, C), Jacobian (N, ., nx)) of the swing tibia against each tread box
+    (five points) and against each nosing (the whole segment; points alone can straddle an
+    edge)."""
+    stairs, m = problem.stairs, problem.limits.clearance
+    q, T = s.q, s.duration
+    foot = robot.point_kinematics("swing_foot", q, None, problem.stance)
+    knee = robot.point_kinematics("swing_knee", q, None, problem.stance)
+    need = required_clearance(problem, s.t, T)
+    timed = jac and s.dt_dx is not None
+    if timed:  # the phase formulation: t and T depend on x
+        d_dt, d_dT = _clearance_rate(problem, s.t, T)
+        dneed = (d_dt[:, None] * s.dt_dx + d_dT[:, None] * s.dT_dx[None, :]) / m
+    out = []
+    for f in TIBIA_POINTS:
+        pos = foot.position + f * (knee.position - foot.position)
+        d, g = stairs.box_distances(pos)  # (n, 3), (n, 3, 2)
+        val = (need[:, None] - d) / m
+        val[~s.interior] = -1.0  # inactive at lift-off and touch-down
+        dd = None
+        if jac:
+            jp = foot.jacobian + f * (knee.jacobian - foot.jacobian)  # (n, 2, 5)
+            dd = chain_position(-np.einsum("nbi,nik->nbk", g, jp) / m, s)
+            if timed:
+                dd = dd + dneed[:, None, :]
+            dd[~s.interior] = 0.0
+        out.append((val, dd))
+    if len(stairs.nosings()[0]):
+        d, da, db = stairs.nosing_distances(foot.position, knee.position)
+        val = (need[:, None] - d) / m
+        val[~s.interior] = -1.0
+        dd = None
+        if jac:
+            dq_ = (
+                -(
+                    np.einsum("nci,nik->nck", da, foot.jacobian)
+                    + np.einsum("nci,nik->nck", db, knee.jacobian)
+                )
+                / m
+            )
+            dd = chain_position(dq_, s)
+            if timed:
+                dd = dd + dneed[:, None, :]
+            dd[~s.interior] = 0.0
+        out.append((val, dd))
+    return out
+
+
+def affine_rows(
+    problem: ClimbProblem,
+    ranges: list,
+    points: np.ndarray,
+    q0: np.ndarray,
+    dq0: np.ndarray,
+    jq: np.ndarray,
+    jdq: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, Rows]:
+    """Speed and joint-range rows as  G x <= h  (normalized), laid out block by block (one
+    block of len(points) rows per limit), for the motion q = q0 + jq x, dq = dq0 + jdq x."""
+    lim = problem.limits
+    n = len(points)
+    G, h, kinds, scales, pts = [], [], [], [], []
+    V = lim.speed
+    for k in range(5):
+        for sign in (1.0, -1.0):
+            G.append(sign * jdq[:, k, :] / V)
+            h.append(1.0 - sign * dq0[:, k] / V)
+            kinds.append(["speed"] * n)
+            scales.append([V] * n)
+            pts.append(points)
+    for row_q, off, lo, hi, _name in ranges:
+        width = hi - lo
+        blk = np.einsum("k,jkx->jx", row_q, jq)
+        const = q0 @ row_q + off
+        G += [blk / width, -blk / width]
+        h += [(hi - const) / width, (const - lo) / width]
+        kinds += [["joint_range"] * n] * 2
+        scales += [[width] * n] * 2
+        pts += [points, points]
+    G = np.concatenate(G)
+    h = np.concatenate(h)
+    info = Rows(
+        np.zeros(len(h)),
+        None,
+        np.concatenate(kinds),
+        np.concatenate(pts),
+        np.concatenate(scales),
+        np.repeat(np.arange(len(kinds)), n),
+    )
+    return G, h, info
+
+
+#: A dense-grid point is added to the optimizer's grid when a row there exceeds this
+#: fraction of the feasibility tolerance.
+EXCHANGE_FRACTION = 0.1
+
+
+@dataclass(frozen=True)
+class DenseCheck:
+    """Every path row of a motion on the dense grid: the worst violation and where.
+
+    Attributes
+    ----------
+    worst : float
+        The largest normalized row value (> 0: violated).
+    bad_points : (K,) array
+        Sorted unique grid points where a row exceeds ``EXCHANGE_FRACTION * tol``.
+    rows, linear : Rows
+        The nonlinear and the linear (affine) rows there.
+    """
+
+    worst: float
+    bad_points: np.ndarray
+    rows: Rows
+    linear: Rows
+
+    def worst_at(self, point: float) -> float:
+        a = self.rows.values[self.rows.point == point]
+        b = self.linear.values[self.linear.point == point]
+        return float(max(a.max(initial=-np.inf), b.max(initial=-np.inf)))
+
+
+def dense_check(form, x: np.ndarray, tol: float) -> DenseCheck:
+    """:class:`DenseCheck` of ``form`` (a :class:`~rabbit_pin.formulations.base.Formulation`)
+    at x on its dense grid."""
+    dense = form.dense_grid
+    rows = form.path_rows(x, dense, jac=False)
+    lin = form.linear_values(x, dense)
+    bad = np.unique(
+        np.concatenate(
+            (
+                rows.point[rows.values > EXCHANGE_FRACTION * tol],
+                lin.point[lin.values > EXCHANGE_FRACTION * tol],
+            )
+        )
+    )
+    worst = max(float(rows.values.max(initial=-np.inf)), float(lin.values.max(initial=-np.inf)))
+    return DenseCheck(worst, bad, rows, lin)

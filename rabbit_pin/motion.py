@@ -1,0 +1,92 @@
+"""A motion sampled at grid points, its sensitivities to a decision vector, and the contact
+inverse dynamics along it.
+
+Every formulation (:mod:`rabbit_pin.formulations`) describes the step it optimizes by
+:class:`Samples`: times, q, dq, ddq at grid points, and d(q, dq, ddq, t)/dx. The limit table
+(:mod:`rabbit_pin.limits`) and the cost then need nothing else: their Jacobians follow from the
+inverse dynamics' analytic derivatives by the chain rule (:func:`chain`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .model import Biped, InverseDynamics
+
+
+@dataclass(frozen=True)
+class Samples:
+    """A step's motion at grid points.
+
+    Attributes
+    ----------
+    points : (N,) array
+        The grid points: times [s] (time polynomial) or phases in [0, 1].
+    t : (N,) array [s]
+    q, dq, ddq : (N, 5) arrays [rad, rad/s, rad/s^2]
+    duration : float [s]
+        The step's duration T (touch-down time).
+    interior : (N,) bool array
+        Strictly between lift-off and touch-down.
+    jq, jdq, jddq : (N, 5, nx) arrays or None
+        d q / d x, d dq / d x, d ddq / d x.
+    dt_dx : (N, nx) array or None
+        d t / d x (None: the times do not depend on x).
+    dT_dx : (nx,) array or None
+    """
+
+    points: np.ndarray
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    duration: float
+    interior: np.ndarray
+    jq: np.ndarray | None = None
+    jdq: np.ndarray | None = None
+    jddq: np.ndarray | None = None
+    dt_dx: np.ndarray | None = None
+    dT_dx: np.ndarray | None = None
+
+
+def chain(d_dq: np.ndarray, d_dv: np.ndarray, d_da: np.ndarray, s: Samples) -> np.ndarray:
+    """d X / d x for X(q, dq, ddq) at the samples; (N, r, 5) partials -> (N, r, nx)."""
+    return (
+        np.einsum("jrk,jkx->jrx", d_dq, s.jq)
+        + np.einsum("jrk,jkx->jrx", d_dv, s.jdq)
+        + np.einsum("jrk,jkx->jrx", d_da, s.jddq)
+    )
+
+
+def chain_position(d_dq: np.ndarray, s: Samples) -> np.ndarray:
+    """d X / d x for X(q) at the samples; (N, r, 5) -> (N, r, nx)."""
+    return np.einsum("jrk,jkx->jrx", d_dq, s.jq)
+
+
+@dataclass(frozen=True)
+class Dynamics:
+    """Contact inverse dynamics along samples, with d tau / d x and d grf / d x.
+
+    Attributes
+    ----------
+    idd : InverseDynamics
+    dtau_dx : (N, 5, nx) array or None
+    dgrf_dx : (N, 2, nx) array or None
+    """
+
+    idd: InverseDynamics
+    dtau_dx: np.ndarray | None = None
+    dgrf_dx: np.ndarray | None = None
+
+    @classmethod
+    def along(cls, robot: Biped, stance: str, s: Samples, jac: bool) -> Dynamics:
+        idd = robot.inverse_dynamics(s.q, s.dq, s.ddq, stance, derivatives=jac)
+        if not jac:
+            return cls(idd)
+        return cls(
+            idd,
+            chain(idd.dtau_dq, idd.dtau_dv, idd.dtau_da, s),
+            chain(idd.dgrf_dq, idd.dgrf_dv, idd.dgrf_da, s),
+        )

@@ -1,0 +1,236 @@
+"""One optimizer run of a round, for each solver of the registry :data:`SOLVERS`.
+
+The driver (:mod:`rabbit_pin.solve`) decides which path rows a round carries and how far
+inside their limits (:class:`RoundSetup`); this module turns that and the formulation's own
+step rows into scipy's constraint objects and runs ``scipy.optimize.minimize``:
+
+* nonlinear path rows  c(x) <= -margin  (the masked rows of the limit table);
+* linear path rows  G x <= h  (speed and joint ranges of an affine formulation);
+* the formulation's linear equalities and inequalities (a periodic time polynomial);
+* its nonlinear equalities (collocation, the phase's duration and periodicity) and
+  inequalities (the phase's impact rows).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import BFGS, LinearConstraint, NonlinearConstraint, minimize
+
+from .formulations.base import Formulation, RowCache
+
+#: trust-constr: optimality, trust radius and barrier tolerances.
+GTOL, XTOL, BARRIER_TOL = 1e-3, 1e-7, 1e-7
+#: SLSQP's stopping tolerance on the change of the scaled cost J / J(start).
+SLSQP_FTOL = 1e-8
+VERBOSE = 0
+
+
+@dataclass
+class RoundSetup:
+    """What one round hands the optimizer.
+
+    Attributes
+    ----------
+    form : Formulation
+    x : (nx,) array, the start
+    solver : a key of :data:`SOLVERS`
+    fd : bool
+        scipy's finite differences instead of the analytic derivatives.
+    maxiter : int
+    mask : (R,) bool array over ``form.path_rows``: the rows this round carries
+    margin : (r,) array: the carried rows are enforced as c <= -margin
+    G, h : the carried linear path rows, G x <= h
+    cost_unit : float
+        The optimizer sees J / cost_unit (1 for RABBIT).
+    record : callable(x, violation, cost=None)
+        Called once per iteration.
+    """
+
+    form: Formulation
+    x: np.ndarray
+    solver: str
+    fd: bool
+    maxiter: int
+    mask: np.ndarray
+    margin: np.ndarray
+    G: np.ndarray
+    h: np.ndarray
+    cost_unit: float
+    record: Callable
+
+
+def hessian_name(solver: str, derivatives: str) -> str:
+    if solver == "SLSQP":
+        return "SLSQP's own BFGS"
+    if derivatives == "fd":
+        return "BFGS (cost and constraints)"
+    return "Gauss-Newton (cost), constraint curvature omitted"
+
+
+def _zero_hessian(x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Constraint curvature left out: Gauss-Newton cost model with linearized constraints."""
+    return np.zeros((len(x), len(x)))
+
+
+class _Functions:
+    """The cost, its derivatives and the carried path rows, counted and cached."""
+
+    def __init__(self, s: RoundSetup) -> None:
+        self.s, self.form = s, s.form
+        self.cache = RowCache(s.form, s.mask)
+        self.nfev = self.njev = 0
+
+    def fun(self, x):
+        self.nfev += 1
+        return self.form.cost(x) / self.s.cost_unit
+
+    def grad(self, x):
+        self.njev += 1
+        return self.form.cost(x, gradient=True)[1] / self.s.cost_unit
+
+    def hess(self, x):
+        return self.form.cost_gauss_newton(x) / self.s.cost_unit
+
+    def cons(self, x):
+        return self.cache.get(x).values
+
+    def cons_jac(self, x):
+        return self.cache.get(x).jacobian
+
+
+def _trust_constr(s: RoundSetup, f: _Functions):
+    form, fd = s.form, s.fd
+    constraints = []
+    if s.mask.any():
+        constraints.append(
+            NonlinearConstraint(
+                f.cons,
+                -np.inf,
+                -s.margin,
+                jac="2-point" if fd else f.cons_jac,
+                hess=BFGS() if fd else _zero_hessian,
+            )
+        )
+    if len(s.G):
+        constraints.append(LinearConstraint(s.G, -np.inf, s.h))
+    if (eq := form.linear_equalities()) is not None:
+        constraints.append(LinearConstraint(eq[0], eq[1], eq[1]))
+    if (ineq := form.linear_inequalities()) is not None:
+        constraints.append(LinearConstraint(ineq[0], -np.inf, ineq[1]))
+    for step, lo in ((form.equalities, 0.0), (form.inequalities, -np.inf)):
+        if step(s.x, jac=False) is not None:
+            constraints.append(
+                NonlinearConstraint(
+                    lambda x, step=step: step(x, jac=False)[0],
+                    lo,
+                    0.0,
+                    jac="2-point" if fd else (lambda x, step=step: step(x)[1]),
+                    hess=BFGS(),
+                )
+            )
+
+    def callback(intermediate_result):
+        r = intermediate_result
+        s.record(r.x, float(r.constr_violation), r.fun * s.cost_unit)
+
+    result = minimize(
+        f.fun,
+        s.x,
+        method="trust-constr",
+        jac="2-point" if fd else f.grad,
+        hess=BFGS() if fd else f.hess,
+        constraints=constraints,
+        callback=callback,
+        options={
+            "maxiter": s.maxiter,
+            "gtol": GTOL,
+            "xtol": XTOL,
+            "barrier_tol": BARRIER_TOL,
+            "verbose": VERBOSE,
+            # Sparse constraint Jacobians make trust-constr factorize its KKT system with a
+            # sparse LU (the slack block is diagonal) instead of a dense QR of the
+            # rows x (variables + slacks) matrix, which grows as rows^3.
+            "sparse_jacobian": True,
+        },
+    )
+    return result, result.status in (1, 2)
+
+
+def _slsqp(s: RoundSetup, f: _Functions):
+    form, fd = s.form, s.fd
+    constraints = []
+    if s.mask.any():
+        constraints.append(
+            {
+                "type": "ineq",
+                "fun": lambda x: -f.cons(x) - s.margin,
+                **({} if fd else {"jac": lambda x: -f.cons_jac(x)}),
+            }
+        )
+    if len(s.G):
+        Gm, hm = s.G, s.h
+        constraints.append({"type": "ineq", "fun": lambda x: hm - Gm @ x, "jac": lambda x: -Gm})
+    if (eq := form.linear_equalities()) is not None:
+        Ae, be = eq
+        constraints.append({"type": "eq", "fun": lambda x: Ae @ x - be, "jac": lambda x: Ae})
+    if (ineq := form.linear_inequalities()) is not None:
+        Gp, hp = ineq
+        constraints.append({"type": "ineq", "fun": lambda x: hp - Gp @ x, "jac": lambda x: -Gp})
+    if form.equalities(s.x, jac=False) is not None:
+        constraints.append(
+            {
+                "type": "eq",
+                "fun": lambda x: form.equalities(x, False)[0],
+                **({} if fd else {"jac": lambda x: form.equalities(x)[1]}),
+            }
+        )
+    if form.inequalities(s.x, jac=False) is not None:
+        constraints.append(
+            {
+                "type": "ineq",
+                "fun": lambda x: -form.inequalities(x, False)[0],
+                **({} if fd else {"jac": lambda x: -form.inequalities(x)[1]}),
+            }
+        )
+
+    def callback(xk):
+        viol = float(max(0.0, f.cons(xk).max(initial=0.0)))
+        s.record(xk, viol)
+
+    # SLSQP is sensitive to scaling: its cost is divided by the start's, so that J and the
+    # normalized constraint rows are of order 1 (the reported cost is not scaled).
+    scale = max(form.cost(s.x), 1.0)
+    result = minimize(
+        lambda x: f.fun(x) / scale,
+        s.x,
+        method="SLSQP",
+        jac=None if fd else (lambda x: f.grad(x) / scale),
+        constraints=constraints,
+        callback=callback,
+        options={"maxiter": s.maxiter, "ftol": SLSQP_FTOL},
+    )
+    return result, bool(result.success)
+
+
+#: solver name -> one round's optimizer run
+SOLVERS = {"trust-constr": _trust_constr, "SLSQP": _slsqp}
+
+
+def run_round(s: RoundSetup):
+    """Run the round's optimizer; returns (scipy result, info dict, converged)."""
+    f = _Functions(s)
+    result, converged = SOLVERS[s.solver](s, f)
+    info = {
+        "nfev": f.nfev + f.cache.nfev,
+        "njev": f.njev,
+        "nonlinear_rows": int(s.mask.sum()),
+        "linear_rows": int(len(s.G)),
+        "grid_times": len(s.form.grid),
+        "iterations": int(getattr(result, "nit", 0)),
+        "status": int(result.status),
+        "message": str(result.message),
+    }
+    return result, info, converged

@@ -1,0 +1,333 @@
+"""The result of a solve: the step, its metrics on the dense grid, and its verdict.
+
+A :class:`Solution` judges itself: ``success`` is True only if the optimizer converged *and*
+every limit is met on the dense grid (``metrics["max_violation"] <= FEASIBILITY_TOL``), and
+``message`` says why not (:func:`verdict`). It saves and loads itself as ``solution.json``
+(written atomically) and prints its metrics beside the limits (:meth:`Solution.table`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import RabbitPinError, SolutionFileError
+from .limits import joint_ranges, required_clearance
+from .model import Biped
+from .problem import ClimbProblem
+from .trajectory import Polynomial
+from .transition import MIN_IMPULSE, MIN_LIFTOFF_SPEED, impact_metrics
+
+#: |tau_v| allowed on the dense grid in zero-dynamics mode "exact" (rounding error) [N m].
+EXACT_TAU_V_TOL = 1e-6
+#: A solution is feasible when no limit is violated by more than this (normalized).
+FEASIBILITY_TOL = 1e-6
+#: How ``Solution.coefficients`` parametrize q: Bernstein polynomials in normalized time.
+TIME_BASIS = "bernstein in s = t/T, shape (5, degree+1)"
+
+
+@dataclass(frozen=True)
+class Phase:
+    """The phase variable of a virtual-constraint solution: theta = c.q runs from
+    ``theta_plus`` (lift-off) to ``theta_minus`` (touch-down) [rad]."""
+
+    c: np.ndarray
+    theta_plus: float
+    theta_minus: float
+
+
+def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | None = None) -> dict:
+    """Every reported metric, from a trajectory sampled on a grid.
+
+    Returns a dict of plain floats/lists: ``max_abs_u`` (per joint, [N m]), ``max_abs_u_all``,
+    ``max_abs_dq`` [rad/s], ``max_friction`` (max |F_x|/F_z), ``min_fz`` [N], ``max_abs_tau_v``
+    [N m], ``min_clearance`` [m] (exact swing-tibia distance to the stairs where the full margin
+    applies), ``min_clearance_slack`` [m] (clearance minus the ramped requirement, over the whole
+    swing), ``joint_range_slack`` [rad], ``boundary_error`` [rad], ``cost_trapezoid`` and
+    ``violations`` (per limit, physical units, 0 when met) and ``max_violation`` (normalized by
+    each limit). ``extra`` (a formulation's own equality errors, e.g. ``duration_error`` [s])
+    is added to the metrics and its absolute value to the violations.
+    """
+    lim, T = problem.limits, problem.duration
+    idd = robot.inverse_dynamics(q, dq, ddq, problem.stance)
+    u, tau_v, fx, fz = idd.u, idd.tau_v, idd.grf[:, 0], idd.grf[:, 1]
+    friction = np.abs(fx) / np.where(fz > 0.0, fz, np.nan)
+    pts = robot.points(q, problem.stance)
+    clear = problem.stairs.segment_clearance(pts["swing_foot"], pts["swing_knee"])
+    ramp = lim.clearance_ramp * T
+    need = required_clearance(problem, t, T)
+    interior = (t > 0.0) & (t < T)
+    full = (t >= ramp) & (t <= T - ramp)
+    range_slack = np.inf
+    range_violation = 0.0
+    for row, off, lo, hi, _ in joint_ranges(robot, problem):
+        val = q @ row + off
+        range_slack = min(range_slack, float(np.min(np.minimum(val - lo, hi - val))))
+        range_violation = max(range_violation, float(np.max(np.maximum(lo - val, val - hi))))
+    violations = {
+        "torque": max(0.0, float(np.abs(u).max() - lim.torque)),
+        "speed": max(0.0, float(np.abs(dq).max() - lim.speed)),
+        "friction": max(0.0, float(np.max(np.abs(fx) - lim.mu * fz))),
+        "normal": max(0.0, float(lim.normal_force - fz.min())),
+        "clearance": max(0.0, float(np.max((need - clear)[interior]))) if interior.any() else 0.0,
+        "joint_range": max(0.0, range_violation),
+    }
+    scales = {
+        "torque": lim.torque,
+        "speed": lim.speed,
+        "friction": robot.total_mass * 9.81,
+        "normal": robot.total_mass * 9.81,
+        "clearance": max(lim.clearance, 1e-3),
+        "joint_range": 1.0,
+    }
+    if problem.zero_dynamics in ("bound", "exact"):
+        bound = lim.tau_v if problem.zero_dynamics == "bound" else EXACT_TAU_V_TOL
+        violations["tau_v"] = max(0.0, float(np.abs(tau_v).max() - bound))
+        scales["tau_v"] = 1.0
+    imp = impact_metrics(robot, problem, q, dq)
+    if problem.periodic:
+        F = imp["impact_impulse"]
+        violations["periodicity"] = imp["periodicity_residual"]
+        violations["impact"] = max(0.0, MIN_IMPULSE - F[1], abs(F[0]) - lim.mu * F[1])
+        violations["liftoff"] = max(0.0, MIN_LIFTOFF_SPEED - imp["liftoff_speed"])
+        scales.update(periodicity=1.0, impact=robot.total_mass, liftoff=1.0)
+    for key, value in (extra or {}).items():
+        violations[key] = abs(value)
+        scales[key] = 1.0
+    boundary = max(
+        float(np.abs(q[0] - np.array(problem.q_start)).max()),
+        float(np.abs(q[-1] - np.array(problem.q_end)).max()),
+    )
+    return {
+        "max_abs_u": np.abs(u).max(axis=0).tolist(),
+        "max_abs_u_all": float(np.abs(u).max()),
+        "max_abs_dq": float(np.abs(dq).max()),
+        "max_friction": float(np.nanmax(friction)),
+        "min_fz": float(fz.min()),
+        "max_abs_tau_v": float(np.abs(tau_v).max()),
+        "min_clearance": float(clear[full].min()) if full.any() else float("nan"),
+        "min_clearance_slack": float((clear - need)[interior].min()) if interior.any() else 0.0,
+        "joint_range_slack": float(range_slack),
+        "boundary_error": boundary,
+        "cost_trapezoid": float(np.trapezoid(np.sum(u**2, axis=1), t)),
+        **imp,
+        **(extra or {}),
+        "violations": violations,
+        "max_violation": float(max(violations[k] / scales[k] for k in violations)),
+    }
+
+
+@dataclass(frozen=True)
+class Solution:
+    """The result of :func:`solve`: status, timings, cost, metrics and the dense trajectory.
+
+    ``success`` is True only if the optimizer reported convergence and no limit is violated on
+    the dense grid (``metrics["max_violation"] <= 1e-6``); ``message`` says why not.
+    """
+
+    success: bool
+    status: int
+    message: str
+    iterations: int
+    evaluations: dict
+    wall_time: float
+    cost: float
+    metrics: dict
+    problem: ClimbProblem
+    solver: dict
+    coefficients: np.ndarray
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    u: np.ndarray
+    tau_v: np.ndarray
+    grf: np.ndarray
+    robot: str = "rabbit"
+    history: list = field(default_factory=list)
+    basis: str = TIME_BASIS
+
+    @property
+    def polynomial(self) -> Polynomial:
+        """q(t) of a time-polynomial solution."""
+        if self.basis != TIME_BASIS:
+            raise RabbitPinError(f"this solution's q is not a polynomial in time ({self.basis})")
+        return Polynomial(self.coefficients, self.problem.duration)
+
+    @property
+    def phase(self) -> Phase | None:
+        """The phase variable of a virtual-constraint solution (None: polynomials in time)."""
+        ph = self.solver.get("phase")
+        if ph is None:
+            return None
+        return Phase(np.asarray(ph["c"], float), float(ph["theta_plus"]), float(ph["theta_minus"]))
+
+    def to_dict(self) -> dict:
+        coefficients = {"basis": self.basis, "bernstein": self.coefficients.tolist()}
+        if self.basis == TIME_BASIS:
+            coefficients["monomial"] = self.polynomial.monomial().tolist()
+        return {
+            "format": "rabbit_pin.solution/1",
+            "robot": self.robot,
+            "success": self.success,
+            "status": self.status,
+            "message": self.message,
+            "iterations": self.iterations,
+            "evaluations": self.evaluations,
+            "wall_time": self.wall_time,
+            "cost": self.cost,
+            "metrics": self.metrics,
+            "problem": self.problem.to_dict(),
+            "solver": self.solver,
+            "coefficients": coefficients,
+            "t": self.t.tolist(),
+            "q": self.q.tolist(),
+            "dq": self.dq.tolist(),
+            "ddq": self.ddq.tolist(),
+            "u": self.u.tolist(),
+            "tau_v": self.tau_v.tolist(),
+            "grf": self.grf.tolist(),
+            "history": self.history,
+        }
+
+    def save(self, path: str | Path) -> Path:
+        """Write ``solution.json`` (``path`` may be a directory)."""
+        path = Path(path)
+        if path.is_dir() or path.suffix != ".json":
+            path.mkdir(parents=True, exist_ok=True)
+            path = path / "solution.json"
+        return write_atomically(path, json.dumps(self.to_dict(), indent=1))
+
+    @classmethod
+    def load(cls, path: str | Path) -> Solution:
+        """Read a ``solution.json`` (or the directory holding one)."""
+        path = Path(path)
+        if path.is_dir():
+            path = path / "solution.json"
+        try:
+            d = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise SolutionFileError(f"{path}: no such file; expected a solution.json") from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise SolutionFileError(f"{path}: not a readable JSON solution ({exc})") from None
+        try:
+            if not isinstance(d, dict) or d.get("format") != "rabbit_pin.solution/1":
+                raise KeyError("format")
+            arr = {k: np.array(d[k], dtype=float) for k in ("t", "q", "dq", "ddq", "u", "grf")}
+            n = len(arr["t"])
+            shapes = {"q": (n, 5), "dq": (n, 5), "ddq": (n, 5), "u": (n, 4), "grf": (n, 2)}
+            problem = ClimbProblem.from_dict(d["problem"])
+            shapes["tau_v"] = (n,)
+            shapes["coefficients"] = (5, problem.degree + 1)
+            arr["tau_v"] = np.array(d["tau_v"], dtype=float)
+            arr["coefficients"] = np.array(d["coefficients"]["bernstein"], dtype=float)
+            for k, shape in shapes.items():
+                if arr[k].shape != shape:
+                    raise ValueError(f"'{k}' has shape {arr[k].shape}, expected {shape}")
+                if not np.all(np.isfinite(arr[k])):
+                    raise ValueError(f"'{k}' holds NaN or infinite values")
+            return cls(
+                success=bool(d["success"]),
+                status=int(d["status"]),
+                message=str(d["message"]),
+                iterations=int(d["iterations"]),
+                evaluations=dict(d["evaluations"]),
+                wall_time=float(d["wall_time"]),
+                cost=float(d["cost"]),
+                metrics=dict(d["metrics"]),
+                problem=problem,
+                solver=dict(d["solver"]),
+                robot=str(d.get("robot", "rabbit")),
+                history=list(d.get("history", [])),
+                basis=str(d["coefficients"].get("basis", TIME_BASIS)),
+                **arr,
+            )
+        except (KeyError, TypeError, ValueError, AttributeError, RabbitPinError) as exc:
+            raise SolutionFileError(
+                f"{path}: not a rabbit_pin solution (bad or missing field: {exc})"
+            ) from None
+
+    def _impact_rows(self) -> list[tuple[str, str, str]]:
+        m, per = self.metrics, self.problem.periodic
+        if "periodicity_residual" not in m:  # a solution.json from before the impact metrics
+            return []
+        F = m["impact_impulse"]
+        return [
+            (
+                "periodicity |dq(0) - dq+| [rad/s]",
+                f"{m['periodicity_residual']:.2e}",
+                "0 (periodic)" if per else "not required",
+            ),
+            (
+                "impact impulse Fx, Fz [N s]; |Fx|/Fz",
+                f"{F[0]:.2f}, {F[1]:.2f}; {m['impact_friction']:.3f}",
+                f"Fz > 0, <= {self.problem.limits.mu:g}" if per else "not required",
+            ),
+            (
+                "old stance foot lift-off speed [m/s]",
+                f"{m['liftoff_speed']:.3f}",
+                "> 0" if per else "not required",
+            ),
+        ]
+
+    def table(self) -> str:
+        """Metrics beside the paper's figures, as aligned text."""
+        m, lim = self.metrics, self.problem.limits
+        rows = [
+            ("cost J [N^2 m^2 s]", f"{self.cost:.6g}", "-"),
+            (
+                "max |u| per joint [N m]",
+                " ".join(f"{v:.1f}" for v in m["max_abs_u"]),
+                f"<= {lim.torque:g}",
+            ),
+            ("max |dq| [rad/s]", f"{m['max_abs_dq']:.3f}", f"<= {lim.speed:g}"),
+            ("max friction |Fx|/Fz", f"{m['max_friction']:.4f}", f"<= {lim.mu:g}"),
+            ("min Fz [N]", f"{m['min_fz']:.2f}", f">= {lim.normal_force:g}"),
+            ("max |tau_v| [N m]", f"{m['max_abs_tau_v']:.4g}", "~0"),
+            ("min clearance [m]", f"{m['min_clearance']:.4f}", f">= {lim.clearance:g}"),
+            ("boundary error [rad]", f"{m['boundary_error']:.2e}", "0"),
+            *self._impact_rows(),
+            ("max violation (normalized)", f"{m['max_violation']:.2e}", "0"),
+            ("iterations / wall time", f"{self.iterations} / {self.wall_time:.2f} s", "-"),
+        ]
+        w0 = max(len(r[0]) for r in rows)
+        w1 = max(len(r[1]) for r in rows)
+        head = f"{'metric':<{w0}}  {'this solution':<{w1}}  paper / limit"
+        lines = [head, "-" * len(head)]
+        lines += [f"{a:<{w0}}  {b:<{w1}}  {c}" for a, b, c in rows]
+        return "\n".join(lines)
+
+
+def verdict(converged: bool, feasible: bool, status: int, message: str, met: dict, where=""):
+    """A solution's message: converged and feasible, not converged (why), or converged but
+    violating a limit on the dense grid (which, by how much)."""
+    if converged and feasible:
+        return f"converged: {message}"
+    if not converged:
+        return f"optimizer did not converge (status {status}): {message}"
+    worst = max(met["violations"], key=lambda k: met["violations"][k])
+    return (
+        f"converged at the samples but a limit is violated on the dense grid{where}: {worst} by "
+        f"{met['violations'][worst]:.3g}"
+    )
+
+
+def write_atomically(path: Path, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename, so
+    that a reader (or a crash) never sees a half-written file."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
