@@ -143,6 +143,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
             default=None,
             help="also write a self-contained offline HTML replay",
         )
+        p.add_argument("--report", action="store_true", help="also write OUTPUT/report.html")
     sweep = sub.add_parser(
         "sweep",
         help="solve every point of a parameter grid (local processes or a Dask cluster)",
@@ -177,6 +178,9 @@ def get_argument_parser() -> argparse.ArgumentParser:
     )
     sweep.add_argument("--output", "-o", default="atlas", help="directory (default atlas)")
     sweep.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    report = sub.add_parser("report", help="write one self-contained offline HTML report")
+    report.add_argument("dir", metavar="DIR", help="folder with solution.json, or a sweep's")
+    report.add_argument("--html", metavar="FILE", default=None, help="default DIR/report.html")
     sim = sub.add_parser(
         "simulate",
         help="closed-loop hybrid simulation of a solved gait up a flight of stairs",
@@ -318,6 +322,10 @@ def _step(args: argparse.Namespace) -> int:
             robot, sol.t, sol.q, problem.stance, st.rise, st.tread, 5, args.html
         )
         print(f"wrote {html}")
+    if args.report:
+        from .report import write_report
+
+        print(f"wrote {write_report(out, robot=robot)}")
     if not sol.success:
         print(f"rabbit-pin {args.command}: FAILED: {sol.message}", file=sys.stderr)
         return 2
@@ -553,6 +561,13 @@ def _view_simulation(args: argparse.Namespace) -> int:
     return 0
 
 
+def _report(args: argparse.Namespace) -> int:
+    from .report import write_report
+
+    print(f"wrote {write_report(args.dir, args.html)}")
+    return 0
+
+
 COMMANDS = {
     "info": _info,
     "climb": _step,
@@ -561,6 +576,7 @@ COMMANDS = {
     "view": _view,
     "sweep": _sweep,
     "simulate": _simulate,
+    "report": _report,
 }
 
 
