@@ -153,6 +153,20 @@ def point_key(p: dict) -> tuple:
     return tuple(round(float(p[a]), 9) for a in AXES)
 
 
+def point_dir(p: dict) -> str:
+    """Folder of a point's ``solution.json`` inside the sweep's directory: ``points/<key>``."""
+    return "points/" + "_".join(f"{a}{v!r}" for a, v in zip(AXES, point_key(p), strict=True))
+
+
+def _save_point(out: Path, row: dict, solution: dict) -> None:
+    """Write a point's solution.json atomically (temp name, then os.replace)."""
+    folder = out / point_dir(row)
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = folder / f".solution.json.{os.getpid()}.tmp"
+    tmp.write_text(json.dumps(solution))
+    os.replace(tmp, folder / "solution.json")
+
+
 # ------------------------------------------------------------------------------ one point
 class _Timeout(Exception):
     pass
@@ -216,6 +230,7 @@ def solve_point(point: dict, settings: dict, initial: list | None = None) -> dic
         row.update({k: float(sol.metrics[k]) for k in METRIC_COLUMNS})
         row.update(zip(U_COLUMNS, map(float, sol.metrics["max_abs_u"]), strict=True))
         row["coefficients"] = np.asarray(sol.coefficients).tolist()
+        row["solution"] = sol.to_dict()  # saved by the driver under DIR/points/<key>/
     except _Timeout:
         row.update(_failed(f"timed out after {settings['timeout']:g} s"))
     except Exception as exc:  # a failed point is a row, the sweep goes on
@@ -335,6 +350,9 @@ def run_sweep(
                             f"a worker process died ({exc}); {len(done)} of {total} points are "
                             f"recorded in {path}: rerun the same command to resume"
                         ) from None
+                    solution = row.pop("solution", None)
+                    if solution is not None:
+                        _save_point(out, row, solution)
                     _append(fh, row)
                     done[point_key(row)] = row
                     n_new += 1
