@@ -23,11 +23,13 @@ Execution goes through one interface, a :class:`concurrent.futures.Executor`: a
 
 At the end ``DIR/atlas.csv`` holds one row per point in grid order (parameters, success,
 status, message, cost, every scalar metric, iterations, wall time, the start used) and
-``DIR/atlas.png`` the feasibility/cost map over two chosen axes.
+``DIR/atlas.png`` the feasibility/cost map over two chosen axes. Each solved point's solution is
+saved as ``DIR/points/<key>/solution.json`` (:func:`point_dir`), for ``rabbit-pin report DIR``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
@@ -159,12 +161,20 @@ def point_dir(p: dict) -> str:
 
 
 def _save_point(out: Path, row: dict, solution: dict) -> None:
-    """Write a point's solution.json atomically (temp name, then os.replace)."""
+    """Write a point's solution.json atomically (temp name, then os.replace); a failure to
+    write it is a warning, not the end of the sweep (the row is recorded all the same)."""
     folder = out / point_dir(row)
-    folder.mkdir(parents=True, exist_ok=True)
     tmp = folder / f".solution.json.{os.getpid()}.tmp"
-    tmp.write_text(json.dumps(solution))
-    os.replace(tmp, folder / "solution.json")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp.write_text(json.dumps(solution))
+        os.replace(tmp, folder / "solution.json")
+    except OSError as exc:
+        print(
+            f"rabbit-pin sweep: warning: cannot save {folder}/solution.json: {exc}", file=sys.stderr
+        )
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
 
 
 # ------------------------------------------------------------------------------ one point
