@@ -427,9 +427,12 @@ def _map_axes(rows: list[dict]) -> tuple[str, str]:
     return tuple((varying + [a for a in AXES if a not in varying])[:2])
 
 
-def atlas_page(rows: list[dict], links: dict[int, str], title: str) -> str:
+def atlas_page(
+    rows: list[dict], links: dict[int, str], title: str, notes: dict[int, str] | None = None
+) -> str:
     """The atlas page: feasibility/cost map (each point links to ``links[row index]``) and a
-    table of every point."""
+    table of every point (``notes[row index]`` in place of a missing link)."""
+    notes = notes or {}
     import plotly.graph_objects as go
 
     from rabbit_pin.sweep import AXES
@@ -495,7 +498,11 @@ def atlas_page(rows: list[dict], links: dict[int, str], title: str) -> str:
         cells = "".join(f"<td class='num'>{_esc(r.get(a))}</td>" for a in AXES)
         verdict = "feasible" if r.get("success") else "infeasible"
         link = links.get(i)
-        page = f'<a href="{_esc(link)}">gait</a>' if link else "(no solution saved)"
+        page = (
+            f'<a href="{_esc(link)}">gait</a>'
+            if link
+            else _esc(notes.get(i, "(no solution saved)"))
+        )
         cost = r.get("cost")
         cost_s = f"{cost:.6g}" if isinstance(cost, float) and math.isfinite(cost) else _esc(cost)
         trs.append(
@@ -550,7 +557,13 @@ class _Robots:
         if self.given is not None:
             return self.given
         if name not in self.cache:
-            self.cache[name] = rp.load_biped(name)
+            try:
+                self.cache[name] = rp.load_biped(name)
+            except rp.RabbitPinError as exc:
+                raise ReportError(
+                    f"the solution was solved for robot {name!r}, which cannot be loaded by name "
+                    f"({exc}); pass the robot: write_report(DIR, robot=load_biped(URDF))"
+                ) from None
         return self.cache[name]
 
 
@@ -593,13 +606,18 @@ def _write_sweep(d: Path, out: Path, robots: _Robots) -> Path:
 
     rows = _sweep_rows(d)
     links: dict[int, str] = {}
+    notes: dict[int, str] = {}
     viewer = None
     try:
         for i, row in enumerate(rows):
             folder = d / point_dir(row)
             if not (folder / "solution.json").exists():
                 continue
-            sol = rp.Solution.load(folder)
+            try:
+                sol = rp.Solution.load(folder)
+            except rp.SolutionFileError as exc:  # one bad point does not sink the atlas
+                notes[i] = f"(unreadable solution: {exc})"
+                continue
             robot = robots(sol.robot)
             if viewer is None or viewer.robot is not robot:
                 from rabbit_pin.viewer import Viewer
@@ -618,4 +636,4 @@ def _write_sweep(d: Path, out: Path, robots: _Robots) -> Path:
     with contextlib.suppress(OSError, ValueError):
         settings = json.loads((d / "sweep.json").read_text())
     title = f"rabbit_pin atlas: {settings.get('robot', 'robot')}, {len(rows)} points ({d.name})"
-    return _write(out, atlas_page(rows, links, title))
+    return _write(out, atlas_page(rows, links, title, notes))

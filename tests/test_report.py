@@ -210,3 +210,29 @@ def test_sweep_report_links_every_point_to_its_gait_page(tmp_path):
             browser.close()
     assert errors == []
     assert off_disk == []
+
+
+def test_report_writes_where_asked(walk_dir, tmp_path, capsys):
+    out = tmp_path / "elsewhere" / "gait.html"
+    assert main(["report", str(walk_dir), "--html", str(out)]) == 0
+    assert capsys.readouterr().out.strip() == f"wrote {out}"
+    assert out.stat().st_size > 1_000_000  # plotly.js and three.js inlined
+    assert not list(out.parent.glob(".*.tmp"))
+
+
+def test_atlas_of_points_without_readable_solutions(tmp_path):
+    import json
+
+    rows = [
+        {"rise": r, "tread": 0.4, "duration": 0.5, "mu": 0.69, "success": False, "cost": 1.0}
+        for r in (0.0, 0.1)
+    ]
+    (tmp_path / "rows.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    bad = tmp_path / point_dir(rows[1])
+    bad.mkdir(parents=True)
+    (bad / "solution.json").write_text("{not json")
+    atlas = write_report(tmp_path)
+    page = atlas.read_text(encoding="utf-8")
+    table = page[page.index('<table id="points">') :]
+    assert "(no solution saved)" in table and "unreadable solution" in table
+    assert "<a href" not in table
