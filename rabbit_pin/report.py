@@ -146,7 +146,9 @@ def _figures(sol: rp.Solution, robot) -> list[tuple[str, object]]:
     figs.append(("torques", fig))
 
     fig = go.Figure()
-    fig.add_trace(go.Scatter(x=t, y=np.abs(sol.grf[:, 0]) / sol.grf[:, 1], name="required |Fx|/Fz"))
+    with np.errstate(divide="ignore", invalid="ignore"):  # Fz = 0 in a failed solve
+        friction = np.abs(sol.grf[:, 0]) / sol.grf[:, 1]
+    fig.add_trace(go.Scatter(x=t, y=friction, name="required |Fx|/Fz"))
     fig.add_trace(
         go.Scatter(
             x=[t[0], t[-1]],
