@@ -117,21 +117,6 @@ def test_page_renders_offline_in_headless_chromium(walk_dir):
                 fig.locator(".main-svg").first.wait_for(timeout=15000)
                 assert fig.locator(".js-plotly-plot").count() == 1
                 assert fig.locator(".scatterlayer .trace").count() >= 2, name
-            # interactive: hovering shows values, a click on a legend entry hides its trace
-            torques = page.locator("#fig-torques")
-            torques.scroll_into_view_if_needed()
-            box = torques.locator(".nsewdrag").first.bounding_box()
-            page.mouse.move(box["x"] + box["width"] / 3, box["y"] + box["height"] / 2)
-            page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2, steps=5)
-            page.wait_for_function(  # the unified hover box lists the traces' values at t
-                "document.querySelector('#fig-torques .hoverlayer').textContent.includes('u2')",
-                timeout=5000,
-            )
-            torques.locator(".legend .traces").first.click()
-            page.wait_for_function(
-                "document.getElementById('fig-torques').data[0].visible === 'legendonly'",
-                timeout=5000,
-            )
             # the 3D replay in the iframe: the animation is loaded and the canvas shows the robot
             frame = page.frame_locator("#replay")
             inner = next(f for f in page.frames if f != page.main_frame)
@@ -152,6 +137,21 @@ def test_page_renders_offline_in_headless_chromium(walk_dir):
                     clip={"x": 0, "y": 0, "width": 1400, "height": 1500},
                     full_page=True,
                 )
+            # interactive: hovering shows values, a click on a legend entry hides its trace
+            torques = page.locator("#fig-torques")
+            torques.scroll_into_view_if_needed()
+            box = torques.locator(".nsewdrag").first.bounding_box()
+            page.mouse.move(box["x"] + box["width"] / 3, box["y"] + box["height"] / 2)
+            page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2, steps=5)
+            page.wait_for_function(  # the unified hover box lists the traces' values at t
+                "document.querySelector('#fig-torques .hoverlayer').textContent.includes('u2')",
+                timeout=5000,
+            )
+            torques.locator(".legend .traces").first.click()
+            page.wait_for_function(
+                "document.getElementById('fig-torques').data[0].visible === 'legendonly'",
+                timeout=5000,
+            )
         finally:
             browser.close()
     assert img.shape[0] > 100 and img.shape[1] > 100
