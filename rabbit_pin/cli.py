@@ -534,9 +534,8 @@ def _view_simulation(args: argparse.Namespace) -> int:
     import json
 
     from .errors import SolutionFileError
-    from .simulate import simulation_frames
     from .solution import Solution
-    from .viewer import Viewer
+    from .viewer import Viewer, simulation_frames
 
     path = Path(args.dir) / "simulation.json"
     try:
@@ -547,7 +546,7 @@ def _view_simulation(args: argparse.Namespace) -> int:
     sol = Solution.load(sol_dir)
     st = sol.problem.stairs
     robot = _solution_robot(args, sol, path)
-    times, frames = simulation_frames(robot, data)
+    times, frames = simulation_frames(robot, data["samples"])
     with Viewer(robot, port=args.port) as v:
         v.set_scene(frames, st.rise, st.tread)
         if args.html:

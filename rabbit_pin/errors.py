@@ -77,4 +77,16 @@ class RobotSpecError(RabbitPinError):
 
 
 class SolutionFileError(RabbitPinError):
-    """A solution.json is missing, unreadable or not a rabbit_pin solution."""
+    """A solution.json (or simulation.json) is missing, unreadable or not a rabbit_pin file."""
+
+
+class ViewerError(RabbitPinError):
+    """The Meshcat server could not be started, or stopped answering."""
+
+
+class SweepError(RabbitPinError):
+    """A sweep cannot run or resume (bad grid, locked or mismatched directory, dead worker)."""
+
+
+class ReportError(RabbitPinError):
+    """A report cannot be written (no solution or sweep in the folder, unwritable output)."""

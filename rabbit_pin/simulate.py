@@ -303,18 +303,4 @@ def write_simulation(path: str | Path, robot_name: str, reports, samples, extra:
     return path
 
 
-def simulation_frames(robot, data: dict):
-    """Pinocchio frames of a saved simulation, for the viewer."""
-    from .viewer import trajectory_frames
-
-    t, q, st, ft = [], [], [], []
-    for s in data["samples"]:
-        n = len(s["t"])
-        t += s["t"]
-        q += s["q"]
-        st += [s["stance"]] * n
-        ft += [s["foot"]] * n
-    return trajectory_frames(robot, np.array(t), np.array(q), st, np.array(ft))
-
-
 __all__ = ["Reference", "Simulator", "StepReport"]

@@ -7,12 +7,12 @@ import pytest
 
 import rabbit_pin as rp
 from rabbit_pin.errors import InvalidArgumentError
+from rabbit_pin.formulations import TimePolynomial
 from rabbit_pin.model import ImpactMap
-from rabbit_pin.transition import MIN_LIFTOFF_SPEED
 from rabbit_pin.problem import ClimbProblem, stair_problem
 from rabbit_pin.solution import Solution
 from rabbit_pin.solve import solve
-from rabbit_pin.formulations import TimePolynomial
+from rabbit_pin.transition import MIN_LIFTOFF_SPEED
 
 
 @pytest.fixture(scope="module")

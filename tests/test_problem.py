@@ -9,6 +9,8 @@ import pytest
 
 import rabbit_pin as rp
 from rabbit_pin.cli import main
+from rabbit_pin.errors import SolutionFileError
+from rabbit_pin.formulations import TimePolynomial
 from rabbit_pin.problem import (
     TABLE2_END,
     TABLE2_START,
@@ -17,12 +19,10 @@ from rabbit_pin.problem import (
     boundary_configurations,
     stair_problem,
 )
-from rabbit_pin.errors import SolutionFileError
 from rabbit_pin.solution import Solution
 from rabbit_pin.solve import solve
 from rabbit_pin.stairs import Stairs
 from rabbit_pin.trajectory import Parametrization, Polynomial, basis
-from rabbit_pin.formulations import TimePolynomial
 
 
 @pytest.fixture(scope="module")

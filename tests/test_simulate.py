@@ -8,10 +8,10 @@ from reference_model import reference_biped
 from scipy.integrate import solve_ivp
 
 import rabbit_pin as rp
+from rabbit_pin import solve
 from rabbit_pin.cli import main
 from rabbit_pin.problem import ClimbProblem
 from rabbit_pin.simulate import ARM_FRACTION, Simulator
-from rabbit_pin import solve
 
 
 @pytest.fixture(scope="module")

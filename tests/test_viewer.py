@@ -29,13 +29,11 @@ import pinocchio as pin
 import pytest
 
 from rabbit_pin import load_rabbit
-from rabbit_pin.errors import InvalidArgumentError, RabbitPinError
+from rabbit_pin.errors import InvalidArgumentError, RabbitPinError, ViewerError
 from rabbit_pin.model import other_leg
 from rabbit_pin.viewer import (
     SERVER_HOST,
     Viewer,
-    ViewerError,
-    _resample,
     chain_steps,
     foot_paths,
     stair_range,
@@ -43,6 +41,7 @@ from rabbit_pin.viewer import (
     trajectory_frames,
     write_replay_html,
 )
+from rabbit_pin.viewer.frames import resample
 
 Q_INITIAL = np.array([0.2618, 1.3140, -1.2267, -0.0219, 0.0])  # the paper's Table 2
 Q_FINAL = np.array([0.1964, 0.0, 0.0219, 1.2267, 1.3140])
@@ -186,7 +185,7 @@ def test_foot_paths_and_stair_range(robot, step):
 def test_resample_hits_the_grid_and_the_last_instant():
     times = np.array([0.0, 0.1, 0.1, 0.25])  # a repeated instant keeps the later sample
     frames = np.array([[0.0], [1.0], [5.0], [6.5]])
-    numbers, out = _resample(times, frames, fps=10.0)
+    numbers, out = resample(times, frames, fps=10.0)
     assert np.allclose(numbers, [0.0, 1.0, 2.0, 2.5])
     assert np.allclose(out[:, 0], [0.0, 5.0, 6.0, 6.5])
 
@@ -347,7 +346,7 @@ def test_viewer_displays_plays_and_records(viewer, robot, step):
     with pytest.raises(InvalidArgumentError, match="fps"):
         viewer.record(times, frames, fps=0)
     viewer.display(frames[3])  # a live posture discards the recording, which would override it
-    assert not viewer._animated
+    assert not viewer.animated
 
 
 # ---------------------------------------------------------------------- offline page in Chromium
