@@ -1,4 +1,5 @@
-"""Command line: ``rabbit-pin SUBCOMMAND ...``.
+"""Command line: ``rabbit-pin SUBCOMMAND ...``. It parses, prints and exits; the decisions live
+in the package (defaults in the dataclasses, solver choices in the solver registry).
 
 ``main(argv) -> int`` is what tests call; ``run()`` is the console-script entry point.
 """
@@ -6,12 +7,24 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
 from .errors import InvalidArgumentError, RabbitPinError, RobotSpecError
+from .problem import ClimbProblem, Limits
+from .scipy_adapters import SOLVERS
+
+#: Exit codes: 0 success, 1 bad input (one line on stderr), 2 the run itself failed.
+EXIT_FAILED = 2
+
+
+def _default(cls, name: str):
+    """A dataclass field's default (for the help text)."""
+    f = {f.name: f for f in dataclasses.fields(cls)}[name]
+    return f.default if f.default is not dataclasses.MISSING else f.default_factory()
 
 
 def _robot_arguments(p: argparse.ArgumentParser) -> None:
@@ -29,38 +42,45 @@ def _robot_arguments(p: argparse.ArgumentParser) -> None:
 def _load_robot(args: argparse.Namespace, default: str = "rabbit"):
     from .model import load_biped
 
-    source = args.robot
-    if source is None:
+    if args.robot is None:
         source = args.spec if args.spec is not None else default
-        spec = None
-    else:
-        spec = args.spec
-    return load_biped(source, spec=spec)
+        return load_biped(source)
+    return load_biped(args.robot, spec=args.spec)
+
+
+def _limit_arguments(p: argparse.ArgumentParser) -> None:
+    helps = {
+        "torque": ("torque limit [N m]", "the URDF's smallest effort"),
+        "speed": ("speed limit on every dq_i [rad/s]", "the URDF's smallest velocity"),
+        "mu": ("friction available", None),
+        "tau_v": ("|tau_v| bound at the samples [N m]", None),
+        "normal_force": ("minimum F_z [N]", None),
+        "clearance": ("swing-tibia clearance [m]", None),
+        "clearance_ramp": ("clearance ramp at lift-off and touch-down, fraction of T", None),
+    }
+    for name, (text, source) in helps.items():
+        default = source or f"{_default(Limits, name)}, or the robot spec's [limits]"
+        p.add_argument(
+            f"--{name.replace('_', '-')}",
+            type=float,
+            default=None,
+            help=f"{text} (default {default})",
+        )
 
 
 def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
     _robot_arguments(p)
     p.add_argument("--rise", type=float, default=rise, help=f"step rise h [m] (default {rise})")
     p.add_argument("--tread", type=float, default=0.4, help="tread width w [m] (default 0.4)")
-    p.add_argument("--duration", type=float, default=0.5, help="step duration T [s]")
-    p.add_argument("--degree", type=int, default=4, help="polynomial degree n (default 4)")
-    p.add_argument("--mu", type=float, default=0.69, help="friction available (default 0.69)")
-    p.add_argument(
-        "--torque", type=float, default=None, help="torque limit [N m] (default: URDF effort)"
-    )
-    p.add_argument(
-        "--speed", type=float, default=None, help="speed limit [rad/s] (default: URDF velocity)"
-    )
-    p.add_argument(
-        "--tau-v", type=float, default=None, help="|tau_v| bound at samples [N m] (default 1)"
-    )
-    p.add_argument("--normal-force", type=float, default=None, help="minimum F_z [N] (default 10)")
-    p.add_argument(
-        "--clearance", type=float, default=None, help="swing-leg clearance [m] (default 0.02)"
-    )
-    p.add_argument(
-        "--clearance-ramp", type=float, default=None, help="clearance ramp, fraction of T"
-    )
+    for name, text in (("duration", "step duration T [s]"), ("degree", "polynomial degree n")):
+        kind = int if name == "degree" else float
+        p.add_argument(
+            f"--{name}",
+            type=kind,
+            default=_default(ClimbProblem, name),
+            help=f"{text} (default {_default(ClimbProblem, name)})",
+        )
+    _limit_arguments(p)
     p.add_argument(
         "--torso-lean",
         type=float,
@@ -80,33 +100,43 @@ def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
         default=None,
         help="boundary posture: knee bend of the more stretched leg [rad] (default 0)",
     )
-    p.add_argument(
-        "--dense-factor",
-        type=int,
-        default=10,
-        help="metrics grid = this many times finer than the samples (default 10)",
-    )
-    p.add_argument("--samples", type=int, default=41, help="constraint samples (default 41)")
-    p.add_argument(
+    for name, text in (
+        ("dense_factor", "metrics grid = this many times finer than the samples"),
+        ("samples", "constraint samples"),
+    ):
+        p.add_argument(
+            f"--{name.replace('_', '-')}",
+            type=int,
+            default=_default(ClimbProblem, name),
+            help=f"{text} (default {_default(ClimbProblem, name)})",
+        )
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument(
         "--zero-dynamics",
-        choices=("bound", "collocation"),
-        default="bound",
-        help="tau_v bounded at the samples, or = 0 at collocation points",
+        choices=("bound", "collocation", "exact"),
+        default=None,
+        help="tau_v bounded at the samples (default), = 0 at collocation points, or exact "
+        "(virtual constraints in a phase variable)",
     )
-    p.add_argument(
+    mode.add_argument(
         "--exact",
-        action="store_true",
-        help="exact zero dynamics: virtual constraints in a phase variable, tau_v = 0 along "
-        "the whole step (degree = Bezier degree; implies --periodic unless --no-periodic)",
+        action="store_const",
+        const="exact",
+        dest="zero_dynamics",
+        help="same as --zero-dynamics exact: tau_v = 0 along the whole step (degree = Bezier "
+        "degree; periodic unless --no-periodic)",
     )
-    p.add_argument("--no-periodic", action="store_true", help="with --exact: not periodic")
-    p.add_argument(
+    per = p.add_mutually_exclusive_group()
+    per.add_argument(
         "--periodic",
-        action="store_true",
-        help="the step repeats through the impact: dq(0) = impact(q(T), dq(T)).dq",
+        action="store_const",
+        const=True,
+        default=None,
+        help="the step repeats through the impact: dq(0) = impact(q(T), dq(T)).dq (default "
+        "for --exact)",
     )
-    p.add_argument("--solver", choices=("trust-constr", "SLSQP"), default="trust-constr")
-    p.add_argument("--maxiter", type=int, default=3000, help="iteration limit per round")
+    per.add_argument("--no-periodic", action="store_const", const=False, dest="periodic")
+    _solve_arguments(p)
     p.add_argument(
         "--starts",
         type=int,
@@ -116,51 +146,53 @@ def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
         "starts around the straight line) starts the rounds (default 1: the usual guess only)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
-    p.add_argument("--output", "-o", default="out", help="directory for solution.json + PNGs")
+    p.add_argument(
+        "--output", "-o", default="out", help="directory for solution.json + PNGs (default out)"
+    )
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", "-q", action="store_true", help="no per-iteration progress")
-
-
-def get_argument_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="rabbit-pin",
-        description="Optimal stair-climbing gaits for planar under-actuated bipeds (RABBIT).",
+    p.add_argument(
+        "--html", metavar="FILE", default=None, help="also write a self-contained offline replay"
     )
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    info = sub.add_parser("info", help="load a biped URDF and print its model summary")
-    info.add_argument("--urdf", default=None, help="URDF path (default: the built-in RABBIT)")
-    _robot_arguments(info)
-    climb = sub.add_parser("climb", help="optimize one step up the stairs (default: the paper's)")
-    _step_arguments(climb, 0.2)
-    descend = sub.add_parser("descend", help="optimize one step down 20 cm stairs")
-    _step_arguments(descend, -0.2)
-    walk = sub.add_parser("walk", help="optimize one step on level ground")
-    _step_arguments(walk, 0.0)
-    for p in (climb, descend, walk):
-        p.add_argument(
-            "--html",
-            metavar="FILE",
-            default=None,
-            help="also write a self-contained offline HTML replay",
-        )
-        p.add_argument("--report", action="store_true", help="also write OUTPUT/report.html")
+    p.add_argument("--report", action="store_true", help="also write OUTPUT/report.html")
+
+
+def _solve_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--solver",
+        choices=tuple(SOLVERS),
+        default="trust-constr",
+        help="the optimizer: scipy's trust-region interior point or SLSQP (default trust-constr)",
+    )
+    p.add_argument(
+        "--maxiter", type=int, default=3000, help="iteration limit per round (default 3000)"
+    )
+
+
+def _sweep_parser(sub) -> None:
+    from .sweep import DEFAULTS
+
     sweep = sub.add_parser(
         "sweep",
         help="solve every point of a parameter grid (local processes or a Dask cluster)",
         description="Gait atlas: one solve per grid point; resumable (rerun to continue).",
     )
-    for axis, default in (("rise", "0.2"), ("tread", "0.4"), ("duration", "0.5"), ("mu", "0.69")):
+    for axis, default in DEFAULTS.items():
         sweep.add_argument(
             f"--{axis}",
-            default=default,
+            default=str(default),
             metavar="A:B:N",
             help=f"N values from A to B, or one value (default {default})",
         )
     sweep.add_argument("--robot", default="rabbit", help="robot (default rabbit)")
-    sweep.add_argument("--solver", choices=("trust-constr", "SLSQP"), default="trust-constr")
-    sweep.add_argument("--samples", type=int, default=41, help="constraint samples (default 41)")
-    sweep.add_argument("--dense-factor", type=int, default=10, help="metrics grid refinement")
-    sweep.add_argument("--maxiter", type=int, default=3000, help="iteration limit per round")
+    _solve_arguments(sweep)
+    for name, text in (("samples", "constraint samples"), ("dense_factor", "metrics grid")):
+        sweep.add_argument(
+            f"--{name.replace('_', '-')}",
+            type=int,
+            default=_default(ClimbProblem, name),
+            help=f"{text} (default {_default(ClimbProblem, name)})",
+        )
     sweep.add_argument(
         "--timeout", type=float, default=300.0, help="wall-time limit per point [s] (default 300)"
     )
@@ -178,9 +210,29 @@ def get_argument_parser() -> argparse.ArgumentParser:
     )
     sweep.add_argument("--output", "-o", default="atlas", help="directory (default atlas)")
     sweep.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+
+
+def get_argument_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rabbit-pin",
+        description="Optimal stair-climbing gaits for planar under-actuated bipeds (RABBIT).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    info = sub.add_parser("info", help="load a biped URDF and print its model summary")
+    info.add_argument("--urdf", default=None, help="URDF path (default: the built-in RABBIT)")
+    _robot_arguments(info)
+    for name, rise, text in (
+        ("climb", 0.2, "optimize one step up the stairs (default: the paper's)"),
+        ("descend", -0.2, "optimize one step down 20 cm stairs"),
+        ("walk", 0.0, "optimize one step on level ground"),
+    ):
+        _step_arguments(sub.add_parser(name, help=text), rise)
+    _sweep_parser(sub)
     report = sub.add_parser("report", help="write one self-contained offline HTML report")
     report.add_argument("dir", metavar="DIR", help="folder with solution.json, or a sweep's")
-    report.add_argument("--html", metavar="FILE", default=None, help="default DIR/report.html")
+    report.add_argument(
+        "--html", metavar="FILE", default=None, help="where (default DIR/report.html)"
+    )
     sim = sub.add_parser(
         "simulate",
         help="closed-loop hybrid simulation of a solved gait up a flight of stairs",
@@ -194,10 +246,10 @@ def get_argument_parser() -> argparse.ArgumentParser:
         type=float,
         default=0.0,
         metavar="DQ1",
-        help="push: add DQ1 [rad/s] to the stance tibia's initial angular velocity",
+        help="push: add DQ1 [rad/s] to the stance tibia's initial angular velocity (default 0)",
     )
     sim.add_argument(
-        "--omega", type=float, default=20.0, help="output-dynamics bandwidth [rad/s] (20)"
+        "--omega", type=float, default=20.0, help="output-dynamics bandwidth [rad/s] (default 20)"
     )
     sim.add_argument("--no-poincare", action="store_true", help="skip the return-map analysis")
     _robot_arguments(sim)
@@ -215,7 +267,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
         help="write one self-contained offline HTML file instead of serving live",
     )
     view.add_argument("--steps", type=int, default=5, metavar="K", help="stairs (default 5)")
-    view.add_argument("--port", type=int, default=None, help="port of the live page")
+    view.add_argument("--port", type=int, default=None, help="port of the live page (default: any)")
     view.add_argument(
         "--simulation",
         action="store_true",
@@ -233,43 +285,31 @@ def _info(args: argparse.Namespace) -> int:
 
 
 def _problem(args: argparse.Namespace, robot):
-    from .problem import ClimbProblem, limits_for, stair_problem
-    from .stairs import Stairs
+    from .problem import limits_for, stair_problem
 
     limits = limits_for(
         robot,
-        torque=args.torque,
-        speed=args.speed,
-        mu=args.mu,
-        tau_v=args.tau_v,
-        normal_force=args.normal_force,
-        clearance=args.clearance,
+        **{
+            name: getattr(args, name)
+            for name in ("torque", "speed", "mu", "tau_v", "normal_force", "clearance")
+        },
         clearance_ramp=args.clearance_ramp,
     )
-    common = dict(
+    return stair_problem(
+        robot,
+        rise=args.rise,
+        tread=args.tread,
+        torso_lean=args.torso_lean,
+        hip_back=args.hip_back,
+        knee_bend=args.knee_bend,
+        periodic=args.periodic,
         duration=args.duration,
         degree=args.degree,
         limits=limits,
         samples=args.samples,
-        zero_dynamics=args.zero_dynamics,
+        zero_dynamics=args.zero_dynamics or "bound",
         dense_factor=args.dense_factor,
-        periodic=args.periodic or (args.exact and not args.no_periodic),
     )
-    if args.exact:
-        common["zero_dynamics"] = "exact"
-    posture = {
-        k: v
-        for k, v in (
-            ("torso_lean", args.torso_lean),
-            ("hip_back", args.hip_back),
-            ("knee_bend", args.knee_bend),
-        )
-        if v is not None
-    }
-    if robot.name == "rabbit" and args.rise == 0.2 and args.tread == 0.4 and not posture:
-        # the paper's climb: Table 2's ends
-        return ClimbProblem(stairs=Stairs(args.tread, args.rise), **common)
-    return stair_problem(robot, rise=args.rise, tread=args.tread, **posture, **common)
 
 
 def _step(args: argparse.Namespace) -> int:
@@ -328,20 +368,37 @@ def _step(args: argparse.Namespace) -> int:
         print(f"wrote {write_report(out, robot=robot)}")
     if not sol.success:
         print(f"rabbit-pin {args.command}: FAILED: {sol.message}", file=sys.stderr)
-        return 2
+        return EXIT_FAILED
     print(f"rabbit-pin {args.command}: feasible optimum ({sol.message})")
     return 0
+
+
+def _print_steps(reports) -> None:
+    print(
+        f"{'step':>4} {'ok':>3} {'t_td [s]':>9} {'x_td, z_td [m]':>16} {'|y| max':>8} "
+        f"{'|u| max':>8} {'mu req':>7} {'clear [m]':>9} {'imp mu':>7} {'lift [m/s]':>10} flags"
+    )
+    for r in reports:
+        x, z = r.touchdown_position
+        print(
+            f"{r.step:>4} {'yes' if r.ok else 'no':>3} {r.touchdown_time:9.4f} "
+            f"{x:7.4f}, {z:7.4f} {r.max_tracking_error:8.2e} {r.max_torque:8.2f} "
+            f"{r.max_friction:7.3f} {r.min_clearance:9.4f} {r.impact_friction:7.3f} "
+            f"{r.liftoff_speed:10.3f} {' '.join(r.flags)}"
+        )
 
 
 def _simulate(args: argparse.Namespace) -> int:
     import numpy as np
 
     from .model import other_leg
-    from .simulate import Simulator, write_simulation
+    from .simulate import Simulator, stability, write_simulation
     from .solution import Solution
 
     if args.stairs < 1:
         raise InvalidArgumentError(f"--stairs {args.stairs}; expected at least 1")
+    if not np.isfinite(args.perturb):
+        raise InvalidArgumentError(f"--perturb {args.perturb}; expected a finite push [rad/s]")
     sol = Solution.load(args.dir)
     robot = _solution_robot(args, sol, args.dir)
     sim = Simulator(robot, sol, omega=args.omega)
@@ -352,64 +409,34 @@ def _simulate(args: argparse.Namespace) -> int:
         flush=True,
     )
     reports, samples, states = sim.run(args.stairs, push)
-    head = (
-        f"{'step':>4} {'ok':>3} {'t_td [s]':>9} {'x_td, z_td [m]':>16} {'|y| max':>8} "
-        f"{'|u| max':>8} {'mu req':>7} {'clear [m]':>9} {'imp mu':>7} {'lift [m/s]':>10} flags"
-    )
-    print(head)
-    for r in reports:
-        flags = [
-            n
-            for n, f in (
-                ("no-touchdown", not r.touchdown),
-                ("scuff", r.scuffed),
-                ("slip", r.slipped),
-                ("bad-impact", r.touchdown and not r.valid_impact),
-                ("saturated", r.saturated),
-            )
-            if f
-        ]
-        x, z = r.touchdown_position
-        print(
-            f"{r.step:>4} {'yes' if r.ok else 'no':>3} {r.touchdown_time:9.4f} "
-            f"{x:7.4f}, {z:7.4f} {r.max_tracking_error:8.2e} {r.max_torque:8.2f} "
-            f"{r.max_friction:7.3f} {r.min_clearance:9.4f} {r.impact_friction:7.3f} "
-            f"{r.liftoff_speed:10.3f} {' '.join(flags)}"
-        )
+    _print_steps(reports)
     climbed = sum(r.touchdown for r in reports)
     clean = all(r.ok for r in reports) and len(reports) == args.stairs
+    dist = [float(np.abs(np.concatenate(s) - np.concatenate(states[-1])).max()) for s in states]
     extra = {
-        "solution": str(Path(args.dir).resolve()),
+        "solution": str(Path(args.dir) / "solution.json"),
         "push": args.perturb,
         "omega": args.omega,
         "climbed": climbed,
         "clean": clean,
+        "distance_to_last_state": dist,
     }
-    dist = [float(np.abs(np.concatenate(s) - np.concatenate(states[-1])).max()) for s in states]
-    extra["distance_to_last_state"] = dist
     if not args.no_poincare and climbed == len(reports) and len(states) >= 2:
-        x_star = np.concatenate(states[-1])
         stance = sol.problem.stance if len(states) % 2 == 1 else other_leg(sol.problem.stance)
-        residual = sim.return_map(x_star, stance)
-        fixed = None if residual is None else float(np.abs(residual - x_star).max())
         try:
-            _, eig = sim.poincare(x_star, stance)
+            extra["poincare"] = st = stability(sim, states, stance)
         except RabbitPinError as exc:
             print(f"Poincare map: {exc}")
         else:
-            mags = np.sort(np.abs(eig))[::-1]
-            extra["poincare"] = {
-                "fixed_point_residual": fixed,
-                "eigenvalues": [[float(e.real), float(e.imag)] for e in eig],
-                "max_abs_eigenvalue": float(mags[0]),
-            }
+            mags = sorted((abs(complex(*e)) for e in st["eigenvalues"]), reverse=True)
             print(
-                f"Poincare return map at the last post-impact state (|P(x) - x| = {fixed:.2e}): "
-                f"|eigenvalues| = {', '.join(f'{m:.3g}' for m in mags)}"
+                "Poincare return map at the last post-impact state (|P(x) - x| = "
+                f"{st['fixed_point_residual']:.2e}): |eigenvalues| = "
+                + ", ".join(f"{m:.3g}" for m in mags)
             )
             print(
                 "  stable (all |eigenvalues| < 1)"
-                if mags[0] < 1.0
+                if st["stable"]
                 else "  NOT stable: an eigenvalue has magnitude >= 1"
             )
     path = write_simulation(args.output or args.dir, robot.model.name, reports, samples, extra)
@@ -418,7 +445,7 @@ def _simulate(args: argparse.Namespace) -> int:
         bad = next((r for r in reports if not r.ok), None)
         why = "it stopped early" if bad is None else f"step {bad.step} failed"
         print(f"rabbit-pin simulate: the climb was not clean: {why}", file=sys.stderr)
-        return 2
+        return EXIT_FAILED
     print(f"rabbit-pin simulate: climbed {climbed} stairs, no slip, no scuff, valid impacts")
     return 0
 
@@ -435,7 +462,14 @@ def _solution_robot(args: argparse.Namespace, sol, where) -> object:
                 f"{BUILTIN_ROBOTS}; expected --robot URDF_OR_SPEC",
             )
         args.robot = sol.robot
-    return _load_robot(args)
+    robot = _load_robot(args)
+    if robot.model.name != sol.robot:
+        raise RobotSpecError(
+            where,
+            f"the solution was solved for robot {sol.robot!r} but --robot loads "
+            f"{robot.model.name!r}; expected the same robot",
+        )
+    return robot
 
 
 def _view(args: argparse.Namespace) -> int:
@@ -457,11 +491,36 @@ def _view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _view_simulation(args: argparse.Namespace) -> int:
+    from .simulate import read_simulation
+    from .solution import Solution
+    from .viewer import Viewer, simulation_frames
+
+    data, solution_path = read_simulation(args.dir)
+    sol = Solution.load(solution_path)
+    robot = _solution_robot(args, sol, Path(args.dir) / "simulation.json")
+    times, frames = simulation_frames(robot, data["samples"])
+    st = sol.problem.stairs
+    with Viewer(robot, port=args.port) as v:
+        v.set_scene(frames, st.rise, st.tread)
+        if args.html:
+            v.record(times, frames, loop=True)
+            print(f"wrote {v.write_html(args.html)}")
+        else:
+            print(f"Meshcat replay at {v.url}  (Ctrl-C to stop)", flush=True)
+            try:
+                v.play(times, frames, loop=True, realtime=True)
+            except KeyboardInterrupt:
+                pass
+    return 0
+
+
 def _sweep(args: argparse.Namespace) -> int:
+    from .model import load_biped
     from .sweep import (
         AXES,
-        SweepError,
         SweepSpec,
+        executor_for,
         parse_range,
         plot_atlas,
         run_sweep,
@@ -485,79 +544,33 @@ def _sweep(args: argparse.Namespace) -> int:
         maxiter=args.maxiter,
         timeout=args.timeout,
     )
-    from .model import load_biped
-
     load_biped(args.robot)  # a bad robot fails here, in one line, not on every worker
     n = len(spec.points())
-    executor, client = None, None
-    if args.scheduler:
-        try:
-            from distributed import Client
-        except ImportError:
-            raise SweepError("--scheduler needs Dask: pip install 'rabbit-pin[cluster]'") from None
-        try:
-            client = Client(args.scheduler, timeout="5s")
-        except (OSError, TimeoutError) as exc:
-            raise SweepError(f"cannot reach the Dask scheduler {args.scheduler}: {exc}") from None
-        executor = client.get_executor()
-    where = f"Dask at {args.scheduler}" if client else f"{args.workers or 'all'} local processes"
-    print(f"rabbit-pin sweep: {n} points on {where} -> {args.output}", flush=True)
     start = time.perf_counter()
-    try:
-        rows = run_sweep(
-            spec,
-            args.output,
-            executor=executor,
-            workers=args.workers,
-            progress=None if args.quiet else text_progress(),
-        )
-    except KeyboardInterrupt:
-        print(
-            f"\nrabbit-pin sweep: interrupted; finished points are in {args.output}/rows.jsonl, "
-            "rerun the same command to resume",
-            file=sys.stderr,
-        )
-        return 130
-    finally:
-        if client is not None:
-            client.close()
+    with executor_for(args.scheduler) as executor:
+        where = f"Dask at {args.scheduler}" if executor else f"{args.workers or 'all'} local cores"
+        print(f"rabbit-pin sweep: {n} points on {where} -> {args.output}", flush=True)
+        try:
+            rows = run_sweep(
+                spec,
+                args.output,
+                executor=executor,
+                workers=args.workers,
+                progress=None if args.quiet else text_progress(),
+            )
+        except KeyboardInterrupt:
+            print(
+                f"\nrabbit-pin sweep: interrupted; finished points are in {args.output}/"
+                "rows.jsonl, rerun the same command to resume",
+                file=sys.stderr,
+            )
+            return 130
     fig = plot_atlas(spec, rows, Path(args.output) / "atlas.png", map_axes)
     ok = sum(r["success"] for r in rows)
     print(
         f"rabbit-pin sweep: {ok} of {len(rows)} points feasible, {time.perf_counter() - start:.1f}"
         f" s; wrote {Path(args.output) / 'atlas.csv'}, {fig}"
     )
-    return 0
-
-
-def _view_simulation(args: argparse.Namespace) -> int:
-    import json
-
-    from .errors import SolutionFileError
-    from .solution import Solution
-    from .viewer import Viewer, simulation_frames
-
-    path = Path(args.dir) / "simulation.json"
-    try:
-        data = json.loads(path.read_text())
-        sol_dir = data["solution"]
-    except (OSError, ValueError, KeyError) as exc:
-        raise SolutionFileError(f"{path}: not a readable simulation ({exc})") from None
-    sol = Solution.load(sol_dir)
-    st = sol.problem.stairs
-    robot = _solution_robot(args, sol, path)
-    times, frames = simulation_frames(robot, data["samples"])
-    with Viewer(robot, port=args.port) as v:
-        v.set_scene(frames, st.rise, st.tread)
-        if args.html:
-            v.record(times, frames, loop=True)
-            print(f"wrote {v.write_html(args.html)}")
-        else:
-            print(f"Meshcat replay at {v.url}  (Ctrl-C to stop)", flush=True)
-            try:
-                v.play(times, frames, loop=True, realtime=True)
-            except KeyboardInterrupt:
-                pass
     return 0
 
 
@@ -595,3 +608,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def run() -> None:
     sys.exit(main())
+
+
+if __name__ == "__main__":
+    run()

@@ -310,17 +310,45 @@ def boundary_configurations(
     return tuple(float(v) for v in q), tuple(float(v) for v in q_end)
 
 
+#: The stairs of the paper's Table 2 (tread, rise) [m].
+TABLE2_STAIRS = (0.4, 0.2)
+
+
 def stair_problem(
     robot: Biped,
     rise: float = 0.2,
     tread: float = 0.4,
-    torso_lean: float = 0.1745,
+    torso_lean: float | None = None,
     hip_back: float | None = None,
-    knee_bend: float = 0.0,
+    knee_bend: float | None = None,
+    periodic: bool | None = None,
     **kwargs,
 ) -> ClimbProblem:
-    """A problem for any stairs with computed boundary configurations (descent: rise < 0)."""
+    """A problem for any stairs (descent: rise < 0) with consistent boundary configurations.
+
+    The boundary configurations come from :func:`boundary_configurations` (posture defaults:
+    torso lean 0.1745 rad, :func:`default_hip_back`, straight knee); for RABBIT on the paper's
+    20 x 40 cm stairs with no posture given they are the paper's Table 2 values, which the
+    computed ones match to 1e-4 rad, so every entry point solves the paper's climb for those
+    stairs. ``periodic`` defaults to True for the exact zero dynamics (virtual constraints are
+    designed for a repeating gait) and False otherwise. Other keyword arguments are
+    :class:`ClimbProblem` fields.
+    """
     stairs = Stairs(tread=tread, rise=rise)
     stance = kwargs.get("stance", "left")
-    q0, q1 = boundary_configurations(robot, stairs, torso_lean, hip_back, knee_bend, stance)
-    return ClimbProblem(stairs=stairs, q_start=q0, q_end=q1, **kwargs)
+    if periodic is None:
+        periodic = kwargs.get("zero_dynamics") == "exact"
+    posture = (torso_lean, hip_back, knee_bend)
+    paper = (tread, rise) == TABLE2_STAIRS and robot.name == "rabbit" and stance == "left"
+    if paper and posture == (None, None, None):
+        q0, q1 = TABLE2_START, TABLE2_END
+    else:
+        q0, q1 = boundary_configurations(
+            robot,
+            stairs,
+            0.1745 if torso_lean is None else torso_lean,
+            hip_back,
+            0.0 if knee_bend is None else knee_bend,
+            stance,
+        )
+    return ClimbProblem(stairs=stairs, q_start=q0, q_end=q1, periodic=periodic, **kwargs)

@@ -22,13 +22,14 @@ linearization is taken by central differences about the fixed point reached by i
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .errors import InvalidArgumentError
+from .errors import InvalidArgumentError, SolutionFileError
 from .model.dynamics import mass_matrix
 from .trajectory import basis
 
@@ -99,6 +100,21 @@ class StepReport:
     @property
     def ok(self) -> bool:
         return self.touchdown and self.valid_impact and not (self.scuffed or self.slipped)
+
+    @property
+    def flags(self) -> list[str]:
+        """What went wrong (or was notable) in this step, as words."""
+        return [
+            n
+            for n, f in (
+                ("no-touchdown", not self.touchdown),
+                ("scuff", self.scuffed),
+                ("slip", self.slipped),
+                ("bad-impact", self.touchdown and not self.valid_impact),
+                ("saturated", self.saturated),
+            )
+            if f
+        ]
 
 
 class Simulator:
@@ -287,20 +303,87 @@ class Simulator:
         return J, np.linalg.eigvals(J)
 
 
+def stability(sim: Simulator, states: list, stance: str) -> dict:
+    """The return map's linearization at the last post-impact state of a run.
+
+    ``states`` are the post-impact states of a run (``Simulator.run``), ``stance`` the stance
+    leg of the last of them. Returns ``fixed_point_residual`` (|P(x) - x| at that state),
+    ``eigenvalues`` ([re, im] pairs), ``max_abs_eigenvalue`` and ``stable`` (every |eigenvalue|
+    < 1).
+    """
+    x_star = np.concatenate(states[-1])
+    residual = sim.return_map(x_star, stance)
+    fixed = None if residual is None else float(np.abs(residual - x_star).max())
+    _, eig = sim.poincare(x_star, stance)
+    mag = float(np.abs(eig).max())
+    return {
+        "fixed_point_residual": fixed,
+        "eigenvalues": [[float(e.real), float(e.imag)] for e in eig],
+        "max_abs_eigenvalue": mag,
+        "stable": mag < 1.0,
+    }
+
+
+SIMULATION_FORMAT = "rabbit_pin.simulation/1"
+
+
 def write_simulation(path: str | Path, robot_name: str, reports, samples, extra: dict) -> Path:
+    """Write ``simulation.json`` (``path`` may be a directory). ``extra["solution"]``, the
+    solution file simulated, is stored relative to the simulation file's folder."""
+    from .solution import write_atomically
+
     path = Path(path)
     if path.is_dir() or path.suffix != ".json":
         path.mkdir(parents=True, exist_ok=True)
         path = path / "simulation.json"
+    extra = dict(extra)
+    if "solution" in extra:
+        where = Path(extra["solution"]).resolve()
+        extra["solution"] = os.path.relpath(where, path.parent.resolve())
     data = {
-        "format": "rabbit_pin.simulation/1",
+        "format": SIMULATION_FORMAT,
         "robot": robot_name,
         "steps": [r.__dict__ | {"ok": r.ok} for r in reports],
         "samples": samples,
         **extra,
     }
-    path.write_text(json.dumps(data, indent=1, default=float))
-    return path
+    return write_atomically(path, json.dumps(data, indent=1, default=float))
 
 
-__all__ = ["Reference", "Simulator", "StepReport"]
+def read_simulation(path: str | Path) -> tuple[dict, Path]:
+    """A ``simulation.json`` (or the directory holding one) and the solution file it simulated.
+
+    Raises
+    ------
+    SolutionFileError
+        If it is missing, not JSON, or lacks the fields the viewer needs.
+    """
+    path = Path(path)
+    if path.is_dir():
+        path = path / "simulation.json"
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise SolutionFileError(
+            f"{path}: no such file; expected a simulation.json (rabbit-pin simulate DIR)"
+        ) from None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise SolutionFileError(f"{path}: not a readable simulation ({exc})") from None
+    if not isinstance(data, dict) or data.get("format") != SIMULATION_FORMAT:
+        raise SolutionFileError(f"{path}: not a rabbit_pin simulation (format {SIMULATION_FORMAT})")
+    samples = data.get("samples")
+    keys = ("t", "q", "stance", "foot")
+    if (
+        not isinstance(samples, list)
+        or not samples
+        or not all(isinstance(s, dict) and all(k in s for k in keys) for s in samples)
+    ):
+        raise SolutionFileError(
+            f"{path}: 'samples' is missing or malformed; expected a list of steps with {keys}"
+        )
+    if not isinstance(data.get("solution"), str):
+        raise SolutionFileError(f"{path}: no 'solution' path; expected the simulated solution")
+    return data, (path.parent / data["solution"]).resolve()
+
+
+__all__ = ["Reference", "Simulator", "StepReport", "read_simulation", "stability"]

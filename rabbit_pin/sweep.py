@@ -45,7 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InvalidArgumentError, RabbitPinError
+from .errors import InvalidArgumentError, SweepError
 
 AXES = ("rise", "tread", "duration", "mu")
 DEFAULTS = {"rise": 0.2, "tread": 0.4, "duration": 0.5, "mu": 0.69}
@@ -75,10 +75,6 @@ U_COLUMNS = (
     "max_abs_u_swing_hip",
     "max_abs_u_swing_knee",
 )
-
-
-class SweepError(RabbitPinError):
-    """A sweep could not run or finish (a dead worker, an unreachable scheduler)."""
 
 
 def parse_range(text: str, name: str) -> list[float]:
@@ -375,6 +371,27 @@ def run_sweep(
     rows = [done[point_key(p)] for p in spec.points()]
     write_table(rows, out / "atlas.csv")
     return rows
+
+
+@contextlib.contextmanager
+def executor_for(scheduler: str | None):
+    """The executor of a sweep: None (run_sweep's own local processes), or a Dask cluster's
+    ``Client(scheduler).get_executor()``, closed on exit."""
+    if scheduler is None:
+        yield None
+        return
+    try:
+        from distributed import Client
+    except ImportError:
+        raise SweepError("--scheduler needs Dask: pip install 'rabbit-pin[cluster]'") from None
+    try:
+        client = Client(scheduler, timeout="5s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise SweepError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
+    try:
+        yield client.get_executor()
+    finally:
+        client.close()
 
 
 def table_columns() -> list[str]:
