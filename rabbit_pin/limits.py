@@ -98,7 +98,7 @@ def joint_ranges(
 ) -> list[tuple[np.ndarray, float, float, float, str]]:
     """Joint ranges as (row over q, offset, lower, upper, name): lower <= row.q + offset <= upper.
 
-    The URDF range of every hip and knee (theta = A q + theta0), plus ``limits.knee`` on the
+    The URDF range of every hip and knee (angles = A q + angles0), plus ``limits.knee`` on the
     paper's knee flexions q2 and q5 when given.
     """
     m = robot.stance_map(problem.stance)
@@ -107,7 +107,7 @@ def joint_ranges(
     for leg in (st, sw):
         for joint, index in ((leg.hip_joint, leg.hip_index), (leg.knee_joint, leg.knee_index)):
             lim = robot.joint_limits[joint]
-            out.append((m.A[index - 2], m.theta0[index - 2], lim.lower, lim.upper, joint))
+            out.append((m.A[index - 2], m.angles0[index - 2], lim.lower, lim.upper, joint))
     if problem.limits.knee is not None:
         lo, hi = problem.limits.knee
         for k in (1, 4):
@@ -261,13 +261,13 @@ def affine_rows(
     lim = problem.limits
     n = len(points)
     G, h, kinds, scales, pts = [], [], [], [], []
-    V = lim.speed
+    speed = lim.speed
     for k in range(5):
         for sign in (1.0, -1.0):
-            G.append(sign * jdq[:, k, :] / V)
-            h.append(1.0 - sign * dq0[:, k] / V)
+            G.append(sign * jdq[:, k, :] / speed)
+            h.append(1.0 - sign * dq0[:, k] / speed)
             kinds.append(["speed"] * n)
-            scales.append([V] * n)
+            scales.append([speed] * n)
             pts.append(points)
     for row_q, off, lo, hi, _name in ranges:
         width = hi - lo

@@ -117,7 +117,3 @@ class Parametrization:
     def sample(self, z: np.ndarray, b: Basis) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         c = self.coefficients(z).T
         return b.b0 @ c, b.b1 @ c, b.b2 @ c
-
-    def jacobian_factor(self, b: Basis) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The free-coefficient columns of b0, b1, b2, (N, n-1): d q_k(t_j)/d z_(k,i)."""
-        return b.b0[:, 1:-1], b.b1[:, 1:-1], b.b2[:, 1:-1]

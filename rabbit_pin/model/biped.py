@@ -148,10 +148,10 @@ class Biped:
         return self._maps[check_stance(stance)]
 
     # ------------------------------------------------------------------ coordinates
-    def theta(self, q: np.ndarray, stance: str = "left") -> np.ndarray:
+    def joint_angles(self, q: np.ndarray, stance: str = "left") -> np.ndarray:
         """Pinocchio's pitch and joint angles, q_pin[2:], (N, n) for paper q (N, 5)."""
         m = self.stance_map(stance)
-        return q @ m.A.T + m.theta0
+        return q @ m.A.T + m.angles0
 
     def configuration(
         self, q: object, stance: str = "left", foot: object = (0.0, 0.0)
@@ -170,10 +170,10 @@ class Biped:
         (nq,) or (N, nq) array
         """
         qs, single = as_samples(q, "q", 5)
-        theta = self.theta(qs, stance)
-        foot_rel = self._point(theta, self.stance_map(stance).point_names["stance_foot"])
+        angles = self.joint_angles(qs, stance)
+        foot_rel = self._point(angles, self.stance_map(stance).point_names["stance_foot"])
         base = np.asarray(foot, dtype=float)[None, :] - foot_rel
-        out = np.concatenate((base, theta), axis=1)
+        out = np.concatenate((base, angles), axis=1)
         return out[0] if single else out
 
     def velocity(self, q: object, dq: object, stance: str = "left") -> np.ndarray:
@@ -189,11 +189,11 @@ class Biped:
         dqs, _ = as_samples(dq, "dq", 5)
         ddqs, _ = as_samples(ddq, "ddq", 5)
         m = self.stance_map(stance)
-        theta, dth, ddth = self.theta(qs, stance), dqs @ m.A.T, ddqs @ m.A.T
+        angles, dth, ddth = self.joint_angles(qs, stance), dqs @ m.A.T, ddqs @ m.A.T
         k = self.planar_points.index(m.point_names["stance_foot"])
-        terms = self.planar_points.terms(theta)
-        jac = self.planar_points.jacobians(theta, terms)[:, k]
-        bias = self.planar_points.bias_accelerations(theta, dth, terms)[:, k]
+        terms = self.planar_points.terms(angles)
+        jac = self.planar_points.jacobians(angles, terms)[:, k]
+        bias = self.planar_points.bias_accelerations(angles, dth, terms)[:, k]
         a_base = -(np.einsum("nij,nj->ni", jac, ddth) + bias)
         a = np.concatenate((a_base, ddth), axis=1)
         return a[0] if single else a
@@ -209,7 +209,7 @@ class Biped:
         nq = self.model.nq
         qp, single = as_samples(q_pin, "q_pin", nq)
         m = self.stance_map(stance)
-        q = (qp[:, 2:] - m.theta0) @ m.A_inv.T
+        q = (qp[:, 2:] - m.angles0) @ m.A_inv.T
         dq = None
         if v_pin is not None:
             vp, _ = as_samples(v_pin, "v_pin", nq)
@@ -237,7 +237,7 @@ class Biped:
         """
         qs, single = as_samples(q, "q", 5)
         m = self.stance_map(stance)
-        pos = self.planar_points.positions(self.theta(qs, stance))
+        pos = self.planar_points.positions(self.joint_angles(qs, stance))
         foot = pos[:, self.planar_points.index(m.point_names["stance_foot"])]
         out = {}
         for name in PAPER_POINTS:
@@ -254,10 +254,10 @@ class Biped:
         qs, single = as_samples(q, "q", 5)
         m = self.stance_map(stance)
         pp = self.planar_points
-        theta = self.theta(qs, stance)
-        terms = pp.terms(theta)
+        angles = self.joint_angles(qs, stance)
+        terms = pp.terms(angles)
         pos = np.einsum("pk,nki->npi", pp.incidence, terms)
-        jac = pp.jacobians(theta, terms)
+        jac = pp.jacobians(angles, terms)
         i, f = pp.index(m.point_names[name]), pp.index(m.point_names["stance_foot"])
         position = pos[:, i] - pos[:, f]
         jacobian = (jac[:, i] - jac[:, f]) @ m.A
@@ -293,12 +293,12 @@ class Biped:
         return impact(self, q, dq, stance)
 
     # ------------------------------------------------------------------ internals
-    def _point(self, theta: np.ndarray, model_point: str) -> np.ndarray:
-        return self.planar_points.positions(theta)[:, self.planar_points.index(model_point)]
+    def _point(self, angles: np.ndarray, model_point: str) -> np.ndarray:
+        return self.planar_points.positions(angles)[:, self.planar_points.index(model_point)]
 
     def _velocity(self, q: np.ndarray, dq: np.ndarray, stance: str) -> np.ndarray:
         m = self.stance_map(stance)
-        theta, dth = self.theta(q, stance), dq @ m.A.T
+        angles, dth = self.joint_angles(q, stance), dq @ m.A.T
         k = self.planar_points.index(m.point_names["stance_foot"])
-        jac = self.planar_points.jacobians(theta)[:, k]
+        jac = self.planar_points.jacobians(angles)[:, k]
         return np.concatenate((-np.einsum("nij,nj->ni", jac, dth), dth), axis=1)

@@ -7,8 +7,8 @@ analytic derivatives.) Its configuration is therefore
 
     q_pin = (x, z, pitch, joint angles...)    and    v_pin = dq_pin/dt,  nq = nv = 3 + n_joints
 
-For a given stance leg the map between the pitch and joint angles theta = q_pin[2:] and the
-paper's q is affine, theta = A q + theta0 (:class:`StanceMap`), read off the model at its neutral
+For a given stance leg the map between the pitch and joint angles angles = q_pin[2:] and the
+paper's q is affine, angles = A q + angles0 (:class:`StanceMap`), read off the model at its neutral
 configuration: every hip and knee axis must be +-y in the world, the segment angles are those
 between joint centres projected on x-z.
 """

@@ -1,7 +1,7 @@
 """Single-support dynamics in the paper's coordinates, computed with Pinocchio.
 
 With the stance foot pinned, the Pinocchio state (x_pin, v_pin, a_pin) is a function of the paper
-state (q, dq, ddq) (:class:`~rabbit_pin.robot.Biped` builds it: theta = A q + theta0, the base
+state (q, dq, ddq) (:class:`~rabbit_pin.robot.Biped` builds it: angles = A q + angles0, the base
 placed and moved so the foot has zero velocity and acceleration). Pinocchio's RNEA on the floating
 model then gives tau_pin = M a + h, whose base rows are the contact force (the base x and z joints
 are world-frame translations at the root, so the foot Jacobian's base block is the identity):
@@ -9,16 +9,17 @@ are world-frame translations at the root, so the foot Jacobian's base block is t
     grf = tau_pin[0:2]
     tau = J_phi^T tau_pin = A^T (tau_pin[2:] - J_f^T grf)      (generalized forces conjugate to q)
 
-where J_phi = d(x_pin)/dq = [-J_f A; A] and J_f is the foot's x-z Jacobian w.r.t. theta.
+where J_phi = d(x_pin)/dq = [-J_f A; A] and J_f is the foot's x-z Jacobian w.r.t. angles.
 tau[0] is tau_v (the ankle torque the ground would have to supply) and tau[1:] is u.
 The derivatives chain Pinocchio's ``computeRNEADerivatives`` with the closed-form planar
-kinematics of the foot (:mod:`rabbit_pin.kinematics`): writing the foot as sum_k R(c_k . theta) r_k,
+kinematics of the foot (:mod:`rabbit_pin.model.kinematics`): writing the foot as
+sum_k R(c_k . angles) r_k,
 
-    v_b = -J_f dtheta,  a_b = -(J_f ddtheta + dJ_f dtheta),
-    d v_b / d theta = sum_k r_k w_k c_k^T,            w_k = c_k . dtheta
-    d a_b / d theta = sum_k (r_k b_k + P r_k w_k^2) c_k^T,  b_k = c_k . ddtheta
-    d a_b / d dtheta = 2 d v_b / d theta,   d v_b / d dtheta = d a_b / d ddtheta = -J_f
-    d (J_f^T g) / d theta = -sum_k (g . r_k) c_k c_k^T
+    v_b = -J_f dangles,  a_b = -(J_f ddangles + dJ_f dangles),
+    d v_b / d angles = sum_k r_k w_k c_k^T,            w_k = c_k . dangles
+    d a_b / d angles = sum_k (r_k b_k + P r_k w_k^2) c_k^T,  b_k = c_k . ddangles
+    d a_b / d dangles = 2 d v_b / d angles,   d v_b / d dangles = d a_b / d ddangles = -J_f
+    d (J_f^T g) / d angles = -sum_k (g . r_k) c_k c_k^T
 """
 
 from __future__ import annotations
@@ -100,12 +101,12 @@ def _states(q: object, dq: object, ddq: object) -> tuple[np.ndarray, ...]:
 class _FootTerms:
     """The stance foot's planar terms at a batch of states (see the module docstring)."""
 
-    def __init__(self, robot: Biped, stance: str, theta, dth, ddth) -> None:
+    def __init__(self, robot: Biped, stance: str, angles, dth, ddth) -> None:
         pp = robot.planar_points
         f = pp.index(robot.stance_map(stance).point_names["stance_foot"])
         keep = pp.incidence[f] > 0
         self.c = pp.angle_rows[keep]  # (k, n)
-        self.r = pp.terms(theta)[:, keep]  # (N, k, 2)
+        self.r = pp.terms(angles)[:, keep]  # (N, k, 2)
         self.pr = perp(self.r)
         self.w = dth @ self.c.T  # (N, k)
         self.b = None if ddth is None else ddth @ self.c.T
@@ -146,13 +147,13 @@ def inverse_dynamics(
     qs, dqs, ddqs, single = _states(q, dq, ddq)
     m = robot.stance_map(stance)
     A = m.A
-    theta = qs @ A.T + m.theta0
+    angles = qs @ A.T + m.angles0
     dth, ddth = dqs @ A.T, ddqs @ A.T
-    ft = _FootTerms(robot, stance, theta, dth, ddth)
+    ft = _FootTerms(robot, stance, angles, dth, ddth)
     n = len(qs)
     nv = robot.model.nv
     # The base translation does not enter RNEA (uniform gravity), so it is left at 0.
-    x = np.concatenate((np.zeros((n, 2)), theta), axis=1)
+    x = np.concatenate((np.zeros((n, 2)), angles), axis=1)
     v = np.concatenate((ft.base_velocity(), dth), axis=1)
     a = np.concatenate((ft.base_acceleration(), ddth), axis=1)
     model, data = robot.model, robot.data
@@ -161,15 +162,15 @@ def inverse_dynamics(
         for i in range(n):
             tau_pin[i] = pin.rnea(model, data, x[i], v[i], a[i])
     else:
-        R = np.empty((n, nv, nv))
-        V = np.empty((n, nv, nv))
-        M = np.empty((n, nv, nv))
+        d_dx = np.empty((n, nv, nv))  # d tau_pin / d x_pin, d v_pin, d a_pin (= mass matrix)
+        d_dv = np.empty((n, nv, nv))
+        mass = np.empty((n, nv, nv))
         for i in range(n):
             dq_, dv_, da_ = pin.computeRNEADerivatives(model, data, x[i], v[i], a[i])
-            R[i], V[i], M[i] = dq_, dv_, da_
+            d_dx[i], d_dv[i], mass[i] = dq_, dv_, da_
             tau_pin[i] = data.tau
-        # computeRNEADerivatives fills only the upper triangle of M.
-        M = np.triu(M) + np.swapaxes(np.triu(M, 1), 1, 2)
+        # computeRNEADerivatives fills only the upper triangle of the mass matrix.
+        mass = np.triu(mass) + np.swapaxes(np.triu(mass, 1), 1, 2)
     grf = tau_pin[:, :2]
     tau = (tau_pin[:, 2:] - np.einsum("nij,ni->nj", ft.J, grf)) @ A
     if not derivatives:
@@ -182,10 +183,10 @@ def inverse_dynamics(
         "nki,nk,kj->nij", ft.pr, ft.w**2, ft.c
     )
     dab_ddth = 2.0 * rc
-    Vb, Mb = V[:, :, :2], M[:, :, :2]
-    T_th = R[:, :, 2:] + Vb @ dvb_dth + Mb @ dab_dth
-    T_dth = V[:, :, 2:] - Vb @ J + Mb @ dab_ddth
-    T_ddth = M[:, :, 2:] - Mb @ J
+    Vb, Mb = d_dv[:, :, :2], mass[:, :, :2]
+    T_th = d_dx[:, :, 2:] + Vb @ dvb_dth + Mb @ dab_dth
+    T_dth = d_dv[:, :, 2:] - Vb @ J + Mb @ dab_ddth
+    T_ddth = mass[:, :, 2:] - Mb @ J
     JT = np.swapaxes(J, 1, 2)
 
     def paper(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -206,11 +207,11 @@ def inverse_dynamics(
 def mass_matrix(robot: Biped, q: np.ndarray, stance: str = "left") -> np.ndarray:
     """The pinned robot's mass matrix in paper coordinates, J_phi^T M J_phi, (N, 5, 5)."""
     m = robot.stance_map(stance)
-    theta = q @ m.A.T + m.theta0
-    ft = _FootTerms(robot, stance, theta, np.zeros_like(theta), None)
+    angles = q @ m.A.T + m.angles0
+    ft = _FootTerms(robot, stance, angles, np.zeros_like(angles), None)
     out = np.empty((len(q), 5, 5))
     for i in range(len(q)):
-        x = np.concatenate((np.zeros(2), theta[i]))
+        x = np.concatenate((np.zeros(2), angles[i]))
         M = pin.crba(robot.model, robot.data, x)
         jphi = np.vstack((-ft.J[i] @ m.A, m.A))
         out[i] = jphi.T @ M @ jphi

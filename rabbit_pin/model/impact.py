@@ -76,8 +76,8 @@ def impact(robot: Biped, q: object, dq: object, stance: str = "left") -> Impact:
     vm = robot.velocity(qs[0], dqs[0], stance)
     new = other_leg(stance)
     pp = robot.planar_points
-    theta = x[None, 2:]
-    jac = pp.jacobians(theta)[0]
+    angles = x[None, 2:]
+    jac = pp.jacobians(angles)[0]
     nv = model.nv
 
     def foot_jacobian(leg: str) -> np.ndarray:

@@ -2,9 +2,9 @@
 
 Every joint of a planar biped rotates about an axis parallel to y, so the x-z projection of any
 body-fixed point is a sum of constant vectors, each rotated by a linear combination of the joint
-angles theta:
+angles angles:
 
-    p(theta) = sum_k R(c_k . theta) r_k,   R(a) (x, z) = (x cos a + z sin a, -x sin a + z cos a)
+    p(angles) = sum_k R(c_k . angles) r_k,   R(a) (x, z) = (x cos a + z sin a, -x sin a + z cos a)
 
 (R(a) is a rotation by a about +y, projected on x-z). Its derivative is d/da R(a) r = P R(a) r with
 P (x, z) = (z, -x), i.e. y x r, and P P = -1, so position, Jacobian, J*dq, dJ/dt*dq and their
@@ -54,9 +54,9 @@ class PlanarPoints:
     names : tuple of str
         Point names, P of them.
     r0 : (K, 2) array [m]
-        The x-z vector of each term at theta = 0.
+        The x-z vector of each term at angles = 0.
     angle_rows : (K, n) array
-        Term k is rotated by ``angle_rows[k] @ theta`` (entries 0 or +-1: the axis signs of the
+        Term k is rotated by ``angle_rows[k] @ angles`` (entries 0 or +-1: the axis signs of the
         joints above it).
     incidence : (P, K) array of 0/1
         Point p is the sum of the terms k with ``incidence[p, k] == 1``.
@@ -70,23 +70,23 @@ class PlanarPoints:
     def index(self, name: str) -> int:
         return self.names.index(name)
 
-    def terms(self, theta: np.ndarray) -> np.ndarray:
-        """Rotated term vectors, (N, K, 2) for theta (N, n)."""
-        return rotate(theta @ self.angle_rows.T, self.r0)
+    def terms(self, angles: np.ndarray) -> np.ndarray:
+        """Rotated term vectors, (N, K, 2) for angles (N, n)."""
+        return rotate(angles @ self.angle_rows.T, self.r0)
 
-    def positions(self, theta: np.ndarray) -> np.ndarray:
+    def positions(self, angles: np.ndarray) -> np.ndarray:
         """Point positions relative to the base origin, (N, P, 2)."""
-        return np.einsum("pk,nki->npi", self.incidence, self.terms(theta))
+        return np.einsum("pk,nki->npi", self.incidence, self.terms(angles))
 
-    def jacobians(self, theta: np.ndarray, terms: np.ndarray | None = None) -> np.ndarray:
-        """d position / d theta, (N, P, 2, n)."""
-        r = self.terms(theta) if terms is None else terms
+    def jacobians(self, angles: np.ndarray, terms: np.ndarray | None = None) -> np.ndarray:
+        """d position / d angles, (N, P, 2, n)."""
+        r = self.terms(angles) if terms is None else terms
         return np.einsum("pk,nki,kj->npij", self.incidence, perp(r), self.angle_rows)
 
     def bias_accelerations(
-        self, theta: np.ndarray, dtheta: np.ndarray, terms: np.ndarray | None = None
+        self, angles: np.ndarray, dangles: np.ndarray, terms: np.ndarray | None = None
     ) -> np.ndarray:
-        """dJ/dt @ dtheta = -sum_k r_k (c_k . dtheta)^2, (N, P, 2)."""
-        r = self.terms(theta) if terms is None else terms
-        w = dtheta @ self.angle_rows.T
+        """dJ/dt @ dangles = -sum_k r_k (c_k . dangles)^2, (N, P, 2)."""
+        r = self.terms(angles) if terms is None else terms
+        w = dangles @ self.angle_rows.T
         return -np.einsum("pk,nki,nk->npi", self.incidence, r, w**2)

@@ -2,9 +2,9 @@
 
 * :func:`read_planar_points`: the closed-form kinematics (:class:`PlanarPoints`) of the hips,
   knees, feet, mid-hip and head, read once at the neutral configuration.
-* :func:`stance_map`: theta = A q + theta0 for one stance leg, from the segment pitches
-  phi = C theta + phi0 and q = PHI_TO_Q phi (constant offsets from the link geometry become
-  theta0; y offsets drop out).
+* :func:`stance_map`: angles = A q + angles0 for one stance leg, from the segment pitches
+  phi = C angles + phi0 and q = PHI_TO_Q phi (constant offsets from the link geometry become
+  angles0; y offsets drop out).
 """
 
 from __future__ import annotations
@@ -36,13 +36,13 @@ class ModelParts(Protocol):
 class StanceMap:
     """The affine map between paper coordinates and Pinocchio's angles for one stance leg.
 
-    theta = A @ q + theta0, with theta = q_pin[2:] (pitch, then the joints in Pinocchio's order).
+    angles = A @ q + angles0, with angles = q_pin[2:] (pitch, then the joints in Pinocchio's order).
     """
 
     stance: str
     A: np.ndarray
     A_inv: np.ndarray
-    theta0: np.ndarray
+    angles0: np.ndarray
     #: PAPER_POINTS -> name of the model point in :attr:`Biped.planar_points`
     point_names: dict[str, str]
 
@@ -125,7 +125,7 @@ def read_planar_points(robot: ModelParts) -> PlanarPoints:
 
 
 def stance_map(robot: ModelParts, stance: str) -> StanceMap:
-    """theta = A q + theta0 from the segment pitches phi = C theta + phi0 and q = L phi."""
+    """angles = A q + angles0 from the segment pitches phi = C angles + phi0 and q = L phi."""
     model = robot.model
     st, sw = robot.legs[stance], robot.legs[other_leg(stance)]
     base = model.getJointId("base_pitch")
