@@ -177,11 +177,11 @@ def _check_axes(model: pin.Model, data: pin.Data, tree: URDFTree) -> dict[str, f
     return axes
 
 
-def _jointxz(robot: _Parts, name: str) -> np.ndarray:
+def _joint_xz(robot: _Parts, name: str) -> np.ndarray:
     return xz(robot.data.oMi[robot.model.getJointId(name)].translation)
 
 
-def _framexz(robot: _Parts, name: str) -> np.ndarray:
+def _frame_xz(robot: _Parts, name: str) -> np.ndarray:
     return xz(robot.data.oMf[robot.model.getFrameId(name)].translation)
 
 
@@ -208,52 +208,57 @@ def _moving_children(tree: URDFTree, link: str) -> list[str]:
     return out
 
 
+def _find_legs(robot: _Parts, tree: URDFTree) -> dict[str, tuple[str, str, str]]:
+    """Two chains of two revolute joints below the root link, each with a foot frame."""
+    hips = _moving_children(tree, tree.root_link)
+    if len(hips) != 2:
+        raise LegStructureError(
+            tree.path,
+            f"root link '{tree.root_link}' has {len(hips)} revolute joints below it "
+            f"({', '.join(hips) or 'none'}); expected exactly two hips, one per leg",
+        )
+    found = []
+    for hip in hips:
+        femur = tree.joints[hip][2]
+        knees = _moving_children(tree, femur)
+        if len(knees) != 1:
+            raise LegStructureError(
+                tree.path,
+                f"the leg of hip '{hip}' has {len(knees)} revolute joints below link "
+                f"'{femur}' ({', '.join(knees) or 'none'}); expected exactly one knee",
+            )
+        knee = knees[0]
+        tibia = tree.joints[knee][2]
+        below = _moving_children(tree, tibia)
+        if below:
+            raise LegStructureError(
+                tree.path,
+                f"the leg of hip '{hip}' has more than two joints: {', '.join(below)} below "
+                f"knee '{knee}'; expected hip, knee and a foot frame",
+            )
+        feet = _fixed_descendants(tree, tibia)
+        named = [f for f in feet if "foot" in f.lower()]
+        if len(feet) == 1:
+            foot = feet[0]
+        elif len(named) == 1:
+            foot = named[0]
+        else:
+            raise LegStructureError(
+                tree.path,
+                f"the leg of hip '{hip}' and knee '{knee}' has "
+                f"{'no' if not feet else 'no unique'} foot frame below link '{tibia}' "
+                f"(candidates: {feet}); expected one link fixed to the tibia at the foot",
+            )
+        found.append((hip, knee, foot))
+    return _name_legs(robot, found)
+
+
 def _identify_legs(
     robot: _Parts, tree: URDFTree, spec: Mapping[str, tuple[str, str, str]] | None
 ) -> dict[str, Leg]:
     model = robot.model
     if spec is None:
-        hips = _moving_children(tree, tree.root_link)
-        if len(hips) != 2:
-            raise LegStructureError(
-                tree.path,
-                f"root link '{tree.root_link}' has {len(hips)} revolute joints below it "
-                f"({', '.join(hips) or 'none'}); expected exactly two hips, one per leg",
-            )
-        found = []
-        for hip in hips:
-            femur = tree.joints[hip][2]
-            knees = _moving_children(tree, femur)
-            if len(knees) != 1:
-                raise LegStructureError(
-                    tree.path,
-                    f"the leg of hip '{hip}' has {len(knees)} revolute joints below link "
-                    f"'{femur}' ({', '.join(knees) or 'none'}); expected exactly one knee",
-                )
-            knee = knees[0]
-            tibia = tree.joints[knee][2]
-            below = _moving_children(tree, tibia)
-            if below:
-                raise LegStructureError(
-                    tree.path,
-                    f"the leg of hip '{hip}' has more than two joints: {', '.join(below)} below "
-                    f"knee '{knee}'; expected hip, knee and a foot frame",
-                )
-            feet = _fixed_descendants(tree, tibia)
-            named = [f for f in feet if "foot" in f.lower()]
-            if len(feet) == 1:
-                foot = feet[0]
-            elif len(named) == 1:
-                foot = named[0]
-            else:
-                raise LegStructureError(
-                    tree.path,
-                    f"the leg of hip '{hip}' and knee '{knee}' has "
-                    f"{'no' if not feet else 'no unique'} foot frame below link '{tibia}' "
-                    f"(candidates: {feet}); expected one link fixed to the tibia at the foot",
-                )
-            found.append((hip, knee, foot))
-        spec = _name_legs(robot, found)
+        spec = _find_legs(robot, tree)
     legs = {}
     for side in STANCES:
         if side not in spec:
@@ -297,9 +302,9 @@ def _identify_legs(
                 tree.path, f"{side} foot frame {foot!r} is not attached to the tibia of {knee!r}"
             )
         p_hip, p_knee, p_foot = (
-            _jointxz(robot, hip),
-            _jointxz(robot, knee),
-            _framexz(robot, foot),
+            _joint_xz(robot, hip),
+            _joint_xz(robot, knee),
+            _frame_xz(robot, foot),
         )
         legs[side] = Leg(
             name=side,

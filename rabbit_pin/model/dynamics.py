@@ -176,6 +176,18 @@ def inverse_dynamics(
     if not derivatives:
         return InverseDynamics(tau[0], grf[0]) if single else InverseDynamics(tau, grf)
 
+    dtau_dq, dtau_dv, dtau_da, dgrf_dq, dgrf_dv, dgrf_da = _paper_derivatives(
+        ft, A, grf, d_dx, d_dv, mass
+    )
+    out = (tau, grf, dtau_dq, dtau_dv, dtau_da, dgrf_dq, dgrf_dv, dgrf_da)
+    if single:
+        out = tuple(o[0] for o in out)
+    return InverseDynamics(*out)
+
+
+def _paper_derivatives(ft: _FootTerms, A: np.ndarray, grf, d_dx, d_dv, mass) -> tuple:
+    """d tau / d (q, dq, ddq) and d grf / d (q, dq, ddq) in paper coordinates, from RNEA's
+    derivatives in Pinocchio's and the foot's closed-form kinematics (module docstring)."""
     J = ft.J
     rc = np.einsum("nki,nk,kj->nij", ft.r, ft.w, ft.c)  # sum r w c^T
     dvb_dth = rc
@@ -198,10 +210,7 @@ def inverse_dynamics(
     dtau_dq = dtau_dq + A.T @ hess @ A
     dtau_dv, dgrf_dv = paper(T_dth)
     dtau_da, dgrf_da = paper(T_ddth)
-    out = (tau, grf, dtau_dq, dtau_dv, dtau_da, dgrf_dq, dgrf_dv, dgrf_da)
-    if single:
-        out = tuple(o[0] for o in out)
-    return InverseDynamics(*out)
+    return dtau_dq, dtau_dv, dtau_da, dgrf_dq, dgrf_dv, dgrf_da
 
 
 def mass_matrix(robot: Biped, q: np.ndarray, stance: str = "left") -> np.ndarray:

@@ -124,6 +124,20 @@ def read_urdf(path: str | Path) -> URDFTree:
             if _check_inertial(path, name, inertial, name in fixed_children):
                 massive.add(name)
 
+    joints, limits, axis_sources = _read_joints(path, root, links, massive)
+    children = {c for _, _, c in joints.values()}
+    roots = [name for name in links if name not in children]
+    if len(roots) != 1:
+        raise URDFSyntaxError(path, f"expected one root link, found {len(roots)}: {roots}")
+    if roots[0] not in massive:
+        raise InvalidMassError(
+            path, f"root link '{roots[0]}' has no <inertial>; expected the torso's mass and inertia"
+        )
+    return URDFTree(path, roots[0], joints, limits, frozenset(massive), axis_sources)
+
+
+def _read_joints(path: Path, root, links: dict, massive: set) -> tuple[dict, dict, dict]:
+    """Every ``<joint>``: (type, parent, child), the revolute joints' limits and axis sources."""
     joints: dict[str, tuple[str, str, str]] = {}
     limits: dict[str, JointLimits] = {}
     axis_sources: dict[str, str] = {}
@@ -160,15 +174,7 @@ def read_urdf(path: str | Path) -> URDFTree:
                     "<inertial>; expected a positive mass and inertia",
                 )
 
-    children = {c for _, _, c in joints.values()}
-    roots = [name for name in links if name not in children]
-    if len(roots) != 1:
-        raise URDFSyntaxError(path, f"expected one root link, found {len(roots)}: {roots}")
-    if roots[0] not in massive:
-        raise InvalidMassError(
-            path, f"root link '{roots[0]}' has no <inertial>; expected the torso's mass and inertia"
-        )
-    return URDFTree(path, roots[0], joints, limits, frozenset(massive), axis_sources)
+    return joints, limits, axis_sources
 
 
 def _check_inertial(path: Path, link: str, inertial: etree._Element, may_be_massless: bool) -> bool:
