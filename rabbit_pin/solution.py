@@ -27,6 +27,8 @@ from .transition import MIN_IMPULSE, MIN_LIFTOFF_SPEED, impact_metrics
 EXACT_TAU_V_TOL = 1e-6
 #: A solution is feasible when no limit is violated by more than this (normalized).
 FEASIBILITY_TOL = 1e-6
+#: ``Solution.status`` of a solve whose optimizer never ran (e.g. its seed failed).
+NOT_STARTED = -1
 #: How ``Solution.coefficients`` parametrize q: Bernstein polynomials in normalized time.
 TIME_BASIS = "bernstein in s = t/T, shape (5, degree+1)"
 
@@ -308,9 +310,13 @@ def verdict(converged: bool, feasible: bool, status: int, message: str, met: dic
     violating a limit on the dense grid (which, by how much)."""
     if converged and feasible:
         return f"converged: {message}"
-    if not converged:
-        return f"optimizer did not converge (status {status}): {message}"
+    if status == NOT_STARTED:
+        return f"not solved: {message}"
     worst = max(met["violations"], key=lambda k: met["violations"][k])
+    if not converged:
+        last = "" if feasible else f"; at its last point {worst} is violated by "
+        last += "" if feasible else f"{met['violations'][worst]:.3g}"
+        return f"optimizer did not converge (status {status}): {message}{last}"
     return (
         f"converged at the samples but a limit is violated on the dense grid{where}: {worst} by "
         f"{met['violations'][worst]:.3g}"

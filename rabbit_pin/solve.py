@@ -93,9 +93,12 @@ def _start(form, problem, robot, solver, initial, starts, seed, maxiter, progres
         seed_sol = solve(
             form.seed_problem(), robot, solver="SLSQP", starts=starts, seed=seed, maxiter=maxiter
         )
-        x = form.fit(seed_sol.t, seed_sol.q, seed_sol.dq)
         seed_info = {"seed_cost": seed_sol.cost, "seed_success": seed_sol.success}
         records = seed_sol.solver.get("starts", [])
+        if not seed_sol.success:  # no motion to start from: end now, saying why
+            seed_info["seed_message"] = seed_sol.message
+            return form.straight_line(float(seed_sol.dq[0] @ form.c)), records, refined, seed_info
+        x = form.fit(seed_sol.t, seed_sol.q, seed_sol.dq)
     else:
         x = None if starts > 1 else initial_guess(form)
     lin_eq = form.linear_equalities()
@@ -169,6 +172,12 @@ def solve(
     if refined["converged"]:  # already a dense-feasible SLSQP optimum: no rounds needed
         run.iterations, run.converged, run.status = refined["iterations"], True, 0
         run.message = f"multi-start refinement, {refined['message']}"
+    elif "seed_message" in seed_info:
+        run.message = (
+            f"its seed, the time-polynomial solve of the same step ("
+            f"{'periodic, ' if problem.periodic else ''}|tau_v| <= {problem.limits.tau_v:g} N m "
+            f"at the samples), failed: {seed_info['seed_message']}"
+        )
     else:
         x = run.rounds(x, max_rounds)
     return _make_solution(

@@ -334,5 +334,11 @@ class PhaseFormulation(Formulation):
         inner = np.linalg.lstsq(b[:, 1:-1], rhs, rcond=None)[0]  # (M-1, 4)
         return np.concatenate((inner.T.ravel(), [float(dq[0] @ self.c)]))
 
+    def straight_line(self, theta_dot: float = 1.0) -> np.ndarray:
+        """x of the straight-line virtual constraints q_start -> q_end, starting at theta_dot."""
+        s = np.arange(1, self.degree) / self.degree
+        inner = self.qa_start[:, None] + (self.qa_end - self.qa_start)[:, None] * s
+        return np.concatenate((inner.ravel(), [theta_dot]))
+
     def decision(self, initial: np.ndarray) -> np.ndarray:
         return np.asarray(initial, dtype=float)
