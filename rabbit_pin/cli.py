@@ -353,10 +353,11 @@ def _simulate(args: argparse.Namespace) -> int:
         flags = [
             n
             for n, f in (
-                ("no-touchdown", not r.touchdown),
+                ("no-touchdown", r.ending == "no-touchdown"),
                 ("scuff", r.scuffed),
-                ("slip", r.slipped),
-                ("bad-impact", r.touchdown and not r.valid_impact),
+                ("slip", r.ending == "slip" or (r.slipped and r.ending != "flight")),
+                ("flight", r.ending == "flight"),
+                ("bad-impact", r.ending == "bad-impact"),
                 ("saturated", r.saturated),
             )
             if f
@@ -367,6 +368,12 @@ def _simulate(args: argparse.Namespace) -> int:
             f"{x:7.4f}, {z:7.4f} {r.max_tracking_error:8.2e} {r.max_torque:8.2f} "
             f"{r.max_friction:7.3f} {r.min_clearance:9.4f} {r.impact_friction:7.3f} "
             f"{r.liftoff_speed:10.3f} {' '.join(flags)}"
+        )
+    last = reports[-1]
+    if last.ending != "touchdown":
+        print(
+            f"step {last.step} ended in {last.ending} at t = {last.end_time:.4f} s, grf = "
+            f"({last.end_grf[0]:.1f}, {last.end_grf[1]:.1f}) N: the run stops there"
         )
     climbed = sum(r.touchdown for r in reports)
     clean = all(r.ok for r in reports) and len(reports) == args.stairs

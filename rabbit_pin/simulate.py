@@ -11,9 +11,22 @@ q_a = (q2..q5): u solves  L M^-1 (B u - H) + extra = -Kp y - Kd dy  (a model-bas
 feed-forward plus PD feedback on the actuated coordinates), then is saturated at the torque
 limit. Touch-down is the swing foot reaching the next tread's height, an event located by the
 integrator's root finder after half the nominal step; the impact map
-(:func:`rabbit_pin.dynamics.impact`) and the relabeling give the next step's state. Each step
-is checked for slipping (required friction above mu, or F_z <= 0), scuffing (the swing tibia
-inside the stairs before touch-down), and a valid impact.
+(:func:`rabbit_pin.dynamics.impact`) and the relabeling give the next step's state.
+
+The contact is unilateral: single support holds only while F_z > 0 and |F_x| <= mu F_z. Both
+are terminal integrator events (F_z and mu F_z - |F_x| crossing zero, also checked at the
+step's first instant), so a step ends in one of (``StepReport.ending``)
+
+* ``"touchdown"``: the swing foot reached the tread with the stance contact held, and the
+  impact is admissible (impulse into the tread and inside the cone, old stance foot lifting);
+* ``"bad-impact"``: it reached the tread, but the impact is not admissible;
+* ``"slip"``: the friction needed exceeded mu first (the foot would slide);
+* ``"flight"``: F_z reached 0 first (the foot would lift off: a fall);
+* ``"no-touchdown"``: no touch-down within ``MAX_STEP_FACTOR`` nominal durations,
+
+with its time (``end_time``), state (``end_state``) and contact force (``end_grf``). Only a
+touch-down gives a next step: :meth:`Simulator.run` stops at the first step that is not clean
+(also a scuff: the swing tibia inside the stairs, or a landing off the next tread).
 
 The Poincare return map P takes the post-impact state of one step to that of the next; its
 linearization is taken by central differences about the fixed point reached by iterating P.
@@ -95,10 +108,18 @@ class StepReport:
     impact_normal: float = float("nan")
     liftoff_speed: float = float("nan")
     valid_impact: bool = False
+    #: "touchdown", "bad-impact", "slip", "flight" or "no-touchdown" (module docstring)
+    ending: str = "no-touchdown"
+    end_time: float = float("nan")
+    #: (q, dq) where the step ended, 10 numbers
+    end_state: list = field(default_factory=list)
+    end_grf: list = field(default_factory=lambda: [float("nan")] * 2)
 
     @property
     def ok(self) -> bool:
-        return self.touchdown and self.valid_impact and not (self.scuffed or self.slipped)
+        return self.ending == "touchdown" and self.valid_impact and not (
+            self.scuffed or self.slipped
+        )
 
 
 class Simulator:
@@ -141,49 +162,75 @@ class Simulator:
         ddq = np.linalg.solve(M, np.concatenate(([0.0], u)) - H)
         return np.concatenate((dq, ddq))
 
+    def grf(self, t: float, x: np.ndarray, stance: str) -> np.ndarray:
+        """(F_x, F_z) the pinned stance foot needs in closed loop at (t, x) [N]."""
+        ddq = self.rhs(t, x, stance)[5:]
+        return self.robot.inverse_dynamics(x[:5], x[5:], ddq, stance).grf
+
+    def _contact_events(self, stance: str):
+        """Terminal events: F_z = 0 (flight) and mu F_z - |F_x| = 0 (slip)."""
+
+        def flight(t, x):
+            return float(self.grf(t, x, stance)[1])
+
+        def slip(t, x):
+            f = self.grf(t, x, stance)
+            return float(self.mu * f[1] - abs(f[0]))
+
+        for e in (flight, slip):
+            e.terminal, e.direction = True, -1.0
+        return [flight, slip]
+
     def swing_height(self, x: np.ndarray, stance: str) -> float:
         """Swing foot height above the next tread (relative to the stance foot) [m]."""
         foot = self.robot.points(x[:5], stance)["swing_foot"]
         return float(foot[1] - self.stairs.rise)
 
     def step(self, q0, dq0, stance: str, index: int = 0):
-        """One step from a post-impact state: samples, report, and the next post-impact state."""
+        """One step from a post-impact state: samples, report, and the next post-impact state:
+        the impact map's, None if the swing foot did not touch down with the contact held.
+        (After an inadmissible impact, ``report.ending == "bad-impact"``, the state is what a
+        sticking impact would give; :meth:`run` stops there.)"""
         T = self.ref.T
         x0 = np.concatenate((q0, dq0))
         f = lambda t, x: self.rhs(t, x, stance)  # noqa: E731
         max_step = T / 50.0
-        arm = solve_ivp(
-            f,
-            (0.0, ARM_FRACTION * T),
-            x0,
-            method="DOP853",
-            rtol=RTOL,
-            atol=ATOL,
-            max_step=max_step,
-            dense_output=True,
-        )
-        event = lambda t, x: self.swing_height(x, stance)  # noqa: E731
-        event.terminal, event.direction = True, -1.0
-        rest = solve_ivp(
-            f,
-            (ARM_FRACTION * T, MAX_STEP_FACTOR * T),
-            arm.y[:, -1],
-            method="DOP853",
-            rtol=RTOL,
-            atol=ATOL,
-            max_step=max_step,
-            events=event,
-            dense_output=True,
-        )
-        td = len(rest.t_events[0]) > 0
-        t_end = float(rest.t_events[0][0]) if td else float(rest.t[-1])
-        ts = np.concatenate(
-            (np.linspace(0.0, ARM_FRACTION * T, 60)[:-1], np.linspace(ARM_FRACTION * T, t_end, 80))
-        )
-        xs = np.vstack([arm.sol(t) if t < ARM_FRACTION * T else rest.sol(t) for t in ts])
-        if td:
-            xs[-1] = rest.y_events[0][0]
+        contact = self._contact_events(stance)
+        opts = dict(method="DOP853", rtol=RTOL, atol=ATOL, max_step=max_step, dense_output=True)
+        g0 = self.grf(0.0, x0, stance)
+        if g0[1] <= 0.0 or abs(g0[0]) > self.mu * g0[1]:  # the contact fails at once
+            ts, xs = np.zeros(1), x0[None]
+            rep = self._report(index, stance, False, ts, xs)
+            ending = "flight" if g0[1] <= 0.0 else "slip"
+            self._end(rep, ending, 0.0, x0, g0)
+            return ts, xs, rep, None
+        t_arm = ARM_FRACTION * T
+        arm = solve_ivp(f, (0.0, t_arm), x0, events=contact, **opts)
+        ending, t_end, x_end = None, t_arm, arm.y[:, -1]
+        for name, te, ye in zip(("flight", "slip"), arm.t_events, arm.y_events, strict=True):
+            if len(te) and (ending is None or te[0] < t_end):
+                ending, t_end, x_end = name, float(te[0]), ye[0]
+        rest = None
+        if ending is None:
+            event = lambda t, x: self.swing_height(x, stance)  # noqa: E731
+            event.terminal, event.direction = True, -1.0
+            rest = solve_ivp(
+                f, (t_arm, MAX_STEP_FACTOR * T), x_end, events=[event, *contact], **opts
+            )
+            ending, t_end, x_end = "no-touchdown", float(rest.t[-1]), rest.y[:, -1]
+            names = ("touchdown", "flight", "slip")
+            for name, te, ye in zip(names, rest.t_events, rest.y_events, strict=True):
+                if len(te) and (ending == "no-touchdown" or te[0] < t_end):
+                    ending, t_end, x_end = name, float(te[0]), ye[0]
+        td = ending == "touchdown"
+        n_arm = 60 if rest is not None else max(2, int(60 * t_end / t_arm) + 1)
+        ts = np.linspace(0.0, min(t_end, t_arm), n_arm)
+        if rest is not None:
+            ts = np.concatenate((ts[:-1], np.linspace(t_arm, t_end, 80)))
+        xs = np.vstack([arm.sol(t) if t <= t_arm else rest.sol(t) for t in ts])
+        xs[-1] = x_end
         rep = self._report(index, stance, td, ts, xs)
+        self._end(rep, ending, t_end, x_end, self.grf(t_end, x_end, stance))
         nxt = None
         if td:
             imp = self.robot.impact(xs[-1, :5], xs[-1, 5:], stance)
@@ -195,7 +242,17 @@ class Simulator:
                 F[1] > 0 and abs(F[0]) <= self.mu * F[1] and imp.liftoff_velocity[1] > 0
             )
             nxt = (imp.q, imp.dq, imp.stance)
+            if not rep.valid_impact:
+                rep.ending = "bad-impact"
         return ts, xs, rep, nxt
+
+    @staticmethod
+    def _end(rep: StepReport, ending: str, t: float, x: np.ndarray, grf: np.ndarray) -> None:
+        rep.ending, rep.end_time = ending, float(t)
+        rep.end_state = [float(v) for v in x]
+        rep.end_grf = [float(v) for v in grf]
+        if ending in ("slip", "flight"):
+            rep.slipped = True
 
     def _report(self, index, stance, td, ts, xs) -> StepReport:
         q, dq = xs[:, :5], xs[:, 5:]
@@ -223,12 +280,14 @@ class Simulator:
             max_tracking_error=float(max(ys)),
             max_torque=float(np.abs(u).max()),
             saturated=bool(np.abs(np.array(raws)).max() > self.limit * (1.0 + 1e-3)),
-            max_friction=float(np.nanmax(np.abs(fx) / np.where(fz > 0, fz, np.nan))),
+            max_friction=_max_ratio(fx, fz),
             min_fz=float(fz.min()),
             min_clearance=float(clear[inner].min()) if inner.any() else float("nan"),
         )
         rep.scuffed = bool(inner.any() and clear[inner].min() < -1e-3)
-        rep.slipped = bool(fz.min() <= 0.0 or rep.max_friction > self.mu)
+        # the contact events end the step where the contact fails: up to their tolerance
+        tol = 1e-6 * max(1.0, float(np.abs(fz).max()))
+        rep.slipped = bool(fz.min() < -tol or np.any(np.abs(fx) > self.mu * fz + tol))
         if td and abs(foot[0] - self.stairs.tread) > 0.5 * self.stairs.tread:
             rep.scuffed = True  # landed off the next tread
         return rep
@@ -237,9 +296,9 @@ class Simulator:
     def run(self, stairs: int = 10, dq_push: np.ndarray | None = None):
         """Climb ``stairs`` steps from the solution's own start (plus ``dq_push``).
 
-        The run goes on through a slip, a scuff or an impact outside the friction cone (each
-        is flagged in its step's report; the impact map assumes the foot sticks) and stops
-        when a step does not touch down within ``MAX_STEP_FACTOR`` nominal durations."""
+        The run stops at the first step that is not clean (``not report.ok``: it ended in a
+        slip, a flight, no touch-down or an inadmissible impact, or it scuffed); that step's
+        report says how and where (``ending``, ``end_time``, ``end_state``)."""
         q, dq = np.array(self.sol.q[0]), np.array(self.sol.dq[0])
         if dq_push is not None:
             dq = dq + np.asarray(dq_push, dtype=float)
@@ -258,7 +317,7 @@ class Simulator:
                     "foot": foot.tolist(),
                 }
             )
-            if nxt is None:  # no touch-down: a fall
+            if nxt is None or not rep.ok:  # the contact failed, or a scuff: stop there
                 break
             t0 += ts[-1]
             foot = foot + np.array(rep.touchdown_position)
@@ -285,6 +344,12 @@ class Simulator:
             cols.append((a - b) / (2 * eps))
         J = np.column_stack(cols)
         return J, np.linalg.eigvals(J)
+
+
+def _max_ratio(fx: np.ndarray, fz: np.ndarray) -> float:
+    """max |F_x| / F_z over the samples with F_z > 0 (inf if there is none)."""
+    r = np.abs(fx) / np.where(fz > 0, fz, np.nan)
+    return float(np.nanmax(r)) if np.isfinite(r).any() else float("inf")
 
 
 def write_simulation(path: str | Path, robot_name: str, reports, samples, extra: dict) -> Path:

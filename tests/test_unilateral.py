@@ -1,0 +1,70 @@
+"""Unilateral stance contact in the closed-loop simulator: a step ends where the contact fails."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import rabbit_pin as rp
+from rabbit_pin.cli import main
+from rabbit_pin.simulate import Simulator
+
+
+@pytest.fixture(scope="module")
+def periodic(tmp_path_factory):
+    """The quickest feasible gait: periodic, time polynomials (about 3 s)."""
+    out = tmp_path_factory.mktemp("periodic")
+    args = ["climb", "--periodic", "--hip-back", "0.4", "--degree", "6", "--solver", "SLSQP"]
+    assert main([*args, "--output", str(out), "-q", "--no-figures"]) == 0
+    return out, rp.Solution.load(out)
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return rp.load_rabbit()
+
+
+def test_the_planned_step_touches_down_with_the_contact_held(robot, periodic):
+    sim = Simulator(robot, periodic[1])
+    reports, samples, states = sim.run(2)
+    assert [r.ending for r in reports] == ["touchdown", "touchdown"]
+    assert all(r.ok for r in reports) and len(states) == 3
+    r = reports[0]
+    assert r.end_time == pytest.approx(r.touchdown_time) == pytest.approx(0.5, abs=1e-3)
+    assert len(r.end_state) == 10 and r.end_grf[1] > 0.0
+
+
+def test_a_push_that_unloads_the_foot_ends_the_step_and_the_run(robot, periodic):
+    """A +1 rad/s push unloads the stance foot. Even with friction unlimited in practice
+    (mu = 1000), the step ends where F_z reaches 0: the run stops at that step, and no state
+    beyond it is integrated with the foot pinned."""
+    sim = Simulator(robot, periodic[1])
+    sim.mu = 1000.0
+    reports, samples, states = sim.run(5, np.array([1.0, 0, 0, 0, 0]))
+    assert len(reports) == 1 and len(states) == 1
+    r = reports[0]
+    assert r.ending in ("flight", "slip") and not r.ok and r.slipped
+    assert 0.0 < r.end_time < 0.5 and not r.touchdown
+    assert 0.0 <= r.end_grf[1] < 1.0  # the foot is (all but) unloaded
+    assert samples[0]["t"][-1] == pytest.approx(r.end_time)
+    assert np.allclose(samples[0]["q"][-1], r.end_state[:5])
+    # the pinned model would have needed a pulling ground a little later
+    x = np.array(r.end_state)
+    later = x + 0.005 * sim.rhs(r.end_time, x, "left")
+    assert sim.grf(r.end_time + 0.005, later, "left")[1] < 0.0
+
+
+def test_the_friction_cone_ends_a_step_as_a_slip(robot, periodic, tmp_path, capsys):
+    """With mu 0.69 (the solution's), the same push first needs more friction than that."""
+    sol_dir, sol = periodic
+    assert main(["simulate", str(sol_dir), "--stairs", "3", "--perturb", "1.0",
+                 "--no-poincare", "-o", str(tmp_path)]) == 2  # fmt: skip
+    out = capsys.readouterr().out
+    assert "slip" in out and "the run stops there" in out
+    import json
+
+    data = json.loads((tmp_path / "simulation.json").read_text())
+    (step,) = data["steps"]
+    assert step["ending"] == "slip" and not step["ok"]
+    fx, fz = step["end_grf"]
+    assert abs(fx) == pytest.approx(sol.problem.limits.mu * fz, rel=1e-6)
