@@ -196,6 +196,12 @@ def get_argument_parser() -> argparse.ArgumentParser:
         "--omega", type=float, default=20.0, help="output-dynamics bandwidth [rad/s] (20)"
     )
     sim.add_argument("--no-poincare", action="store_true", help="skip the return-map analysis")
+    sim.add_argument(
+        "--engine",
+        choices=("rigid", "mujoco"),
+        default="rigid",
+        help="rigid: this package's hybrid model (default); mujoco: MuJoCo's soft contacts",
+    )
     _robot_arguments(sim)
     sim.add_argument(
         "--output", "-o", default=None, help="where to write simulation.json (default DIR)"
@@ -336,6 +342,10 @@ def _simulate(args: argparse.Namespace) -> int:
         raise InvalidArgumentError(f"--stairs {args.stairs}; expected at least 1")
     sol = Solution.load(args.dir)
     robot = _solution_robot(args, sol, args.dir)
+    if args.engine == "mujoco":
+        from .mujoco_engine import run_cli
+
+        return run_cli(args, robot, sol)
     sim = Simulator(robot, sol, omega=args.omega)
     push = np.array([args.perturb, 0, 0, 0, 0], dtype=float)
     print(

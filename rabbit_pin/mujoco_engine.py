@@ -16,7 +16,8 @@ tread 0 under the first stance foot (its middle at the world origin) and one tre
 **Contact** (:data:`CONTACT`): timestep 0.2 ms, Euler integrator, elliptic friction cone with
 ``condim=3`` (sliding friction only: the point foot transmits no torque), friction mu = the
 solution's ``limits.mu`` on feet and stairs, ``impratio=10`` (stiffer friction, less creep),
-``solref = (0.004, 1)`` (4 ms time constant, critically damped), ``solimp = (0.95, 0.99,
+``solref = (0.002, 1)`` (2 ms time constant = 10 timesteps, critically damped; 4 ms let the
+landing foot skid ~2 mm per impact), ``solimp = (0.95, 0.99,
 0.001)``, a contact margin of 1 mm on feet and treads (MuJoCo adds the two: the boxes are
 lowered by 2 mm more, so the contact still acts at the paper's tread height).
 
@@ -35,7 +36,8 @@ solved for the four joint torques, then clipped at the torque limit (the actuato
 
 **Per step** (:class:`MujocoStepReport`): duration, landing offset on the tread, friction
 needed and min F_z of the stance contact (after a 10 ms impact window), the impact's
-friction ratio in that window, stance-foot slide (rolling of the sphere removed) and sinking,
+friction ratio in that window, stance-foot slide (rolling of the sphere removed) in that
+window and after it, sinking,
 scuffs, fraction of control steps with a torque at the limit; ``ending`` is "touchdown",
 "flight" (no stance force for 3 ms), "slip" (stance foot slid more than 5 mm) or
 "no-touchdown". :func:`simulate_mujoco` returns reports, samples and extra in the format of
@@ -65,7 +67,7 @@ CONTACT = {
     "cone": "elliptic",
     "condim": 3,
     "impratio": 10.0,
-    "solref": (0.004, 1.0),
+    "solref": (0.002, 1.0),
     "solimp": (0.95, 0.99, 0.001),
     "foot_radius": 0.005,
     "margin": 0.001,
@@ -74,7 +76,7 @@ CONTACT = {
 IMPACT_WINDOW = 0.010
 #: The stance contact is lost (flight) when its force stays 0 this long [s].
 FLIGHT_TIME = 0.003
-#: The stance foot slipped when it slid more than this [m].
+#: The stance foot slipped when it slid more than this after the impact window [m].
 SLIP_DISTANCE = 0.005
 #: Stance forces are averaged over this many physics steps (5 ms) for the friction needed and
 #: min F_z: a loaded soft contact chatters (its force is 0 at about 15 % of the Euler steps, in
@@ -342,6 +344,8 @@ class MujocoStepReport:
     max_friction: float = float("nan")
     min_fz: float = float("nan")
     impact_friction: float = float("nan")
+    #: slide of the stance contact point (rolling removed) during the impact window, after it
+    impact_slide: float = float("nan")
     stance_slide: float = float("nan")
     stance_sink: float = float("nan")
     min_clearance: float = float("nan")
@@ -421,7 +425,7 @@ class MujocoSimulator:
             tread_mid = np.array([(k + 1) * w, (k + 1) * h])
             ts, qs, errs, taus, sat = [], [], [], [], 0
             fz_min, fric, imp = np.inf, 0.0, np.zeros(2)
-            slide, sink, lost, n = 0.0, 0.0, 0.0, 0
+            slide, sink, lost, n, settled = 0.0, 0.0, 0.0, 0, anchor[0]
             sm = robot.stance_map(stance)
             phi0 = None
             swing_free, clears = False, []
@@ -445,11 +449,14 @@ class MujocoSimulator:
                 if phi0 is None:
                     phi0 = q[0]
                 # slide of the contact point: the centre's motion minus the sphere's rolling
-                slide = max(slide, abs(foot[0] - anchor[0] - r * (q[0] - phi0)))
+                rolled = foot[0] - r * (q[0] - phi0)
                 sink = max(sink, anchor[1] - foot[1])
                 if t < IMPACT_WINDOW:
                     imp += F * dt
+                    settled = rolled
+                    rep.impact_slide = float(abs(rolled - anchor[0]))
                 else:
+                    slide = max(slide, abs(rolled - settled))
                     lost = lost + dt if F[1] <= 0.0 else 0.0
                     acc += F
                     if len(window) == FORCE_WINDOW:
@@ -543,7 +550,7 @@ def step_table(reports) -> str:
     """The per-step table of a MuJoCo run."""
     head = (
         f"{'step':>4} {'ok':>3} {'ending':>12} {'T [s]':>7} {'land dx,dz [mm]':>16} "
-        f"{'mu req':>7} {'min Fz':>7} {'imp mu':>7} {'slide mm':>8} {'sink mm':>7} "
+        f"{'mu req':>7} {'min Fz':>7} {'imp mu':>7} {'skid mm':>7} {'slide mm':>8} {'sink mm':>7} "
         f"{'clear':>7} {'scuff':>5} {'sat %':>6}"
     )
     lines = [head]
@@ -552,10 +559,44 @@ def step_table(reports) -> str:
         lines.append(
             f"{r.step:>4} {'yes' if r.ok else 'no':>3} {r.ending:>12} {r.duration:7.4f} "
             f"{dx:7.1f},{dz:7.1f}  {r.max_friction:7.3f} {r.min_fz:7.1f} "
-            f"{r.impact_friction:7.3f} {1e3 * r.stance_slide:8.2f} {1e3 * r.stance_sink:7.2f} "
+            f"{r.impact_friction:7.3f} {1e3 * r.impact_slide:7.2f} {1e3 * r.stance_slide:8.2f} "
+            f"{1e3 * r.stance_sink:7.2f} "
             f"{r.min_clearance:7.4f} {r.scuffs:>5} {100 * r.saturated_fraction:6.1f}"
         )
     return "\n".join(lines)
+
+
+def run_cli(args, robot, sol) -> int:
+    """``rabbit-pin simulate DIR --engine mujoco``: the table, simulation.json, exit 0 or 2."""
+    import sys
+    from pathlib import Path
+
+    from rabbit_pin.simulate import write_simulation
+
+    mj = require_mujoco()
+    print(
+        f"rabbit-pin simulate: {args.dir} in MuJoCo {mj.__version__}, {args.stairs} stairs, push "
+        f"{args.perturb:g} rad/s, bandwidth {args.omega:g} rad/s",
+        flush=True,
+    )
+    reports, samples, extra = simulate_mujoco(
+        robot, sol, stairs=args.stairs, push=args.perturb, omega=args.omega
+    )
+    print(step_table(reports))
+    extra = {**extra, "solution": str(Path(args.dir).resolve()), "push": args.perturb}
+    path = write_simulation(args.output or args.dir, robot.model.name, reports, samples, extra)
+    print(f"wrote {path}")
+    if not extra["clean"]:
+        bad = reports[-1]
+        print(
+            f"rabbit-pin simulate: the MuJoCo climb was not clean: step {bad.step} ended in "
+            f"{bad.ending} at t = {bad.end_time:.4f} s"
+            + (f" with {bad.scuffs} scuff(s)" if bad.scuffs else ""),
+            file=sys.stderr,
+        )
+        return 2
+    print(f"rabbit-pin simulate: climbed {extra['climbed']} stairs in MuJoCo")
+    return 0
 
 
 __all__ = [
@@ -564,6 +605,7 @@ __all__ = [
     "MujocoSimulator",
     "MujocoStepReport",
     "mjcf",
+    "run_cli",
     "simulate_mujoco",
     "step_table",
 ]

@@ -127,3 +127,21 @@ def test_mujoco_climbs_a_solved_gait_and_writes_a_replayable_simulation(periodic
     html = tmp_path / "sim.html"
     assert main(["view", str(tmp_path), "--simulation", "--html", str(html)]) == 0
     assert len(html.read_text()) > 100_000
+
+
+@pytest.mark.slow
+def test_simulate_cli_engine_mujoco(periodic, tmp_path, capsys, monkeypatch):
+    sol_dir, _ = periodic
+    out = tmp_path / "mj"
+    args = ["simulate", str(sol_dir), "--engine", "mujoco", "--stairs", "1", "-o", str(out)]
+    assert main(args) == 0
+    assert "climbed 1 stairs in MuJoCo" in capsys.readouterr().out
+    data = json.loads((out / "simulation.json").read_text())
+    assert data["engine"] == "mujoco" and data["steps"][0]["ending"] == "touchdown"
+    # without MuJoCo: one line naming the extra, exit 1
+    import rabbit_pin.mujoco_engine as engine
+
+    monkeypatch.setattr(engine, "mujoco", None)
+    assert main(args) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "pip install 'rabbit-pin[mujoco]'" in err[0]
