@@ -39,7 +39,8 @@ needed and min F_z of the stance contact (after a 10 ms impact window), the impa
 friction ratio in that window, stance-foot slide (rolling of the sphere removed) in that
 window and after it, sinking,
 scuffs, fraction of control steps with a torque at the limit; ``ending`` is "touchdown",
-"flight" (no stance force for 3 ms), "slip" (stance foot slid more than 5 mm) or
+"flight" (no stance force for 3 ms), "slip" (stance foot slid more than 5 mm, while landing
+or after) or
 "no-touchdown". :func:`simulate_mujoco` returns reports, samples and extra in the format of
 :func:`rabbit_pin.simulate.write_simulation`, so ``rabbit-pin view DIR --simulation`` replays
 it.
@@ -345,7 +346,7 @@ class MujocoStepReport:
     min_fz: float = float("nan")
     impact_friction: float = float("nan")
     #: slide of the stance contact point (rolling removed) during the impact window, after it
-    impact_slide: float = float("nan")
+    impact_slide: float = 0.0
     stance_slide: float = float("nan")
     stance_sink: float = float("nan")
     min_clearance: float = float("nan")
@@ -486,8 +487,8 @@ class MujocoSimulator:
                 if ending is None:
                     if lost >= FLIGHT_TIME:
                         ending = "flight"
-                    elif slide > SLIP_DISTANCE:
-                        ending = "slip"
+                    elif max(slide, rep.impact_slide) > SLIP_DISTANCE:
+                        ending = "slip"  # (while landing, the impact's impulse left the cone)
                     elif t > MAX_STEP_FACTOR * T:
                         ending = "no-touchdown"
             qp, vp = mjb.state()
@@ -502,7 +503,7 @@ class MujocoSimulator:
             rep.max_torque = float(max(taus))
             rep.saturated_fraction = sat / max(len(taus), 1)
             rep.max_friction = float(fric)
-            rep.min_fz = float(fz_min)
+            rep.min_fz = float(fz_min) if np.isfinite(fz_min) else float("nan")
             rep.impact_friction = float(abs(imp[0]) / imp[1]) if imp[1] > 0 else float("inf")
             rep.stance_slide = float(slide)
             rep.stance_sink = float(sink)
@@ -511,9 +512,10 @@ class MujocoSimulator:
             rep.min_clearance = float(clear_min)
             if clear_min < -1e-3:
                 rep.scuffs += 1
-            new = mjb.foot(swing)
-            rep.touchdown_position = [float(new[0]), float(new[1])]
-            rep.landing_offset = [float(new[0] - tread_mid[0]), float(new[1] - tread_mid[1])]
+            if rep.touchdown:
+                new = mjb.foot(swing)
+                rep.touchdown_position = [float(new[0]), float(new[1])]
+                rep.landing_offset = [float(new[0] - tread_mid[0]), float(new[1] - tread_mid[1])]
             reports.append(rep)
             samples.append({"t": ts, "q": qs, "stance": stance, "foot": anchor.tolist()})
             if not rep.ok:
