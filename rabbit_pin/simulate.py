@@ -41,9 +41,9 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .dynamics import mass_matrix
 from .errors import InvalidArgumentError
-from .trajectory import basis
+from .pinned import PinnedStance
+from .trajectory import bernstein_to_monomial
 
 #: Closed-loop bandwidth of the output dynamics [rad/s] (critically damped).
 DEFAULT_OMEGA = 20.0
@@ -66,6 +66,21 @@ class Reference:
             self.c = np.asarray(self.phase["c"], dtype=float)
             self.theta_plus = float(self.phase["theta_plus"])
             self.span = float(self.phase["theta_minus"]) - self.theta_plus
+        # one sample at a time: q_a = s^j @ K with the monomial coefficients K = W^T c^T
+        j = np.arange(self.degree + 1, dtype=float)
+        self._j, self._j1, self._j2 = j, np.maximum(j - 1, 0), np.maximum(j - 2, 0)
+        self._d1, self._d2 = j, j * (j - 1)
+        self._K = bernstein_to_monomial(self.degree).T @ self.coefficients[1:].T
+
+    def _eval(self, x: float, duration: float):
+        """Desired q_a and its first two derivatives w.r.t. x (time or phase) at one x."""
+        s = x / duration
+        K = self._K
+        return (
+            (s**self._j) @ K,
+            (self._d1 * s**self._j1) @ K / duration,
+            (self._d2 * s**self._j2) @ K / duration**2,
+        )
 
     @property
     def kind(self) -> str:
@@ -76,16 +91,12 @@ class Reference:
         S = np.eye(5)[1:]
         if self.phase is None:
             tau = min(max(t, 0.0), self.T)
-            b = basis(self.degree, self.T, np.array([tau]))
-            c = self.coefficients[1:].T
-            qd, vd, ad = b.b0 @ c, b.b1 @ c, b.b2 @ c
+            qd, vd, ad = self._eval(tau, self.T)
             if t > self.T:  # hold the final posture
                 vd, ad = 0.0 * vd, 0.0 * ad
-            return q[1:] - qd[0], dq[1:] - vd[0], S, -ad[0]
+            return q[1:] - qd, dq[1:] - vd, S, -ad
         theta, rate = float(self.c @ q), float(self.c @ dq)
-        b = basis(self.degree, self.span, np.array([theta - self.theta_plus]))
-        c = self.coefficients[1:].T
-        h, h1, h2 = (b.b0 @ c)[0], (b.b1 @ c)[0], (b.b2 @ c)[0]
+        h, h1, h2 = self._eval(theta - self.theta_plus, self.span)
         return q[1:] - h, dq[1:] - h1 * rate, S - np.outer(h1, self.c), -h2 * rate**2
 
 
@@ -135,6 +146,9 @@ class Simulator:
         self.limit = sol.problem.limits.torque if torque_limit is None else torque_limit
         self.kp, self.kd = omega**2, 2.0 * omega
         self.control_on = True
+        # single-sample dynamics (rabbit_pin.pinned): the same M, H and grf as
+        # rabbit_pin.dynamics, without its per-call overhead
+        self._pinned = {s: PinnedStance(robot, s) for s in ("left", "right")}
 
     # ------------------------------------------------------------------ single support
     def control(self, t: float, q: np.ndarray, dq: np.ndarray, M, H, raw: bool = False):
@@ -151,9 +165,8 @@ class Simulator:
         return (out, u) if raw else out
 
     def _terms(self, q, dq, stance):
-        M = mass_matrix(self.robot, q[None], stance)[0]
-        H = self.robot.inverse_dynamics(q, dq, np.zeros(5), stance)
-        return M, np.concatenate(([H.tau_v], H.u))
+        M, H, _, _ = self._pinned[stance].terms(q, dq)
+        return M, H
 
     def rhs(self, t: float, x: np.ndarray, stance: str) -> np.ndarray:
         q, dq = x[:5], x[5:]
@@ -164,8 +177,11 @@ class Simulator:
 
     def grf(self, t: float, x: np.ndarray, stance: str) -> np.ndarray:
         """(F_x, F_z) the pinned stance foot needs in closed loop at (t, x) [N]."""
-        ddq = self.rhs(t, x, stance)[5:]
-        return self.robot.inverse_dynamics(x[:5], x[5:], ddq, stance).grf
+        q, dq = x[:5], x[5:]
+        M, H, G, g0 = self._pinned[stance].terms(q, dq)
+        u = self.control(t, q, dq, M, H)
+        ddq = np.linalg.solve(M, np.concatenate(([0.0], u)) - H)
+        return G @ ddq + g0
 
     def _contact_events(self, stance: str):
         """Terminal events: F_z = 0 (flight) and mu F_z - |F_x| = 0 (slip)."""

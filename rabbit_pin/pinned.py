@@ -1,0 +1,89 @@
+"""Single-sample dynamics of the pinned biped: the simulator's path, one state at a time.
+
+:mod:`rabbit_pin.dynamics` evaluates trajectories (batches of samples) and validates its inputs;
+called once per right-hand side, its fixed overhead dominates (about 0.2 ms for the mass matrix
+and the bias, against 2 us for a bare ``pin.rnea``). :class:`PinnedStance` precomputes what
+does not change for one stance leg (the map theta = A q + theta0, the stance foot's planar
+terms) and evaluates, for one paper state (q, dq), with one ``pin.crba`` and one ``pin.rnea``:
+
+    M_q = J_phi^T M J_phi,   H = J_phi^T rnea(x, v, a0),   grf(ddq) = G ddq + g0
+
+with J_phi = [-J_f A; A] (the pinned foot's base/paper Jacobian), v = J_phi dq, and a0 = (-dJ_f
+dtheta, 0) the base acceleration that keeps the foot still at ddq = 0. So the pinned robot's
+dynamics are M_q ddq + H = (tau_v, u) and the ground's force on the foot is G ddq + g0, the same
+quantities as :func:`rabbit_pin.dynamics.mass_matrix` and :func:`~rabbit_pin.dynamics.
+inverse_dynamics` (tested to 1e-12). No input checks: the caller passes float arrays of 5.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+
+class PinnedStance:
+    """Single-sample dynamics with the ``stance`` foot pinned (see the module docstring)."""
+
+    def __init__(self, robot, stance: str) -> None:
+        m = robot.stance_map(stance)
+        pp = robot.planar_points
+        f = pp.index(m.point_names["stance_foot"])
+        keep = pp.incidence[f] > 0
+        self.A, self.theta0 = m.A, m.theta0
+        c = pp.angle_rows[keep]  # (k, n): term k turns by c_k . theta
+        cA = c @ self.A  # (k, 5)
+        k = len(cA)
+        # one product gives the terms' angles and rates: C @ (q, dq) + c0
+        self.C = np.zeros((2 * k, 10))
+        self.C[:k, :5], self.C[k:, 5:] = cA, cA
+        self.c0 = np.concatenate((c @ self.theta0, np.zeros(k)))
+        self.ck = c @ self.theta0
+        self.cA, self.k = cA, k
+        rx, rz = pp.r0[keep, 0], pp.r0[keep, 1]
+        self.R0, self.R1 = np.vstack((rx, rz)), np.vstack((rz, -rx))  # r(a) = R0 cos + R1 sin
+        self.negP = np.array([[0.0, -1.0], [1.0, 0.0]])  # -P, P (x, z) = (z, -x)
+        self.model, self.data = robot.model, robot.model.createData()
+        nv = robot.model.nv
+        self.x = np.zeros(nv)
+        self.v = np.zeros(nv)
+        self.a = np.zeros(nv)
+        self.jphi = np.zeros((nv, 5))
+        self.jphi[2:] = self.A
+        self.z = np.zeros(10)
+
+    def inverse(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray):
+        """Contact inverse dynamics of one sample: (tau (5,), grf (2,)), one ``pin.rnea``."""
+        a0 = self._kinematics(q, dq)
+        a = self.jphi @ ddq
+        a[:2] += a0
+        tau = pin.rnea(self.model, self.data, self.x, self.v, a)
+        return tau @ self.jphi, tau[:2]
+
+    def forward(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray, tau_v: float = 0.0):
+        """Single-support forward dynamics of one sample: (ddq (5,), grf (2,))."""
+        M, H, G, g0 = self.terms(q, dq)
+        ddq = np.linalg.solve(M, np.concatenate(([tau_v], u)) - H)
+        return ddq, G @ ddq + g0
+
+    def terms(self, q: np.ndarray, dq: np.ndarray):
+        """(M_q (5, 5), H (5,), G (2, 5), g0 (2,)) at one paper state."""
+        self.a[:2] = self._kinematics(q, dq)
+        jphi = self.jphi
+        M = pin.crba(self.model, self.data, self.x)
+        h = pin.rnea(self.model, self.data, self.x, self.v, self.a)
+        MJ = M @ jphi
+        return jphi.T @ MJ, h @ jphi, MJ[:2], h[:2]
+
+    def _kinematics(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """Fill x, v and J_phi for (q, dq); return a0's base part, -dJ_f dtheta."""
+        ang = self.cA @ q + self.ck
+        rot = self.R0 * np.cos(ang) + self.R1 * np.sin(ang)  # (2, k): rotated terms r_k
+        jphi = self.jphi
+        jphi[:2] = self.negP @ rot @ self.cA  # -J_f A, with J_f = sum_k P r_k c_k^T
+        self.x[2:] = self.A @ q + self.theta0
+        self.v[:] = jphi @ dq
+        w = self.cA @ dq
+        return rot @ (w * w)  # -dJ_f dtheta = sum_k r_k w_k^2
+
+
+__all__ = ["PinnedStance"]
