@@ -174,7 +174,9 @@ def mjcf(
             P = model.jointPlacements[jid]
             joints = [_joint_xml(model, jid)]
         name = "torso" if jid == 3 else model.names[jid] + "_link"
-        out = [f'{pad}<body name="{name}" pos="{_f(P.translation)}" quat="{_f(_quat(P.rotation))}">']
+        out = [
+            f'{pad}<body name="{name}" pos="{_f(P.translation)}" quat="{_f(_quat(P.rotation))}">'
+        ]
         out += [f"{pad}  {x}" for x in joints]
         out.append(f"{pad}  {_inertial_xml(model, jid)}")
         for leg, pos in feet.get(jid, []):
@@ -191,7 +193,7 @@ def mjcf(
                     'contype="0" conaffinity="0" group="1" mass="0"/>'
                 )
             out += body(child, depth + 1)
-        for leg, pos in feet.get(jid, []):
+        for _leg, pos in feet.get(jid, []):
             out.append(
                 f'{pad}  <geom type="capsule" fromto="0 0 0 {_f(pos)}" size="0.008" '
                 'contype="0" conaffinity="0" group="1" mass="0"/>'
@@ -243,8 +245,15 @@ def mjcf(
 class MujocoBiped:
     """A compiled MuJoCo model of a :class:`rabbit_pin.Biped`, in Pinocchio's coordinates."""
 
-    def __init__(self, robot, stairs=None, n_stairs: int = 10, mu: float = 0.69,
-                 torque_limit: float = 150.0, contact: dict | None = None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        robot,
+        stairs=None,
+        n_stairs: int = 10,
+        mu: float = 0.69,
+        torque_limit: float = 150.0,
+        contact: dict | None = None,
+    ) -> None:
         mj = require_mujoco()
         self.robot = robot
         self.contact = {**CONTACT, **(contact or {})}
@@ -360,8 +369,15 @@ class MujocoStepReport:
 class MujocoSimulator:
     """The closed loop of :class:`rabbit_pin.Simulator`, in MuJoCo."""
 
-    def __init__(self, robot, sol, stairs: int = 10, omega: float = DEFAULT_OMEGA,
-                 torque_limit: float | None = None, contact: dict | None = None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        robot,
+        sol,
+        stairs: int = 10,
+        omega: float = DEFAULT_OMEGA,
+        torque_limit: float | None = None,
+        contact: dict | None = None,
+    ) -> None:
         if not omega > 0:
             raise rp.InvalidArgumentError(f"omega={omega}; expected a positive bandwidth [rad/s]")
         if stairs < 1:
@@ -535,8 +551,15 @@ class MujocoSimulator:
         return reports, samples, extra
 
 
-def simulate_mujoco(robot, solution, stairs: int = 10, push=None, omega: float = DEFAULT_OMEGA,
-                    torque_limit: float | None = None, contact: dict | None = None):  # fmt: skip
+def simulate_mujoco(
+    robot,
+    solution,
+    stairs: int = 10,
+    push=None,
+    omega: float = DEFAULT_OMEGA,
+    torque_limit: float | None = None,
+    contact: dict | None = None,
+):
     """Climb ``stairs`` stairs in MuJoCo tracking ``solution``: (reports, samples, extra).
 
     ``push`` is added to the solution's initial dq: a (5,) array, or a float on dq1 alone.

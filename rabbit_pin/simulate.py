@@ -128,8 +128,8 @@ class StepReport:
 
     @property
     def ok(self) -> bool:
-        return self.ending == "touchdown" and self.valid_impact and not (
-            self.scuffed or self.slipped
+        return (
+            self.ending == "touchdown" and self.valid_impact and not (self.scuffed or self.slipped)
         )
 
 
