@@ -145,3 +145,15 @@ def test_simulate_cli_engine_mujoco(periodic, tmp_path, capsys, monkeypatch):
     assert main(args) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "pip install 'rabbit-pin[mujoco]'" in err[0]
+
+
+@pytest.mark.slow
+def test_mujoco_push_that_unloads_the_foot_stops_the_run(periodic):
+    """The +1 rad/s push that the rigid simulator ends as a slip: in MuJoCo the stance foot
+    loses its contact (or slides) in the first step, and the run stops there."""
+    _, sol = periodic
+    reports, samples, extra = simulate_mujoco(rp.load_rabbit(), sol, stairs=3, push=1.0)
+    assert len(reports) == len(samples) == 1 and not extra["clean"]
+    r = reports[0]
+    assert r.ending in ("flight", "slip") and not r.ok and not r.touchdown
+    assert 0.2 < r.end_time < 0.5
