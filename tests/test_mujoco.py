@@ -157,3 +157,18 @@ def test_mujoco_push_that_unloads_the_foot_stops_the_run(periodic):
     r = reports[0]
     assert r.ending in ("flight", "slip") and not r.ok and not r.touchdown
     assert 0.2 < r.end_time < 0.5
+
+
+@pytest.mark.slow
+def test_mujoco_tracks_the_exact_gaits_virtual_constraints(tmp_path):
+    """The phase-based controller (h(theta)) in MuJoCo: the exact periodic gait (a ~50 s
+    solve) climbs 3 stairs at its planned 0.5 s steps and needs the friction it planned."""
+    args = ["climb", "--exact", "--hip-back", "0.4", "--degree", "6", "--solver", "SLSQP"]
+    assert main([*args, "--output", str(tmp_path), "-q", "--no-figures"]) in (0, 2)
+    sol = rp.Solution.load(tmp_path)
+    assert sol.success and sol.problem.zero_dynamics == "exact"
+    reports, _, extra = simulate_mujoco(rp.load_rabbit(), sol, stairs=3)
+    assert extra["clean"] and [r.ending for r in reports] == ["touchdown"] * 3
+    for r in reports:
+        assert abs(r.duration - 0.5) < 5e-3 and r.max_friction < 0.3 and r.min_fz > 80.0
+        assert np.abs(r.landing_offset).max() < 5e-3 and r.stance_slide < 2e-3
