@@ -13,6 +13,8 @@ dtheta, 0) the base acceleration that keeps the foot still at ddq = 0. So the pi
 dynamics are M_q ddq + H = (tau_v, u) and the ground's force on the foot is G ddq + g0, the same
 quantities as :func:`rabbit_pin.dynamics.mass_matrix` and :func:`~rabbit_pin.dynamics.
 inverse_dynamics` (tested to 1e-12). No input checks: the caller passes float arrays of 5.
+:meth:`PinnedStance.inverse` (tau and grf for a given ddq, one ``rnea``) takes about 10 x a
+bare ``pin.rnea`` (``benchmarks/single_sample.py``); nearly all of it is numpy's per-call cost.
 """
 
 from __future__ import annotations
@@ -32,16 +34,18 @@ class PinnedStance:
         self.A, self.theta0 = m.A, m.theta0
         c = pp.angle_rows[keep]  # (k, n): term k turns by c_k . theta
         cA = c @ self.A  # (k, 5)
-        k = len(cA)
-        # one product gives the terms' angles and rates: C @ (q, dq) + c0
-        self.C = np.zeros((2 * k, 10))
-        self.C[:k, :5], self.C[k:, 5:] = cA, cA
-        self.c0 = np.concatenate((c @ self.theta0, np.zeros(k)))
-        self.ck = c @ self.theta0
-        self.cA, self.k = cA, k
+        self.n = len(self.theta0)
+        # one product gives theta and the terms' angles twice, the second time minus pi/2, so
+        # one cosine gives cos and sin: y = Q q + y0 = (theta, a, a - pi/2)
+        ck = c @ self.theta0
+        self.Q = np.vstack((self.A, cA, cA))
+        self.y0 = np.concatenate((self.theta0, ck, ck - np.pi / 2))
+        # rotated terms r_k = R0_k cos a_k + R1_k sin a_k = sum over (cos, sin) of Rcs * cs
         rx, rz = pp.r0[keep, 0], pp.r0[keep, 1]
-        self.R0, self.R1 = np.vstack((rx, rz)), np.vstack((rz, -rx))  # r(a) = R0 cos + R1 sin
-        self.negP = np.array([[0.0, -1.0], [1.0, 0.0]])  # -P, P (x, z) = (z, -x)
+        self.Rcs = np.hstack((np.vstack((rx, rz)), np.vstack((rz, -rx))))  # (2, 2k)
+        negP = np.array([[0.0, -1.0], [1.0, 0.0]])  # -P, P (x, z) = (z, -x)
+        self.NRcs = negP @ self.Rcs
+        self.SC = np.vstack((cA, cA))  # (2k, 5): each term's rate c_k A dq, twice
         self.model, self.data = robot.model, robot.model.createData()
         nv = robot.model.nv
         self.x = np.zeros(nv)
@@ -49,7 +53,6 @@ class PinnedStance:
         self.a = np.zeros(nv)
         self.jphi = np.zeros((nv, 5))
         self.jphi[2:] = self.A
-        self.z = np.zeros(10)
 
     def inverse(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray):
         """Contact inverse dynamics of one sample: (tau (5,), grf (2,)), one ``pin.rnea``."""
@@ -62,7 +65,10 @@ class PinnedStance:
     def forward(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray, tau_v: float = 0.0):
         """Single-support forward dynamics of one sample: (ddq (5,), grf (2,))."""
         M, H, G, g0 = self.terms(q, dq)
-        ddq = np.linalg.solve(M, np.concatenate(([tau_v], u)) - H)
+        rhs = -H
+        rhs[0] += tau_v
+        rhs[1:] += u
+        ddq = np.linalg.solve(M, rhs)
         return ddq, G @ ddq + g0
 
     def terms(self, q: np.ndarray, dq: np.ndarray):
@@ -76,14 +82,15 @@ class PinnedStance:
 
     def _kinematics(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Fill x, v and J_phi for (q, dq); return a0's base part, -dJ_f dtheta."""
-        ang = self.cA @ q + self.ck
-        rot = self.R0 * np.cos(ang) + self.R1 * np.sin(ang)  # (2, k): rotated terms r_k
-        jphi = self.jphi
-        jphi[:2] = self.negP @ rot @ self.cA  # -J_f A, with J_f = sum_k P r_k c_k^T
-        self.x[2:] = self.A @ q + self.theta0
+        n, jphi = self.n, self.jphi
+        y = self.Q @ q + self.y0
+        cs = np.cos(y[n:])  # (cos a_k, sin a_k)
+        # -J_f A = -P sum_k r_k c_k A, J_f = sum_k P r_k c_k^T
+        jphi[:2] = (self.NRcs * cs) @ self.SC
+        self.x[2:] = y[:n]
         self.v[:] = jphi @ dq
-        w = self.cA @ dq
-        return rot @ (w * w)  # -dJ_f dtheta = sum_k r_k w_k^2
+        # -dJ_f dtheta = sum_k r_k w_k^2, w_k = c_k A dq
+        return (self.Rcs * cs) @ (self.SC @ dq) ** 2
 
 
 __all__ = ["PinnedStance"]
