@@ -1,8 +1,8 @@
 """Single-sample dynamics of the pinned biped: the simulator's path, one state at a time.
 
 :mod:`rabbit_pin.dynamics` evaluates trajectories (batches of samples) and validates its inputs;
-called once per right-hand side, its fixed overhead dominates (about 0.2 ms for the mass matrix
-and the bias, against 2 us for a bare ``pin.rnea``). :class:`PinnedStance` precomputes what
+called once per right-hand side, its fixed overhead dominates (0.1-0.2 ms for the mass matrix
+and the bias, against about 1 us for a bare ``pin.rnea``). :class:`PinnedStance` precomputes what
 does not change for one stance leg (the map theta = A q + theta0, the stance foot's planar
 terms) and evaluates, for one paper state (q, dq), with one ``pin.crba`` and one ``pin.rnea``:
 
