@@ -396,7 +396,7 @@ def _simulate(args: argparse.Namespace) -> int:
     }
     dist = [float(np.abs(np.concatenate(s) - np.concatenate(states[-1])).max()) for s in states]
     extra["distance_to_last_state"] = dist
-    if not args.no_poincare and climbed == len(reports) and len(states) >= 2:
+    if not args.no_poincare and all(r.ok for r in reports) and len(states) >= 2:
         x_star = np.concatenate(states[-1])
         stance = sol.problem.stance if len(states) % 2 == 1 else other_leg(sol.problem.stance)
         residual = sim.return_map(x_star, stance)
