@@ -33,9 +33,9 @@ import pinocchio as pin
 import scipy
 
 import rabbit_pin as rp
-from rabbit_pin.problem import ClimbProblem
 from rabbit_pin.formulations import TimePolynomial
 from rabbit_pin.guess import initial_guess
+from rabbit_pin.problem import ClimbProblem
 from rabbit_pin.solve import solve
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))

@@ -252,6 +252,12 @@ def get_argument_parser() -> argparse.ArgumentParser:
         "--omega", type=float, default=20.0, help="output-dynamics bandwidth [rad/s] (default 20)"
     )
     sim.add_argument("--no-poincare", action="store_true", help="skip the return-map analysis")
+    sim.add_argument(
+        "--engine",
+        choices=("rigid", "mujoco"),
+        default="rigid",
+        help="rigid: this package's hybrid model (default); mujoco: MuJoCo's soft contacts",
+    )
     _robot_arguments(sim)
     sim.add_argument(
         "--output", "-o", default=None, help="where to write simulation.json (default DIR)"
@@ -401,6 +407,10 @@ def _simulate(args: argparse.Namespace) -> int:
         raise InvalidArgumentError(f"--perturb {args.perturb}; expected a finite push [rad/s]")
     sol = Solution.load(args.dir)
     robot = _solution_robot(args, sol, args.dir)
+    if args.engine == "mujoco":
+        from .mujoco_engine import run_cli
+
+        return run_cli(args, robot, sol)
     sim = Simulator(robot, sol, omega=args.omega)
     push = np.array([args.perturb, 0, 0, 0, 0], dtype=float)
     print(
@@ -410,6 +420,12 @@ def _simulate(args: argparse.Namespace) -> int:
     )
     reports, samples, states = sim.run(args.stairs, push)
     _print_steps(reports)
+    last = reports[-1]
+    if last.ending != "touchdown":
+        print(
+            f"step {last.step} ended in {last.ending} at t = {last.end_time:.4f} s, grf = "
+            f"({last.end_grf[0]:.1f}, {last.end_grf[1]:.1f}) N: the run stops there"
+        )
     climbed = sum(r.touchdown for r in reports)
     clean = all(r.ok for r in reports) and len(reports) == args.stairs
     dist = [float(np.abs(np.concatenate(s) - np.concatenate(states[-1])).max()) for s in states]
@@ -421,7 +437,7 @@ def _simulate(args: argparse.Namespace) -> int:
         "clean": clean,
         "distance_to_last_state": dist,
     }
-    if not args.no_poincare and climbed == len(reports) and len(states) >= 2:
+    if not args.no_poincare and all(r.ok for r in reports) and len(states) >= 2:
         stance = sol.problem.stance if len(states) % 2 == 1 else other_leg(sol.problem.stance)
         try:
             extra["poincare"] = st = stability(sim, states, stance)

@@ -279,17 +279,17 @@ class Biped:
     def inverse_dynamics(
         self, q: object, dq: object, ddq: object, stance: str = "left", derivatives: bool = False
     ) -> InverseDynamics:
-        """Contact inverse dynamics; see :func:`rabbit_pin.dynamics.inverse_dynamics`."""
+        """Contact inverse dynamics; see :mod:`rabbit_pin.model.dynamics`."""
         return inverse_dynamics(self, q, dq, ddq, stance, derivatives)
 
     def forward_dynamics(
         self, q: object, dq: object, u: object, stance: str = "left", tau_v: object = 0.0
     ) -> ForwardDynamics:
-        """Single-support forward dynamics; see :func:`rabbit_pin.dynamics.forward_dynamics`."""
+        """Single-support forward dynamics; see :mod:`rabbit_pin.model.dynamics`."""
         return forward_dynamics(self, q, dq, u, stance, tau_v)
 
     def impact(self, q: object, dq: object, stance: str = "left") -> Impact:
-        """Swing-foot strike and relabeling; see :func:`rabbit_pin.dynamics.impact`."""
+        """Swing-foot strike and relabeling; see :func:`rabbit_pin.model.dynamics.impact`."""
         return impact(self, q, dq, stance)
 
     # ------------------------------------------------------------------ internals

@@ -1,7 +1,7 @@
 """Single-support dynamics in the paper's coordinates, computed with Pinocchio.
 
 With the stance foot pinned, the Pinocchio state (x_pin, v_pin, a_pin) is a function of the paper
-state (q, dq, ddq) (:class:`~rabbit_pin.robot.Biped` builds it: angles = A q + angles0, the base
+state (q, dq, ddq) (:class:`~rabbit_pin.model.Biped` builds it: angles = A q + angles0, the base
 placed and moved so the foot has zero velocity and acceleration). Pinocchio's RNEA on the floating
 model then gives tau_pin = M a + h, whose base rows are the contact force (the base x and z joints
 are world-frame translations at the root, so the foot Jacobian's base block is the identity):
