@@ -4,7 +4,8 @@
 inputs; called once per right-hand side, its fixed overhead dominates (0.1-0.2 ms for the mass
 matrix and the bias, against about 1 us for a bare ``pin.rnea``). :class:`PinnedStance`
 precomputes what does not change for one stance leg (the map angles = A q + angles0, the stance
-foot's planar terms) and evaluates, for one paper state (q, dq), with one ``pin.crba`` and one ``pin.rnea``:
+foot's planar terms) and evaluates, for one paper state (q, dq), with one ``pin.crba`` and one
+``pin.rnea``:
 
     M_q = J_phi^T M J_phi,   H = J_phi^T rnea(x, v, a0),   grf(ddq) = G ddq + g0
 
