@@ -108,6 +108,7 @@ class PhaseFormulation(Formulation):
         self.nodes = cheb_nodes()
         self._integrals: dict[bytes, np.ndarray] = {}
         self._zd_cache: tuple | None = None
+        self._ends_cache: tuple | None = None
         self.set_grid(np.linspace(0.0, 1.0, problem.samples))
 
     # ---------------------------------------------------------------- grid and geometry
@@ -273,7 +274,13 @@ class PhaseFormulation(Formulation):
         return Rows(val, J, np.full(n, "momentum"), s.points, np.ones(n), np.full(n, 20_000))
 
     def _ends(self, x, jac):
-        return self.samples(x, np.array([0.0, 1.0]), jac)
+        """The motion at lift-off and touch-down, with d/dx (cached per x: the optimizer asks
+        for the equalities, the inequalities and their Jacobians at the same point)."""
+        hit = self._ends_cache
+        if hit is None or not np.array_equal(hit[0], x):
+            hit = (np.array(x, dtype=float, copy=True), self.samples(x, np.array([0.0, 1.0]), True))
+            self._ends_cache = hit
+        return hit[1]
 
     def equalities(self, x, jac=True):
         """T - duration [s], and (periodic) dq(0) - impact(q(T), dq(T)).dq [rad/s]."""
