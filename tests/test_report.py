@@ -62,6 +62,23 @@ def test_page_is_self_contained_and_reports_the_solutions_own_table(walk_dir):
         assert f'id="fig-{name}"' in page
 
 
+def _aligned(rows) -> list[str]:
+    w0, w1 = max(len(r[0]) for r in rows), max(len(r[1]) for r in rows)
+    return [f"{a:<{w0}}  {b:<{w1}}  {c}" for a, b, c in rows]
+
+
+def test_metrics_rows_are_the_cli_table_row_for_row(walk_dir):
+    """The page's rows, built from the metrics and limits, aligned as Solution.table() aligns
+    them, are that table's rows: also for a solution.json from before the impact metrics."""
+    sol = rp.Solution.load(walk_dir)
+    assert _aligned(metrics_rows(sol)) == sol.table().splitlines()[2:]
+    assert len(metrics_rows(sol)) == 13  # with the three impact rows
+    for key in ("periodicity_residual", "impact_impulse", "impact_friction", "liftoff_speed"):
+        sol.metrics.pop(key)
+    assert _aligned(metrics_rows(sol)) == sol.table().splitlines()[2:]
+    assert len(metrics_rows(sol)) == 10
+
+
 def _browser(p):
     return p.chromium.launch(executable_path=str(CHROMIUM), args=BROWSER_ARGS)
 

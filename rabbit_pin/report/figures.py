@@ -1,0 +1,246 @@
+"""The plotly figures of a gait page: the paper's Figs. 3-6 and the solver history, one
+function per figure, each ``(solution[, robot]) -> plotly Figure``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+JOINT_LABELS = ("u2 stance knee", "u3 stance hip", "u4 swing hip", "u5 swing knee")
+#: Stick figures drawn in the stick diagram.
+STICKS = 11
+#: The layout every figure starts from.
+LAYOUT = dict(
+    template="plotly_white",
+    height=420,
+    margin=dict(l=60, r=20, t=50, b=50),
+    hovermode="x unified",
+    legend=dict(orientation="h", y=-0.18),
+)
+
+
+def limit_lines(fig, t, values, name: str, **where) -> None:
+    """Dotted red lines at +-each of ``values`` over ``t``, one legend entry for them all."""
+    import plotly.graph_objects as go
+
+    for k, v in enumerate(sorted({float(x) for x in np.ravel(values)})):
+        for s in (1.0, -1.0):
+            fig.add_trace(
+                go.Scatter(
+                    x=[t[0], t[-1]],
+                    y=[s * v, s * v],
+                    mode="lines",
+                    name=name,
+                    legendgroup=name,
+                    showlegend=(s > 0 and k == 0),
+                    line=dict(color="red", dash="dot", width=1),
+                ),
+                **where,
+            )
+
+
+def torques_figure(sol):
+    """The input torques u and tau_v beside the torque limit (cf. Fig. 3)."""
+    import plotly.graph_objects as go
+
+    lim, t = sol.problem.limits, np.asarray(sol.t)
+    fig = go.Figure()
+    for i in range(sol.u.shape[1]):
+        fig.add_trace(go.Scatter(x=t, y=sol.u[:, i], name=JOINT_LABELS[i], mode="lines"))
+    fig.add_trace(
+        go.Scatter(
+            x=t,
+            y=sol.tau_v,
+            name="tau_v (zero dynamics)",
+            mode="lines",
+            line=dict(color="black", dash="dash"),
+        )
+    )
+    limit_lines(fig, t, lim.torque, f"torque limit ±{lim.torque:g}")
+    fig.update_layout(
+        title="Input torques u and tau_v (cf. Fig. 3)",
+        xaxis_title="t [s]",
+        yaxis_title="torque [N m]",
+        **LAYOUT,
+    )
+    return fig
+
+
+def friction_figure(sol):
+    """The required friction |Fx|/Fz beside mu (cf. Fig. 4)."""
+    import plotly.graph_objects as go
+
+    lim, t = sol.problem.limits, np.asarray(sol.t)
+    fig = go.Figure()
+    with np.errstate(divide="ignore", invalid="ignore"):  # Fz = 0 in a failed solve
+        friction = np.abs(sol.grf[:, 0]) / sol.grf[:, 1]
+    fig.add_trace(go.Scatter(x=t, y=friction, name="required |Fx|/Fz"))
+    fig.add_trace(
+        go.Scatter(
+            x=[t[0], t[-1]],
+            y=[lim.mu, lim.mu],
+            mode="lines",
+            name=f"mu = {lim.mu:g}",
+            line=dict(color="red", dash="dot"),
+        )
+    )
+    fig.update_layout(
+        title="Required friction (cf. Fig. 4)", xaxis_title="t [s]", yaxis_title="|Fx|/Fz", **LAYOUT
+    )
+    return fig
+
+
+def angles_figure(sol):
+    """The angles q above the rates dq and their speed limit (cf. Fig. 5)."""
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    lim, t = sol.problem.limits, np.asarray(sol.t)
+    fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.08)
+    for k in range(sol.q.shape[1]):
+        color = f"hsl({k * 72},65%,45%)"
+        for row, (x, name, dash) in enumerate(((sol.q, "q", None), (sol.dq, "dq", "dash")), 1):
+            fig.add_trace(
+                go.Scatter(
+                    x=t,
+                    y=x[:, k],
+                    name=f"{name}{k + 1}",
+                    legendgroup=f"{name}{k + 1}",
+                    line=dict(color=color, dash=dash),
+                ),
+                row=row,
+                col=1,
+            )
+    limit_lines(fig, t, lim.speed, f"speed limit ±{lim.speed:g}", row=2, col=1)
+    fig.update_layout(title="Angles q and rates dq (cf. Fig. 5)", **{**LAYOUT, "height": 520})
+    fig.update_yaxes(title_text="angle [rad]", row=1, col=1)
+    fig.update_yaxes(title_text="rate [rad/s]", row=2, col=1)
+    fig.update_xaxes(title_text="t [s]", row=2, col=1)
+    return fig
+
+
+def stairs_trace(stairs):
+    """The stairs' profile, filled down to 0.3 m below its lowest tread."""
+    import plotly.graph_objects as go
+
+    prof = np.asarray(stairs.profile())
+    floor = float(prof[:, 1].min()) - 0.3
+    return go.Scatter(
+        x=np.r_[prof[:, 0], prof[-1, 0], prof[0, 0]],
+        y=np.r_[prof[:, 1], floor, floor],
+        fill="toself",
+        mode="lines",
+        fillcolor="rgba(150,150,150,0.35)",
+        line=dict(color="black", width=1),
+        name="stairs",
+        hoverinfo="skip",
+    )
+
+
+def stick_figure(sol, robot):
+    """:data:`STICKS` stick figures of the step and the swing foot's path over the stairs
+    (cf. Fig. 6)."""
+    import plotly.graph_objects as go
+
+    t = np.asarray(sol.t)
+    fig = go.Figure()
+    fig.add_trace(stairs_trace(sol.problem.stairs))
+    pts = robot.points(sol.q, sol.problem.stance)
+    chains = (
+        ("stance leg + torso", ("stance_foot", "stance_knee", "hip", "head"), "#1f77b4"),
+        ("swing leg", ("hip", "swing_knee", "swing_foot"), "#ff7f0e"),
+    )
+    for name, chain, color in chains:
+        xs, ys, text = [], [], []
+        for i in np.linspace(0, len(t) - 1, STICKS).astype(int):
+            xy = np.array([pts[n][i] for n in chain])
+            xs += [*xy[:, 0], None]
+            ys += [*xy[:, 1], None]
+            text += [f"t = {t[i]:.3f} s"] * len(chain) + [""]
+        fig.add_trace(
+            go.Scatter(
+                x=xs,
+                y=ys,
+                text=text,
+                mode="lines+markers",
+                name=name,
+                line=dict(color=color, width=2),
+                marker=dict(size=4),
+                hovertemplate="%{text}<br>x %{x:.3f} m, z %{y:.3f} m<extra></extra>",
+            )
+        )
+    sw = pts["swing_foot"]
+    fig.add_trace(
+        go.Scatter(
+            x=sw[:, 0],
+            y=sw[:, 1],
+            name="swing foot path",
+            mode="lines",
+            line=dict(color="red", dash="dot", width=1),
+        )
+    )
+    fig.update_layout(
+        title="Stick diagram over the stairs (cf. Fig. 6)",
+        xaxis_title="x [m]",
+        yaxis_title="z [m]",
+        **{**LAYOUT, "hovermode": "closest", "height": 520},
+    )
+    fig.update_yaxes(scaleanchor="x", scaleratio=1)
+    return fig
+
+
+def history_figure(sol):
+    """The solver's cost above its (log) constraint violation, per iteration of every round."""
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    hist = [h for h in sol.history if isinstance(h, dict)]
+    fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.08)
+    for r in sorted({h.get("round", 0) for h in hist}):
+        idx = [i for i, h in enumerate(hist) if h.get("round", 0) == r]
+        it = [i + 1 for i in idx]
+        label = f"round {r}"
+        fig.add_trace(
+            go.Scatter(
+                x=it,
+                y=[hist[i].get("cost") for i in idx],
+                name=f"cost, {label}",
+                mode="lines",
+                legendgroup=label,
+                customdata=[hist[i].get("iteration") for i in idx],
+                hovertemplate="cost %{y:.6g} (iteration %{customdata} of the round)",
+            ),
+            row=1,
+            col=1,
+        )
+        viol = [hist[i].get("violation") for i in idx]
+        viol = [v if isinstance(v, (int, float)) and v > 0 else None for v in viol]
+        fig.add_trace(
+            go.Scatter(
+                x=it,
+                y=viol,
+                name=f"violation, {label}",
+                mode="lines",
+                legendgroup=label,
+                line=dict(dash="dot"),
+                hovertemplate="violation %{y:.3g}",
+            ),
+            row=2,
+            col=1,
+        )
+    fig.update_yaxes(title_text="cost", row=1, col=1)
+    fig.update_yaxes(title_text="violation", type="log", row=2, col=1)
+    fig.update_xaxes(title_text="iteration (all rounds)", row=2, col=1)
+    note = "" if hist else " (no history recorded)"
+    fig.update_layout(title=f"Solver history{note}", **{**LAYOUT, "height": 520})
+    return fig
+
+
+def figures(sol, robot) -> list[tuple[str, object]]:
+    """The paper's Figs. 3-6 and the solver history, as plotly figures: [(name, figure)]."""
+    return [
+        ("torques", torques_figure(sol)),
+        ("friction", friction_figure(sol)),
+        ("angles", angles_figure(sol)),
+        ("stick", stick_figure(sol, robot)),
+        ("history", history_figure(sol)),
+    ]

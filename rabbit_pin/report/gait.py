@@ -1,0 +1,163 @@
+"""One gait's page: the verdict, the metrics beside the limits, the figures, the 3D replay,
+the problem and the solver settings (see :mod:`rabbit_pin.report`)."""
+
+from __future__ import annotations
+
+import contextlib
+
+import rabbit_pin as rp
+
+from .figures import figures
+from .page import CSS, esc, figure_divs, plotly_script, pretty_json, summarize
+
+REPLAY_STEPS = 5
+
+
+def impact_rows(sol: rp.Solution) -> list[tuple[str, str, str]]:
+    """The impact's rows of :meth:`Solution.table` (none in a solution.json from before the
+    impact metrics)."""
+    m, per = sol.metrics, sol.problem.periodic
+    if "periodicity_residual" not in m:
+        return []
+    F = m["impact_impulse"]
+    return [
+        (
+            "periodicity |dq(0) - dq+| [rad/s]",
+            f"{m['periodicity_residual']:.2e}",
+            "0 (periodic)" if per else "not required",
+        ),
+        (
+            "impact impulse Fx, Fz [N s]; |Fx|/Fz",
+            f"{F[0]:.2f}, {F[1]:.2f}; {m['impact_friction']:.3f}",
+            f"Fz > 0, <= {sol.problem.limits.mu:g}" if per else "not required",
+        ),
+        (
+            "old stance foot lift-off speed [m/s]",
+            f"{m['liftoff_speed']:.3f}",
+            "> 0" if per else "not required",
+        ),
+    ]
+
+
+def metrics_rows(sol: rp.Solution) -> list[tuple[str, str, str]]:
+    """(metric, this solution, paper / limit) rows of :meth:`Solution.table`, as it reports them.
+
+    Built from ``sol.metrics`` and ``sol.problem.limits`` with the table's own formats, so the
+    page shows the very values and limits the command line prints (``tests/test_report.py``
+    checks that these rows, aligned, are that table).
+    """
+    m, lim = sol.metrics, sol.problem.limits
+    return [
+        ("cost J [N^2 m^2 s]", f"{sol.cost:.6g}", "-"),
+        (
+            "max |u| per joint [N m]",
+            " ".join(f"{v:.1f}" for v in m["max_abs_u"]),
+            f"<= {lim.torque:g}",
+        ),
+        ("max |dq| [rad/s]", f"{m['max_abs_dq']:.3f}", f"<= {lim.speed:g}"),
+        ("max friction |Fx|/Fz", f"{m['max_friction']:.4f}", f"<= {lim.mu:g}"),
+        ("min Fz [N]", f"{m['min_fz']:.2f}", f">= {lim.normal_force:g}"),
+        ("max |tau_v| [N m]", f"{m['max_abs_tau_v']:.4g}", "~0"),
+        ("min clearance [m]", f"{m['min_clearance']:.4f}", f">= {lim.clearance:g}"),
+        ("boundary error [rad]", f"{m['boundary_error']:.2e}", "0"),
+        *impact_rows(sol),
+        ("max violation (normalized)", f"{m['max_violation']:.2e}", "0"),
+        ("iterations / wall time", f"{sol.iterations} / {sol.wall_time:.2f} s", "-"),
+    ]
+
+
+def replay_html(sol: rp.Solution, robot, viewer=None, steps: int = REPLAY_STEPS) -> str:
+    """The Meshcat replay of the step chained ``steps`` times, as one static HTML page.
+
+    Uses ``viewer`` (a :class:`rabbit_pin.viewer.Viewer` of the same robot) when given, else
+    starts a private one on 127.0.0.1 for the time it takes.
+    """
+    from rabbit_pin.viewer import Viewer, chain_steps
+
+    st = sol.problem.stairs
+    times, frames = chain_steps(robot, sol.t, sol.q, sol.problem.stance, st.rise, st.tread, steps)
+    ctx = Viewer(robot) if viewer is None else contextlib.nullcontext(viewer)
+    with ctx as v:
+        v.set_scene(frames, st.rise, st.tread)
+        v.record(times, frames, fps=30.0, loop=True)
+        return v.static_html("rabbit_pin replay")
+
+
+def page_title(sol: rp.Solution) -> str:
+    st, p = sol.problem.stairs, sol.problem
+    state = "feasible" if sol.success else "FAILED"
+    return (
+        f"rabbit_pin {sol.robot}: rise {st.rise:g} m, tread {st.tread:g} m, T {p.duration:g} s, "
+        f"degree {p.degree} ({state})"
+    )
+
+
+def tables(sol: rp.Solution) -> tuple[str, str, str]:
+    """The ``<tr>``s of the metrics, limits and normalized violations tables."""
+    rows = "".join(
+        f"<tr><td>{esc(a)}</td><td class='num'>{esc(b)}</td><td class='num'>{esc(c)}</td></tr>"
+        for a, b, c in metrics_rows(sol)
+    )
+    limits = sol.problem.to_dict()["limits"]
+    lrows = "".join(
+        f"<tr><td>{esc(k)}</td><td class='num'>{esc(v)}</td></tr>" for k, v in limits.items()
+    )
+    viol = sol.metrics.get("violations", {})
+    vrows = "".join(
+        f"<tr><td>{esc(k)}</td><td class='num'>{float(v):.3g}</td></tr>" for k, v in viol.items()
+    )
+    return rows, lrows, vrows
+
+
+def solver_settings(sol: rp.Solution) -> dict:
+    """The run's outcome and the solver's settings, long lists summarized."""
+    run = {
+        "robot": sol.robot,
+        "status": sol.status,
+        "iterations": sol.iterations,
+        "evaluations": sol.evaluations,
+        "wall_time": sol.wall_time,
+        "cost": sol.cost,
+    }
+    return summarize({**run, **sol.solver})
+
+
+def gait_page(sol: rp.Solution, robot, viewer=None, back: str | None = None) -> str:
+    """The whole HTML page of one gait (see :mod:`rabbit_pin.report`); ``back`` links to the
+    atlas."""
+    rows, lrows, vrows = tables(sol)
+    replay = replay_html(sol, robot, viewer)
+    cls = "ok" if sol.success else "bad"
+    word = "feasible optimum" if sol.success else "no feasible optimum"
+    title = page_title(sol)
+    nav = f'<p><a href="{esc(back)}">&larr; back to the atlas</a></p>' if back else ""
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>{esc(title)}</title>
+<style>{CSS}</style>
+{plotly_script()}
+</head><body>
+{nav}<h1>{esc(title)}</h1>
+<div id="verdict" class="verdict {cls}" data-success="{str(bool(sol.success)).lower()}">
+{esc(word)}: {esc(sol.message)}</div>
+<div class="top">
+<div><h2>Metrics beside the limits</h2>
+<table id="metrics"><thead><tr><th>metric</th><th>this solution</th><th>paper / limit</th></tr>
+</thead><tbody>{rows}</tbody></table>
+<h2>Limits</h2><table id="limits"><tbody>{lrows}</tbody></table>
+<h2>Normalized violations on the dense grid</h2>
+<table id="violations"><tbody>{vrows}</tbody></table></div>
+<div><h2>3D replay ({REPLAY_STEPS} steps, looping; drag to orbit)</h2>
+<iframe id="replay" title="Meshcat replay" srcdoc="{esc(replay)}"></iframe></div>
+</div>
+<h2>Figures (hover for values, click a legend entry to hide or show a trace)</h2>
+<div class="figs">
+{figure_divs(figures(sol, robot))}
+</div>
+<div class="figs">
+<div><h2>Problem</h2><pre id="problem">{esc(pretty_json(sol.problem.to_dict()))}</pre></div>
+<div><h2>Solver</h2><pre id="solver">{esc(pretty_json(solver_settings(sol)))}</pre></div>
+</div>
+</body></html>
+"""

@@ -1,0 +1,108 @@
+"""Writing the report of a folder: one gait's page, or a sweep's gait pages and atlas."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+from pathlib import Path
+
+import rabbit_pin as rp
+from rabbit_pin.errors import ReportError, SolutionFileError
+from rabbit_pin.sweep import point_dir
+
+from .atlas import atlas_page, sweep_rows
+from .gait import gait_page
+from .page import write_page
+
+
+class Robots:
+    """Robots by name, loaded once (the solution names its robot); ``robot`` if one is given."""
+
+    def __init__(self, robot=None):
+        self.given, self.cache = robot, {}
+
+    def __call__(self, name: str):
+        if self.given is not None:
+            return self.given
+        if name not in self.cache:
+            try:
+                self.cache[name] = rp.load_biped(name)
+            except rp.RabbitPinError as exc:
+                raise ReportError(
+                    f"the solution was solved for robot {name!r}, which cannot be loaded by name "
+                    f"({exc}); pass the robot: write_report(DIR, robot=load_biped(URDF))"
+                ) from None
+        return self.cache[name]
+
+
+def write_report(directory: str | os.PathLike[str], html=None, robot=None) -> Path:
+    """Write the report of a solution directory (or of a sweep directory); returns the page.
+
+    Parameters
+    ----------
+    directory : path
+        A folder with ``solution.json`` (written by climb/descend/walk), or a sweep's folder
+        (``rows.jsonl`` / ``atlas.csv``): then one page per point with a saved solution,
+        ``DIR/points/<key>/report.html``, and the atlas page linking to them.
+    html : path, optional
+        The (atlas) page to write; default ``DIR/report.html``.
+    robot : Biped, optional
+        The robot the solution was solved for; default the built-in robot it names.
+
+    Raises
+    ------
+    ReportError
+        No such directory, or the page cannot be written.
+    SolutionFileError
+        The directory holds no readable solution.
+    """
+    d = Path(directory)
+    if not d.is_dir():
+        raise ReportError(
+            f"{d}: no such directory; expected a folder with solution.json or a sweep's rows.jsonl"
+        )
+    out = Path(html) if html is not None else d / "report.html"
+    robots = Robots(robot)
+    if (d / "rows.jsonl").exists() or (d / "atlas.csv").exists():
+        return write_sweep(d, out, robots)
+    sol = rp.Solution.load(d)
+    return write_page(out, gait_page(sol, robots(sol.robot)))
+
+
+def write_sweep(d: Path, out: Path, robots: Robots) -> Path:
+    """The gait page of every point of sweep ``d`` with a saved solution, then the atlas ``out``
+    (an unreadable solution is a note in the atlas, not an error)."""
+    rows = sweep_rows(d)
+    links: dict[int, str] = {}
+    notes: dict[int, str] = {}
+    viewer = None
+    try:
+        for i, row in enumerate(rows):
+            folder = d / point_dir(row)
+            if not (folder / "solution.json").exists():
+                continue
+            try:
+                sol = rp.Solution.load(folder)
+            except SolutionFileError as exc:  # one bad point does not sink the atlas
+                notes[i] = f"(unreadable solution: {exc})"
+                continue
+            robot = robots(sol.robot)
+            if viewer is None or viewer.robot is not robot:
+                from rabbit_pin.viewer import Viewer
+
+                if viewer is not None:
+                    viewer.close()
+                viewer = Viewer(robot)
+            page = folder / "report.html"
+            back = Path(os.path.relpath(out.parent.resolve() / out.name, folder.resolve()))
+            write_page(page, gait_page(sol, robot, viewer, back=back.as_posix()))
+            links[i] = Path(os.path.relpath(page.resolve(), out.parent.resolve())).as_posix()
+    finally:
+        if viewer is not None:
+            viewer.close()
+    settings = {}
+    with contextlib.suppress(OSError, ValueError):
+        settings = json.loads((d / "sweep.json").read_text())
+    title = f"rabbit_pin atlas: {settings.get('robot', 'robot')}, {len(rows)} points ({d.name})"
+    return write_page(out, atlas_page(rows, links, title, notes))
