@@ -408,7 +408,7 @@ def _simulate(args: argparse.Namespace) -> int:
     sol = Solution.load(args.dir)
     robot = _solution_robot(args, sol, args.dir)
     if args.engine == "mujoco":
-        from .mujoco_engine import run_cli
+        from .mujoco import run_cli
 
         return run_cli(args, robot, sol)
     sim = Simulator(robot, sol, omega=args.omega)

@@ -12,7 +12,7 @@ import rabbit_pin as rp
 from rabbit_pin.cli import main
 
 mujoco = pytest.importorskip("mujoco")
-from rabbit_pin.mujoco_engine import MujocoBiped, mjcf, simulate_mujoco, step_table  # noqa: E402
+from rabbit_pin.mujoco import MujocoBiped, mjcf, simulate_mujoco, step_table  # noqa: E402
 from rabbit_pin.simulate import write_simulation  # noqa: E402
 
 
@@ -139,9 +139,9 @@ def test_simulate_cli_engine_mujoco(periodic, tmp_path, capsys, monkeypatch):
     data = json.loads((out / "simulation.json").read_text())
     assert data["engine"] == "mujoco" and data["steps"][0]["ending"] == "touchdown"
     # without MuJoCo: one line naming the extra, exit 1
-    import rabbit_pin.mujoco_engine as engine
+    import rabbit_pin.mujoco.model as model
 
-    monkeypatch.setattr(engine, "mujoco", None)
+    monkeypatch.setattr(model, "mujoco", None)
     assert main(args) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "pip install 'rabbit-pin[mujoco]'" in err[0]
