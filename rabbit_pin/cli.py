@@ -140,10 +140,14 @@ def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
     p.add_argument(
         "--starts",
         type=int,
-        default=1,
+        default=None,
         metavar="N",
-        help="multi-start: the best of N local solves (the usual guess, then seeded random "
-        "starts around the straight line) starts the rounds (default 1: the usual guess only)",
+        help="multi-start: the best of N local solves (deterministic bent straight lines, then "
+        "seeded random starts), run in parallel (default 2; 1: a single start from the "
+        "least-squares initial guess)",
+    )
+    p.add_argument(
+        "--workers", type=int, default=None, help="processes for the starts (default: cores)"
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
     p.add_argument(
@@ -346,6 +350,7 @@ def _step(args: argparse.Namespace) -> int:
         progress=progress,
         starts=args.starts,
         seed=args.seed,
+        workers=args.workers,
     )
     for rec in sol.solver.get("starts", []):
         print(

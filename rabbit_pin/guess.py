@@ -15,9 +15,12 @@ for 5 (n - 1) coefficients); the best is refined by SLSQP with dense-grid exchan
 from __future__ import annotations
 
 import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 
 import numpy as np
 from scipy.optimize import least_squares, minimize
+from threadpoolctl import threadpool_limits
 
 from .formulations import TimePolynomial
 from .formulations.base import Formulation, RowCache
@@ -50,25 +53,18 @@ def torque_unit(tr: Formulation) -> float:
 def initial_guess(tr: TimePolynomial, stages: int = 2) -> np.ndarray:
     """Deterministic start: straight line, swing leg bent to clear the stairs, then a
     least-squares fit of tau_v -> 0 with every violated limit as a penalty (and weak torque)."""
-    param = tr.param
-    nf = param.degree - 1
-    z0 = param.straight_line().reshape(5, nf)
-    prof = np.sin(np.pi * np.arange(1, nf + 1) / param.degree)
-
     def worst_clearance(z):
-        rows = tr.path_rows(z.ravel(), jac=False)
+        rows = tr.path_rows(z, jac=False)
         return rows.values[rows.kind == "clearance"].max()
 
-    best, best_val = z0, worst_clearance(z0)
+    z = tr.straight_line()
+    best = worst_clearance(z)
     for d4 in (0.0, -0.3, -0.6, -0.9, -1.2):
         for d5 in (0.0, 0.4, 0.8, 1.2, 1.6):
-            z = z0.copy()
-            z[3] += d4 * prof
-            z[4] += d5 * getattr(tr.robot, "knee_direction", 1.0) * prof
-            val = worst_clearance(z)
-            if val < best_val - 1e-9:
-                best, best_val = z, val
-    z = best.ravel()
+            zb = bent_line(tr, d4, d5)
+            val = worst_clearance(zb)
+            if val < best - 1e-9:
+                z, best = zb, val
 
     # torques in units of the robot's weight x leg length, relative to RABBIT's (1 for RABBIT),
     # so that the weights below balance tau_v, u and the penalties alike on any robot
@@ -118,135 +114,146 @@ def initial_guess(tr: TimePolynomial, stages: int = 2) -> np.ndarray:
     return z
 
 
-#: Multi-start: spread [rad] of the seeded random starts around the straight line.
+#: The multi-start's deterministic starts: the straight line between the boundary postures with
+#: the swing hip (q4) and swing knee (q5) coefficients bent by (d_hip, d_knee) x sin(pi i / n)
+#: [rad]. Each reached the best known optimum of seven RABBIT problems (the default climb, the
+#: calibration at 41 samples and on the dense grid, 15 and 10 cm rises, a 5 % clearance ramp, a
+#: 3 cm clearance), measured by the solver research of issue #13; starts that fit tau_v first
+#: (:func:`initial_guess`) land in worse basins on the calibration problem.
+BENT_STARTS = ((0.0, 1.6), (-0.9, 1.2), (0.0, 1.2), (-0.3, 1.2))
+#: Starts of the default solve (one per core of a 2-core machine).
+DEFAULT_STARTS = 2
+#: Spread [rad] of the seeded random starts around the straight line (starts beyond
+#: ``BENT_STARTS``).
 START_SPREAD = 0.5
+#: Dense-grid exchange rounds of one start.
+EXCHANGE_ROUNDS = 10
+#: SLSQP's stopping tolerance on the scaled cost in the multi-start.
+START_FTOL = 1e-9
 
 
-def _penalty_fit(tr: TimePolynomial, z: np.ndarray, max_nfev: int = 100) -> np.ndarray:
-    """Least squares on every violated row at the samples (plus a weak cost term): a point
-    near the feasible set, from any start."""
-    G, h, _ = tr.linear_path_rows()
-    quad_w = np.sqrt(tr.quad_weights)
-    w = 1e-4
-
-    def residual(z, jac=False):
-        rows = tr.path_rows(z, jac=jac)
-        lin = G @ z - h
-        quad = Dynamics.along(tr.robot, tr.problem.stance, tr.quadrature(z, jac)[0], jac)
-        iq = quad.idd
-        r = np.concatenate(
-            (w * (quad_w[:, None] * iq.u).ravel(), np.maximum(rows.values, 0.0), np.maximum(lin, 0))
-        )
-        if not jac:
-            return r
-        J_u = w * (quad_w[:, None, None] * quad.dtau_dx[:, 1:]).reshape(-1, len(z))
-        return np.vstack(
-            (J_u, rows.jacobian * (rows.values > 0.0)[:, None], G * (lin > 0.0)[:, None])
-        )
-
-    fit = least_squares(
-        residual,
-        z,
-        jac=lambda z: residual(z, jac=True),
-        method="trf",
-        max_nfev=max_nfev,
-        xtol=1e-12,
-        ftol=1e-12,
-    )
-    return fit.x
+def bent_line(tr: TimePolynomial, d_hip: float, d_knee: float) -> np.ndarray:
+    """The straight line with the swing hip and swing knee coefficients bent (knee the way
+    the robot's knees bend)."""
+    nf = tr.param.degree - 1
+    z = tr.straight_line().reshape(5, nf).copy()
+    prof = np.sin(np.pi * np.arange(1, nf + 1) / tr.param.degree)
+    z[3] += d_hip * prof
+    z[4] += d_knee * tr.robot.knee_direction * prof
+    return z.ravel()
 
 
-def _sample_violation(tr: TimePolynomial, z: np.ndarray) -> float:
-    rows = tr.path_rows(z, jac=False)
-    lin = tr.linear_values(z)
-    return max(float(rows.values.max()), float(lin.values.max()))
+def start_points(tr: TimePolynomial, starts: int, seed: int, first=None) -> list:
+    """The multi-start's starting points: ``first`` (if given), then the bent lines, then
+    seeded random ones around the straight line, ``starts`` in all (plus ``first``)."""
+    out = [] if first is None else [np.asarray(first, dtype=float)]
+    out += [bent_line(tr, *d) for d in BENT_STARTS[:starts]]
+    rng = np.random.default_rng(seed)
+    line = tr.straight_line()
+    while len(out) < starts + (first is not None):
+        out.append(line + START_SPREAD * rng.standard_normal(line.shape))
+    return out
 
 
 def _slsqp_all_rows(tr: TimePolynomial, z: np.ndarray, maxiter: int = 200):
-    """SLSQP with every row at the optimizer's samples (no pruning; the cost scaled by its
-    value at the start). Fast for the few coefficients of a step, but fragile far from the
-    feasible set: used on near-feasible starts only."""
+    """SLSQP with every row at the optimizer's samples (no pruning), in scaled variables.
+
+    SLSQP works in y = L^T z, L L^T the Gauss-Newton Hessian of the cost (divided by its
+    value at the start) at z: its BFGS model then starts from the right curvature, and a
+    warm re-solve of the dense-grid exchange takes 4-7 iterations instead of 15-60. The
+    formulation's linear equalities and inequalities (a periodic step) are included.
+    """
     G, h, _ = tr.linear_path_rows()
     cache = RowCache(tr)
     scale = max(tr.cost(z), 1.0)
+    H = tr.cost_gauss_newton(z) / scale
+    T = np.linalg.inv(np.linalg.cholesky(H + 1e-8 * np.eye(len(z))).T)  # z = T y
     cons = [
         {
             "type": "ineq",
-            "fun": lambda x: -cache.get(x).values,
-            "jac": lambda x: -cache.get(x).jacobian,
+            "fun": lambda y: -cache.get(T @ y).values,
+            "jac": lambda y: -cache.get(T @ y).jacobian @ T,
         },
-        {"type": "ineq", "fun": lambda x: h - G @ x, "jac": lambda x: -G},
+        {"type": "ineq", "fun": lambda y: h - G @ (T @ y), "jac": lambda y: -G @ T},
     ]
+    if (eq := tr.linear_equalities()) is not None:
+        A, b = eq
+        cons.append({"type": "eq", "fun": lambda y: A @ (T @ y) - b, "jac": lambda y: A @ T})
+    if (ineq := tr.linear_inequalities()) is not None:
+        Gp, hp = ineq
+        cons.append({"type": "ineq", "fun": lambda y: hp - Gp @ (T @ y), "jac": lambda y: -Gp @ T})
     with np.errstate(all="ignore"):
         res = minimize(
-            lambda x: tr.cost(x) / scale,
-            z,
-            jac=lambda x: tr.cost(x, gradient=True)[1] / scale,
+            lambda y: tr.cost(T @ y) / scale,
+            np.linalg.solve(T, z),
+            jac=lambda y: (tr.cost(T @ y, gradient=True)[1] / scale) @ T,
             method="SLSQP",
             constraints=cons,
-            options={"maxiter": maxiter, "ftol": 1e-9},
+            options={"maxiter": maxiter, "ftol": START_FTOL},
         )
+    res.x = T @ res.x
     return res
 
 
-def multistart(
-    tr: TimePolynomial, starts: int, first: np.ndarray | None = None, seed: int = 0
-) -> tuple[np.ndarray, list[dict]]:
-    """Best of several local solves at the optimizer's samples, then refined on the dense grid.
-
-    Start 0 is ``first`` (default :func:`initial_guess`); the others are the straight line plus
-    seeded normal noise of ``START_SPREAD`` rad on every free coefficient. Each start is pulled
-    near the feasible set by a least-squares fit of the violated rows, then solved by SLSQP with
-    every row at the samples. The cheapest start feasible at the samples is then refined by
-    SLSQP with dense-grid exchange (the violated dense times join ``tr``'s grid, which the
-    caller's rounds keep). Returns z, one record per start (``cost``, ``violation``) and the
-    refinement's ``converged`` (SLSQP converged and every limit met on the dense grid),
-    ``iterations`` and ``message``.
-    """
-    rng = np.random.default_rng(seed)
-    line = tr.param.straight_line()
-    records, best, best_cost, best_status, best_nit = [], None, np.inf, -1, 0
-    for k in range(starts):
-        if k == 0:
-            z = initial_guess(tr) if first is None else first
-        else:
-            z = line + START_SPREAD * rng.standard_normal(line.shape)
-        t0 = time.perf_counter()
-        z = _penalty_fit(tr, z)
-        res = _slsqp_all_rows(tr, z)
-        z = res.x
-        viol = _sample_violation(tr, z) if np.all(np.isfinite(z)) else np.inf
-        cost = tr.cost(z) if np.isfinite(viol) else np.inf
-        ok = viol <= FEASIBILITY_TOL and np.isfinite(cost)
-        records.append(
-            {
-                "start": k,
-                "cost": float(cost),
-                "violation": float(viol),
-                "feasible": bool(ok),
-                "slsqp_status": int(res.status),
-                "iterations": int(res.nit),
-                "time": time.perf_counter() - t0,
-            }
-        )
-        if ok and cost < best_cost:
-            best, best_cost, best_status, best_nit = z, cost, int(res.status), int(res.nit)
-    none = {"converged": False, "iterations": 0, "message": "no start feasible at the samples"}
-    if best is None:  # the rounds start from start 0
-        return (initial_guess(tr) if first is None else first), records, none
-    z, last = best, best_status
-    refined = {"converged": False, "iterations": best_nit, "message": f"SLSQP status {last}"}
-    for _ in range(10):  # dense-grid exchange, SLSQP on every row
+def local_solve(tr: TimePolynomial, z: np.ndarray) -> tuple[np.ndarray, bool, int]:
+    """One start: SLSQP on every row at the samples, then the dense-grid exchange (the
+    violated dense points join ``tr``'s grid and SLSQP re-solves warm, no margins). Returns
+    z, converged (SLSQP status 0 and feasible on the dense grid) and the iterations."""
+    res = _slsqp_all_rows(tr, z)
+    nit = int(res.nit)
+    if res.status != 0 or not np.all(np.isfinite(res.x)):
+        return res.x, False, nit
+    z = res.x
+    for _ in range(EXCHANGE_ROUNDS):
         check = dense_check(tr, z, FEASIBILITY_TOL)
         if check.worst <= FEASIBILITY_TOL:
-            refined["converged"] = last == 0
-            break
+            return z, True, nit
         tr.set_grid(np.concatenate((tr.grid, check.bad_points)))
         res = _slsqp_all_rows(tr, z)
-        refined["iterations"] += int(res.nit)
-        refined["message"] = f"SLSQP status {res.status}: {res.message}"
-        last = int(res.status)
+        nit += int(res.nit)
         if res.status != 0 or not np.isfinite(tr.cost(res.x)):
-            break  # the rounds take over from the last point
+            return z, False, nit
         z = res.x
-    return z, records, refined
+    return z, False, nit
+
+
+def _run_start(job) -> dict:
+    """One start of :func:`multistart` (runs in a worker process, or here)."""
+    robot, problem, k, z0 = job
+    t0 = time.perf_counter()
+    tr = TimePolynomial(robot, problem)
+    with threadpool_limits(limits=1, user_api="blas"):
+        z, ok, nit = local_solve(tr, z0)
+        finite = bool(np.all(np.isfinite(z)))
+        viol = dense_check(tr, z, FEASIBILITY_TOL).worst if finite else np.inf
+        cost = tr.cost(z) if finite else np.inf
+    return {
+        "start": k,
+        "cost": float(cost),
+        "violation": float(viol),
+        "feasible": bool(ok and viol <= FEASIBILITY_TOL),
+        "iterations": nit,
+        "time": time.perf_counter() - t0,
+        "z": z,
+        "grid": tr.grid,
+    }
+
+
+def multistart(tr: TimePolynomial, points: list, workers: int = 1) -> tuple[dict | None, list]:
+    """Solve every start (:func:`local_solve`) and return the best converged one and a record
+    per start (``start``, ``cost``, ``violation``, ``feasible``, ``iterations``, ``time``).
+
+    The starts run on ``workers`` processes (forked, so nothing is rebuilt). Each is
+    independent and single-threaded, and the best is the cheapest feasible by (cost rounded
+    to 1e-6, start index), so the result does not depend on the number of workers.
+    """
+    jobs = [(tr.robot, tr.problem, k, z) for k, z in enumerate(points)]
+    if workers > 1 and len(jobs) > 1:
+        with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=get_context("fork")) as ex:
+            results = list(ex.map(_run_start, jobs))
+    else:
+        results = [_run_start(j) for j in jobs]
+    good = [r for r in results if r["feasible"]]
+    best = min(good, key=lambda r: (round(r["cost"], 6), r["start"])) if good else None
+    records = [{k: v for k, v in r.items() if k not in ("z", "grid")} for r in results]
+    return best, records

@@ -25,6 +25,18 @@ from .formulations.base import Formulation, RowCache
 GTOL, XTOL, BARRIER_TOL = 1e-3, 1e-7, 1e-7
 #: SLSQP's stopping tolerance on the change of the scaled cost J / J(start).
 SLSQP_FTOL = 1e-8
+#: trust-constr as a certifier, from a point already feasible on the dense grid (the
+#: multi-start's best): scipy starts every slack at max(-1.5 c, 1), a whole normalized unit
+#: away from an active row, and a barrier parameter of 0.1, which walk the iterate away from
+#: the optimum (from the default climb's optimum to J = 495-511 in 971-3000 iterations). Rows
+#: multiplied by ``row_scale`` start that much closer, and a tiny barrier and trust radius keep
+#: it there: it then certifies in 37-73 iterations (issue #13's solver research).
+CERTIFY = {
+    "row_scale": 1000.0,
+    "gtol": 1e-6,
+    "initial_barrier_parameter": 1e-6,
+    "initial_tr_radius": 1e-3,
+}
 VERBOSE = 0
 
 
@@ -47,6 +59,8 @@ class RoundSetup:
         The optimizer sees J / cost_unit (1 for RABBIT).
     record : callable(x, violation, cost=None)
         Called once per iteration.
+    options : dict, optional
+        trust-constr options overriding the defaults, and ``row_scale`` (see :data:`CERTIFY`).
     """
 
     form: Formulation
@@ -60,6 +74,7 @@ class RoundSetup:
     h: np.ndarray
     cost_unit: float
     record: Callable
+    options: dict | None = None
 
 
 def hessian_name(solver: str, derivatives: str) -> str:
@@ -103,38 +118,42 @@ class _Functions:
 
 def _trust_constr(s: RoundSetup, f: _Functions):
     form, fd = s.form, s.fd
+    options = {"gtol": GTOL, "xtol": XTOL, "barrier_tol": BARRIER_TOL, **(s.options or {})}
+    K = options.pop("row_scale", 1.0)
     constraints = []
     if s.mask.any():
         constraints.append(
             NonlinearConstraint(
-                f.cons,
+                (lambda x: K * f.cons(x)) if K != 1.0 else f.cons,
                 -np.inf,
-                -s.margin,
-                jac="2-point" if fd else f.cons_jac,
+                -K * s.margin,
+                jac="2-point"
+                if fd
+                else ((lambda x: K * f.cons_jac(x)) if K != 1.0 else f.cons_jac),
                 hess=BFGS() if fd else _zero_hessian,
             )
         )
     if len(s.G):
-        constraints.append(LinearConstraint(s.G, -np.inf, s.h))
+        constraints.append(LinearConstraint(K * s.G, -np.inf, K * s.h))
     if (eq := form.linear_equalities()) is not None:
         constraints.append(LinearConstraint(eq[0], eq[1], eq[1]))
     if (ineq := form.linear_inequalities()) is not None:
-        constraints.append(LinearConstraint(ineq[0], -np.inf, ineq[1]))
-    for step, lo in ((form.equalities, 0.0), (form.inequalities, -np.inf)):
+        constraints.append(LinearConstraint(K * ineq[0], -np.inf, K * ineq[1]))
+    for step, lo, k in ((form.equalities, 0.0, 1.0), (form.inequalities, -np.inf, K)):
         if step(s.x, jac=False) is not None:
             constraints.append(
                 NonlinearConstraint(
-                    lambda x, step=step: step(x, jac=False)[0],
+                    lambda x, step=step, k=k: k * step(x, jac=False)[0],
                     lo,
                     0.0,
-                    jac="2-point" if fd else (lambda x, step=step: step(x)[1]),
+                    jac="2-point" if fd else (lambda x, step=step, k=k: k * step(x)[1]),
                     hess=BFGS(),
                 )
             )
 
     def callback(intermediate_result):
         r = intermediate_result
-        s.record(r.x, float(r.constr_violation), r.fun * s.cost_unit)
+        s.record(r.x, float(r.constr_violation) / K, r.fun * s.cost_unit)
 
     result = minimize(
         f.fun,
@@ -146,14 +165,12 @@ def _trust_constr(s: RoundSetup, f: _Functions):
         callback=callback,
         options={
             "maxiter": s.maxiter,
-            "gtol": GTOL,
-            "xtol": XTOL,
-            "barrier_tol": BARRIER_TOL,
             "verbose": VERBOSE,
             # Sparse constraint Jacobians make trust-constr factorize its KKT system with a
             # sparse LU (the slack block is diagonal) instead of a dense QR of the
             # rows x (variables + slacks) matrix, which grows as rows^3.
             "sparse_jacobian": True,
+            **options,
         },
     )
     return result, result.status in (1, 2)

@@ -23,6 +23,7 @@ formulation) starts from the solution of that problem, fitted.
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 
@@ -31,11 +32,11 @@ from threadpoolctl import threadpool_limits
 
 from .errors import InvalidArgumentError
 from .formulations import Formulation, formulation_for
-from .guess import initial_guess, multistart, torque_unit
+from .guess import DEFAULT_STARTS, initial_guess, multistart, start_points, torque_unit
 from .limits import DenseCheck, Rows, dense_check
 from .model import Biped, load_rabbit
 from .problem import ClimbProblem
-from .scipy_adapters import SOLVERS, RoundSetup, hessian_name, run_round
+from .scipy_adapters import CERTIFY, SOLVERS, RoundSetup, hessian_name, run_round
 from .solution import FEASIBILITY_TOL, Solution, metrics, verdict
 
 DERIVATIVES = ("analytic", "fd")
@@ -62,7 +63,7 @@ MAX_ADDED_POINTS = 80
 BOUNDARY_KINDS = ("clearance", "joint_range")
 
 
-def _check_arguments(solver, derivatives, starts, seed, max_rounds, maxiter) -> None:
+def _check_arguments(solver, derivatives, starts, seed, max_rounds, maxiter, workers) -> None:
     if solver not in SOLVERS:
         raise InvalidArgumentError(f"solver={solver!r}; expected one of {tuple(SOLVERS)}")
     if derivatives not in DERIVATIVES:
@@ -72,16 +73,29 @@ def _check_arguments(solver, derivatives, starts, seed, max_rounds, maxiter) -> 
         ("max_rounds", max_rounds, 1),
         ("maxiter", maxiter, 1),
         ("seed", seed, 0),
+        ("workers", workers, 1),
     ):
+        if value is None and name in ("starts", "workers"):
+            continue
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
             raise InvalidArgumentError(f"{name}={value!r}; expected an integer >= {low}")
 
 
-def _start(form, problem, robot, solver, initial, starts, seed, maxiter, progress):
-    """The first x, the multi-start records and the refinement's result."""
+def _project(form: Formulation, x: np.ndarray) -> np.ndarray:
+    """The nearest x on the formulation's linear equalities (a periodic step's plane)."""
+    lin_eq = form.linear_equalities()
+    if lin_eq is None:
+        return x
+    A, b = lin_eq
+    return x - np.linalg.lstsq(A, A @ x - b, rcond=None)[0]
+
+
+def _start(form, problem, robot, initial, starts, seed, maxiter, workers):
+    """The first x, the multi-start's records and its best start (None: none converged, or
+    a single start), and what the seed solve of a seeded formulation reported."""
     records: list[dict] = []
-    refined = {"converged": False}
     seed_info: dict = {}
+    x = None
     if initial is not None:
         x = np.asarray(form.decision(np.asarray(initial, dtype=float)), dtype=float)
         if x.shape != (form.size,):
@@ -89,30 +103,36 @@ def _start(form, problem, robot, solver, initial, starts, seed, maxiter, progres
                 f"initial has shape {np.shape(initial)}; expected ({form.size},)"
                 + (f" or (5, {problem.degree + 1})" if form.affine_kinds else "")
             )
-    elif hasattr(form, "seed_problem"):
+    if hasattr(form, "seed_problem"):
+        if x is not None:
+            return x, records, None, seed_info
         seed_sol = solve(
-            form.seed_problem(), robot, solver="SLSQP", starts=starts, seed=seed, maxiter=maxiter
+            form.seed_problem(),
+            robot,
+            solver="SLSQP",
+            starts=starts,
+            seed=seed,
+            maxiter=maxiter,
+            workers=workers,
         )
         seed_info = {"seed_cost": seed_sol.cost, "seed_success": seed_sol.success}
         records = seed_sol.solver.get("starts", [])
         if not seed_sol.success:  # no motion to start from: end now, saying why
             seed_info["seed_message"] = seed_sol.message
-            return form.straight_line(float(seed_sol.dq[0] @ form.c)), records, refined, seed_info
-        x = form.fit(seed_sol.t, seed_sol.q, seed_sol.dq)
-    else:
-        x = None if starts > 1 else initial_guess(form)
-    lin_eq = form.linear_equalities()
-    if lin_eq is not None:
-        if starts > 1:
-            raise InvalidArgumentError(
-                f"starts={starts} with periodic=True: the multi-start does not know the "
-                "periodicity rows; expected starts=1"
-            )
-        A, b = lin_eq
-        x = x - np.linalg.lstsq(A, A @ x - b, rcond=None)[0]  # start on the periodicity plane
-    if starts > 1 and not hasattr(form, "seed_problem"):
-        x, records, refined = multistart(form, starts, x, seed)
-    return x, records, refined, seed_info
+            x = form.straight_line(float(seed_sol.dq[0] @ form.c))
+            return x, records, None, seed_info
+        return form.fit(seed_sol.t, seed_sol.q, seed_sol.dq), records, None, seed_info
+    if starts == 1 or form.equalities(form.straight_line(), jac=False) is not None:
+        # one start (or nonlinear equalities, which the multi-start does not carry)
+        x = initial_guess(form) if x is None else x
+        return _project(form, x), records, None, seed_info
+    count = DEFAULT_STARTS if starts is None else starts
+    points = [_project(form, z) for z in start_points(form, count, seed, x)]
+    best, records = multistart(form, points, workers)
+    if best is None:  # no start converged: the rounds from the usual guess
+        return _project(form, initial_guess(form) if x is None else x), records, None, seed_info
+    form.set_grid(best["grid"])
+    return best["z"], records, best, seed_info
 
 
 #: The solve runs BLAS single-threaded: its matrices are small (tens of columns), so threads
@@ -128,8 +148,9 @@ def solve(
     max_rounds: int = 6,
     maxiter: int = 2000,
     progress: Callable[[dict], None] | None = None,
-    starts: int = 1,
+    starts: int | None = None,
     seed: int = 0,
+    workers: int | None = None,
 ) -> Solution:
     """Optimize one step.
 
@@ -148,12 +169,16 @@ def solve(
         Iteration limit per round.
     progress : callable(dict), optional
         Called every iteration with ``round``, ``iteration``, ``cost``, ``violation``.
-    starts : int
-        1: the rounds start from ``initial`` (or the default start). More:
-        :func:`~rabbit_pin.guess.multistart` with that many starts picks the start, and the
-        rounds certify it (the phase formulation: its seed solve uses them).
+    starts : int, optional
+        None (default): :data:`~rabbit_pin.guess.DEFAULT_STARTS` deterministic starts (and
+        ``initial``, if given) of :func:`~rabbit_pin.guess.multistart`; N: N starts; 1: a
+        single start (``initial`` or :func:`~rabbit_pin.guess.initial_guess`) through the
+        rounds. The phase formulation passes them to its seed solve.
     seed : int
-        Seed of the random starts.
+        Seed of the random starts (those beyond the deterministic ones).
+    workers : int, optional
+        Processes for the starts (default: one per start, at most the machine's cores). The
+        result does not depend on it.
 
     Returns
     -------
@@ -161,25 +186,32 @@ def solve(
     """
     problem = ClimbProblem() if problem is None else problem
     robot = load_rabbit() if robot is None else robot
-    _check_arguments(solver, derivatives, starts, seed, max_rounds, maxiter)
+    _check_arguments(solver, derivatives, starts, seed, max_rounds, maxiter, workers)
+    if derivatives == "fd":  # finite differences are for comparison: one start, the rounds
+        starts = 1
     start = time.perf_counter()
     form = formulation_for(robot, problem)
-    x, records, refined, seed_info = _start(
-        form, problem, robot, solver, initial, starts, seed, maxiter, progress
+    workers = workers or os.cpu_count() or 1
+    x, records, best, seed_info = _start(
+        form, problem, robot, initial, starts, seed, maxiter, workers
     )
     guess_time = time.perf_counter() - start
     run = _Rounds(form, solver, derivatives, maxiter, progress)
-    if refined["converged"]:  # already a dense-feasible SLSQP optimum: no rounds needed
-        run.iterations, run.converged, run.status = refined["iterations"], True, 0
-        run.message = f"multi-start refinement, {refined['message']}"
-    elif "seed_message" in seed_info:
+    if "seed_message" in seed_info:
         run.message = (
             f"its seed, the time-polynomial solve of the same step ("
             f"{'periodic, ' if problem.periodic else ''}|tau_v| <= {problem.limits.tau_v:g} N m "
             f"at the samples), failed: {seed_info['seed_message']}"
         )
-    else:
-        x = run.rounds(x, max_rounds)
+    elif best is not None and solver == "SLSQP":  # converged and feasible on the dense grid
+        run.iterations, run.converged, run.status = best["iterations"], True, 0
+        run.message = (
+            f"multi-start: start {best['start']} of {len(records)}, SLSQP converged and "
+            "feasible on the dense grid"
+        )
+    else:  # trust-constr certifies the multi-start's best, or solves from one start
+        run.iterations = 0 if best is None else best["iterations"]
+        x = run.rounds(x, max_rounds, certify=best is not None)
     return _make_solution(
         form,
         x,
@@ -207,10 +239,16 @@ class _Rounds:
         self.kept: set = set()  # rows that joined a round stay in the later ones
         self.margins: dict[str, float] = {}  # kind -> normalized tightening of its rows
 
-    def rounds(self, x: np.ndarray, max_rounds: int) -> np.ndarray:
+    def rounds(self, x: np.ndarray, max_rounds: int, certify: bool = False) -> np.ndarray:
+        """Rounds from x; with ``certify``, x is already feasible on the dense grid and the
+        first round (trust-constr, :data:`~rabbit_pin.scipy_adapters.CERTIFY`) confirms it
+        is optimal; if that does not converge the usual rounds go on."""
         form = self.form
         for rnd in range(max_rounds):
-            result, info, self.converged = run_round(self._setup(x, rnd))
+            setup = self._setup(x, rnd)
+            if certify and rnd == 0:
+                setup.options = CERTIFY
+            result, info, self.converged = run_round(setup)
             x = result.x
             self.iterations += int(getattr(result, "nit", 0) or getattr(result, "niter", 0))
             self.nfev += info["nfev"]
@@ -223,8 +261,12 @@ class _Rounds:
                 added_times=len(check.bad_points),
                 margins=self.margins,
             )
+            if setup.options:
+                info["certify"] = True
             self.records.append(info)
-            if check.worst <= FEASIBILITY_TOL or not self.converged:
+            if check.worst <= FEASIBILITY_TOL and self.converged:
+                break
+            if not self.converged and not (certify and rnd == 0):
                 break
             self._tighten(check, rnd)
             order = np.argsort([-check.worst_at(p) for p in check.bad_points])
