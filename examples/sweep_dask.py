@@ -61,6 +61,8 @@ def main(argv=None) -> int:
             f"rise {row['rise']:.3f} m, T {row['duration']:.2f} s: success {row['success']}, "
             f"J = {row['cost']:.2f}, {row['iterations']} iterations, {row['wall_time']:.1f} s"
         )
+        if not row["success"]:
+            print(f"    {row['message']}")
     print(f"wrote {args.output}/atlas.csv; the map: rabbit-pin report {args.output}")
     return 0 if all(row["success"] for row in rows) else 1
 
