@@ -5,6 +5,7 @@
 * the README's two setup commands are the ones of issue 16, and its test command is the one
   ``.ci/run`` runs;
 * every ``rabbit-pin ...`` command in a fenced shell block parses with the CLI's own parser;
+* every fenced Python block runs (slow; but for the few in ``NOT_RUN``, said why);
 * the README's results table agrees with the golden outputs (``tests/golden/*.json``).
 
 The results table is generated from the golden files: after ``python tools/golden.py --update``,
@@ -17,6 +18,7 @@ from __future__ import annotations
 import json
 import re
 import shlex
+import subprocess
 import sys
 from pathlib import Path
 
@@ -135,6 +137,33 @@ def test_documented_cli_commands_parse(where, args):
         get_argument_parser().parse_args(args)
     except SystemExit as exc:
         pytest.fail(f"{where}: rabbit-pin {' '.join(args)} does not parse (exit {exc.code})")
+
+
+#: Python blocks not run: (substring, why)
+NOT_RUN = (
+    ("my_biped.urdf", "a placeholder for the reader's own URDF"),
+    ('bolt = rp.load_biped("bolt")', "Bolt's climb takes ~15 s; tests/test_robots.py solves it"),
+)
+
+
+def _python_blocks():
+    for page in PAGES:
+        for i, block in enumerate(
+            re.findall(r"^```python\n(.*?)^```", page.read_text(), re.M | re.S)
+        ):
+            yield pytest.param(block, id=f"{page.relative_to(ROOT).as_posix()}[{i}]")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("code", list(_python_blocks()))
+def test_python_blocks_run(code, tmp_path):
+    for text, why in NOT_RUN:
+        if text in code:
+            pytest.skip(why)
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
 
 
 # --- the results table ------------------------------------------------------------------------
