@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
+from multiprocessing import current_process, get_context
 
 import numpy as np
 from scipy.optimize import least_squares, minimize
@@ -53,6 +53,7 @@ def torque_unit(tr: Formulation) -> float:
 def initial_guess(tr: TimePolynomial, stages: int = 2) -> np.ndarray:
     """Deterministic start: straight line, swing leg bent to clear the stairs, then a
     least-squares fit of tau_v -> 0 with every violated limit as a penalty (and weak torque)."""
+
     def worst_clearance(z):
         rows = tr.path_rows(z, jac=False)
         return rows.values[rows.kind == "clearance"].max()
@@ -248,7 +249,8 @@ def multistart(tr: TimePolynomial, points: list, workers: int = 1) -> tuple[dict
     to 1e-6, start index), so the result does not depend on the number of workers.
     """
     jobs = [(tr.robot, tr.problem, k, z) for k, z in enumerate(points)]
-    if workers > 1 and len(jobs) > 1:
+    # a daemonic process (a pool's or a Dask worker) may not start processes of its own
+    if workers > 1 and len(jobs) > 1 and not current_process().daemon:
         with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=get_context("fork")) as ex:
             results = list(ex.map(_run_start, jobs))
     else:

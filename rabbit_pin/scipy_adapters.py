@@ -36,7 +36,17 @@ CERTIFY = {
     "gtol": 1e-6,
     "initial_barrier_parameter": 1e-6,
     "initial_tr_radius": 1e-3,
+    "maxiter": 300,
 }
+#: The second attempt: a larger barrier and radius, which certify the periodic step where the
+#: first stalls (measured: 458 iterations to J = 6126.40 from SLSQP's 6123.72).
+CERTIFY_FALLBACK = {
+    **CERTIFY,
+    "initial_barrier_parameter": 1e-4,
+    "initial_tr_radius": 1e-2,
+    "maxiter": 1000,
+}
+CERTIFY_ATTEMPTS = (CERTIFY, CERTIFY_FALLBACK)
 VERBOSE = 0
 
 
@@ -120,6 +130,7 @@ def _trust_constr(s: RoundSetup, f: _Functions):
     form, fd = s.form, s.fd
     options = {"gtol": GTOL, "xtol": XTOL, "barrier_tol": BARRIER_TOL, **(s.options or {})}
     K = options.pop("row_scale", 1.0)
+    options.pop("maxiter", None)
     constraints = []
     if s.mask.any():
         constraints.append(

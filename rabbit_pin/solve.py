@@ -36,7 +36,7 @@ from .guess import DEFAULT_STARTS, initial_guess, multistart, start_points, torq
 from .limits import DenseCheck, Rows, dense_check
 from .model import Biped, load_rabbit
 from .problem import ClimbProblem
-from .scipy_adapters import CERTIFY, SOLVERS, RoundSetup, hessian_name, run_round
+from .scipy_adapters import CERTIFY_ATTEMPTS, SOLVERS, RoundSetup, hessian_name, run_round
 from .solution import FEASIBILITY_TOL, Solution, metrics, verdict
 
 DERIVATIVES = ("analytic", "fd")
@@ -58,6 +58,8 @@ ROUND_MARGIN = 1e-3
 MARGIN_FROM_ROUND = 2
 #: At most this many violated dense points join the grid per round (the worst first).
 MAX_ADDED_POINTS = 80
+#: Dense-grid exchanges of a trust-constr certification that converged between samples only.
+CERTIFY_EXCHANGES = 3
 #: Limits that the boundary configuration itself may touch (a straight knee, a foot on its
 #: tread): their margin fades to 0 at lift-off and touch-down like the clearance ramp.
 BOUNDARY_KINDS = ("clearance", "joint_range")
@@ -129,8 +131,13 @@ def _start(form, problem, robot, initial, starts, seed, maxiter, workers):
     count = DEFAULT_STARTS if starts is None else starts
     points = [_project(form, z) for z in start_points(form, count, seed, x)]
     best, records = multistart(form, points, workers)
-    if best is None:  # no start converged: the rounds from the usual guess
-        return _project(form, initial_guess(form) if x is None else x), records, None, seed_info
+    if best is None:  # no start converged: the least-squares guess as one more start
+        guess = _project(form, initial_guess(form) if x is None else x)
+        best, more = multistart(form, [guess], 1)
+        records += [{**r, "start": len(records)} for r in more]
+        if best is None:  # and if it fails too, the rounds from it
+            return guess, records, None, seed_info
+        best["start"] = len(records) - 1
     form.set_grid(best["grid"])
     return best["z"], records, best, seed_info
 
@@ -203,15 +210,22 @@ def solve(
             f"{'periodic, ' if problem.periodic else ''}|tau_v| <= {problem.limits.tau_v:g} N m "
             f"at the samples), failed: {seed_info['seed_message']}"
         )
-    elif best is not None and solver == "SLSQP":  # converged and feasible on the dense grid
+    elif best is not None:  # the multi-start's best: SLSQP converged, feasible on the dense grid
         run.iterations, run.converged, run.status = best["iterations"], True, 0
         run.message = (
             f"multi-start: start {best['start']} of {len(records)}, SLSQP converged and "
             "feasible on the dense grid"
         )
-    else:  # trust-constr certifies the multi-start's best, or solves from one start
-        run.iterations = 0 if best is None else best["iterations"]
-        x = run.rounds(x, max_rounds, certify=best is not None)
+        if solver == "trust-constr":
+            x = run.certify(x)
+    elif solver == "trust-constr" and seed_info:  # the phase formulation: find, then certify
+        finder = _Rounds(form, "SLSQP", derivatives, maxiter, progress)
+        x = finder.rounds(x, max_rounds)
+        run.adopt(finder)
+        if finder.converged and dense_check(form, x, FEASIBILITY_TOL).worst <= FEASIBILITY_TOL:
+            x = run.certify(x)
+    else:  # one start through the rounds
+        x = run.rounds(x, max_rounds)
     return _make_solution(
         form,
         x,
@@ -239,16 +253,11 @@ class _Rounds:
         self.kept: set = set()  # rows that joined a round stay in the later ones
         self.margins: dict[str, float] = {}  # kind -> normalized tightening of its rows
 
-    def rounds(self, x: np.ndarray, max_rounds: int, certify: bool = False) -> np.ndarray:
-        """Rounds from x; with ``certify``, x is already feasible on the dense grid and the
-        first round (trust-constr, :data:`~rabbit_pin.scipy_adapters.CERTIFY`) confirms it
-        is optimal; if that does not converge the usual rounds go on."""
+    def rounds(self, x: np.ndarray, max_rounds: int) -> np.ndarray:
+        """The rounds from x (see the module docstring)."""
         form = self.form
         for rnd in range(max_rounds):
-            setup = self._setup(x, rnd)
-            if certify and rnd == 0:
-                setup.options = CERTIFY
-            result, info, self.converged = run_round(setup)
+            result, info, self.converged = run_round(self._setup(x, rnd))
             x = result.x
             self.iterations += int(getattr(result, "nit", 0) or getattr(result, "niter", 0))
             self.nfev += info["nfev"]
@@ -261,17 +270,76 @@ class _Rounds:
                 added_times=len(check.bad_points),
                 margins=self.margins,
             )
-            if setup.options:
-                info["certify"] = True
             self.records.append(info)
             if check.worst <= FEASIBILITY_TOL and self.converged:
                 break
-            if not self.converged and not (certify and rnd == 0):
+            if not self.converged:
                 break
             self._tighten(check, rnd)
             order = np.argsort([-check.worst_at(p) for p in check.bad_points])
             form.set_grid(np.concatenate((form.grid, check.bad_points[order[:MAX_ADDED_POINTS]])))
         return x
+
+    def adopt(self, other: _Rounds) -> None:
+        """Take over another run's counts, records and verdict (a finder before a certifier)."""
+        self.iterations, self.nfev, self.njev = other.iterations, other.nfev, other.njev
+        self.records, self.history = list(other.records), list(other.history)
+        self.status, self.message, self.converged = other.status, other.message, other.converged
+
+    def certify(self, x: np.ndarray) -> np.ndarray:
+        """trust-constr from x, an SLSQP optimum feasible on the dense grid, on its grid: the
+        reported optimum is the one trust-constr converged to (and feasible on the dense grid).
+        Tries :data:`~rabbit_pin.scipy_adapters.CERTIFY` options, then the more forgiving
+        ``CERTIFY_FALLBACK``; if neither converges the solve fails, saying so, and the SLSQP
+        optimum is what is saved."""
+        found = f"SLSQP's optimum J = {self.form.cost(x):.6g} ({self.message})"
+        tried = []
+        start_grid = self.form.grid
+        for options in CERTIFY_ATTEMPTS:
+            x_try = x
+            self.form.set_grid(start_grid)
+            for _ in range(CERTIFY_EXCHANGES):  # converged but violated between samples
+                result, converged, check = self._certify_once(x_try, options)
+                if converged and check.worst <= FEASIBILITY_TOL:
+                    self.status, self.converged = int(result.status), True
+                    J0, J = self.form.cost(x), self.form.cost(result.x)
+                    what = (
+                        f"certified {found}"
+                        if abs(J - J0) <= 1e-6 * max(abs(J0), 1.0)
+                        else f"started at {found}, converged to J = {J:.6g}"
+                    )
+                    self.message = f"trust-constr {what}: {result.message}"
+                    return result.x
+                if not converged:
+                    break
+                self.form.set_grid(np.concatenate((self.form.grid, check.bad_points)))
+                x_try = result.x
+            tried.append(
+                f"{result.message} after {result.nit} iterations"
+                + ("" if not converged else f", violated on the dense grid by {check.worst:.2g}")
+            )
+        self.converged, self.status = False, int(result.status)
+        self.message = f"trust-constr did not certify {found}: " + "; ".join(tried)
+        return x
+
+    def _certify_once(self, x: np.ndarray, options: dict):
+        setup = self._setup(x, len(self.records))
+        setup.options = dict(options)
+        setup.maxiter = min(self.maxiter, options["maxiter"])
+        result, info, converged = run_round(setup)
+        check = dense_check(self.form, result.x, FEASIBILITY_TOL)
+        info.update(
+            round=len(self.records),
+            dense_violation=check.worst,
+            certify=True,
+            added_times=len(check.bad_points),
+            margins={},
+        )
+        self.records.append(info)
+        self.iterations += int(result.nit)
+        self.nfev += info["nfev"]
+        self.njev += info["njev"]
+        return result, converged, check
 
     def _tighten(self, check: DenseCheck, rnd: int) -> None:
         self.margins = dict(self.margins)  # each round's info keeps the margins it ran with

@@ -26,7 +26,9 @@ COMMANDS = {
     "walk": ["walk"],
     "periodic": ["climb", "--periodic", "--hip-back", "0.4", "--degree", "6", "--solver", "SLSQP"],
     "exact": ["climb", "--exact", "--hip-back", "0.4", "--degree", "6", "--solver", "SLSQP"],
-    "calibration": ["climb", "--clearance-ramp", "0.025", "--starts", "10", "--dense-factor", "1"],
+    "calibration": ["climb", "--clearance-ramp", "0.025", "--dense-factor", "1"],
+    "calibration_dense": ["climb", "--clearance-ramp", "0.025"],
+    "single_start": ["climb", "--starts", "1"],
 }
 
 #: Keys whose values are timings (differ from run to run).
