@@ -1,0 +1,110 @@
+"""The solver issue (#13): analytic derivatives of the phase formulation, the default
+multi-start's determinism across worker counts, and the default command's optima."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import rabbit_pin as rp
+from rabbit_pin.cli import main
+from rabbit_pin.formulations import PhaseFormulation, formulation_for
+from rabbit_pin.guess import multistart, start_points
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return rp.load_rabbit()
+
+
+@pytest.fixture(scope="module")
+def phase(robot):
+    p = rp.stair_problem(robot, hip_back=0.4, degree=6, zero_dynamics="exact")
+    return PhaseFormulation(robot, p)
+
+
+def _x(form, rate=3.0):
+    s = np.arange(1, form.degree) / form.degree
+    inner = form.qa_start[:, None] + (form.qa_end - form.qa_start)[:, None] * s
+    inner[3] += 0.6 * np.sin(np.pi * s)  # swing knee bent
+    return np.concatenate((inner.ravel(), [rate]))
+
+
+def _central(fun, x, h=1e-6):
+    return np.stack([(fun(x + h * e) - fun(x - h * e)) / (2 * h) for e in np.eye(len(x))], -1)
+
+
+def test_phase_motion_sensitivities_against_finite_differences(phase):
+    """d(t, T, q, dq, ddq)/dx through the zero-dynamics quadratures and the unactuated row."""
+    x = _x(phase) + 0.01 * np.random.default_rng(1).standard_normal(phase.size)
+    s = np.linspace(0.0, 1.0, 11)
+    m = phase.samples(x, s, jac=True)
+    for name, J in (("t", m.dt_dx), ("q", m.jq), ("dq", m.jdq), ("ddq", m.jddq)):
+        num = _central(lambda y, n=name: getattr(phase.samples(y, s), n), x)
+        assert np.abs(num - J).max() <= 1e-6 * max(1.0, np.abs(J).max()), name
+    num = _central(lambda y: np.array(phase.samples(y, s).duration), x)
+    assert np.abs(num - m.dT_dx).max() <= 1e-7
+
+
+def test_phase_rows_cost_and_equalities_against_finite_differences(phase):
+    x = _x(phase, 2.5)
+    rows = phase.path_rows(x)
+    num = _central(lambda y: phase.path_rows(y, jac=False).values, x)
+    assert np.abs(num - rows.jacobian).max() <= 1e-6 * np.abs(rows.jacobian).max()
+    assert {"momentum", "speed", "joint_range", "torque", "clearance"} <= set(rows.kind)
+    _, g = phase.cost(x, gradient=True)
+    num = _central(phase.cost, x)
+    assert np.abs(num - g).max() <= 1e-6 * np.abs(g).max()
+    for step in (phase.equalities, phase.inequalities):
+        v, J = step(x)
+        num = _central(lambda y, f=step: f(y, jac=False)[0], x)
+        assert np.abs(num - J).max() <= 1e-6 * max(1.0, np.abs(J).max())
+
+
+def test_tau_v_vanishes_along_the_phase_motion(phase, robot):
+    m = phase.samples(_x(phase), np.linspace(0.0, 1.0, 201))
+    tv = robot.inverse_dynamics(m.q, m.dq, m.ddq).tau_v
+    assert np.abs(tv).max() <= 1e-9
+
+
+def test_multistart_is_the_same_on_one_or_two_workers(robot):
+    """Each start is independent and single-threaded; the best is chosen by (cost, index)."""
+    form = formulation_for(robot, rp.ClimbProblem())
+    points = start_points(form, 2, 0)
+    one, rec1 = multistart(form, points, 1)
+    two, rec2 = multistart(form, points, 2)
+    assert one is not None and two is not None
+    assert one["start"] == two["start"]
+    np.testing.assert_array_equal(one["z"], two["z"])
+    assert [r["cost"] for r in rec1] == [r["cost"] for r in rec2]
+    assert [r["iterations"] for r in rec1] == [r["iterations"] for r in rec2]
+
+
+def test_an_infeasible_exact_request_ends_fast_with_the_binding_limit(tmp_path, capfd):
+    """Table 2's postures with periodicity: the seed fails, the exact solve is not attempted."""
+    code = main(["climb", "--exact", "-o", str(tmp_path), "-q", "--no-figures"])
+    err = capfd.readouterr().err
+    assert code == 2
+    assert "not solved: its seed" in err and "periodic" in err and "violated" in err
+    sol = rp.Solution.load(tmp_path)
+    assert not sol.success and sol.iterations == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("args", "best"),
+    [
+        ([], 494.75),  # the paper's climb
+        (["--clearance-ramp", "0.025", "--dense-factor", "1"], 2182.32),  # limits at 41 samples
+        (["--clearance-ramp", "0.025"], 2252.27),  # every limit on the 10x grid
+    ],
+)
+def test_the_default_command_reaches_the_best_known_optimum(tmp_path, args, best):
+    """No extra flag: the default multi-start and trust-constr's certificate (the bound is the
+    best optimum known, from the issue's independent IPOPT implementation)."""
+    assert main(["climb", *args, "-o", str(tmp_path), "-q", "--no-figures"]) == 0
+    sol = rp.Solution.load(tmp_path)
+    assert sol.success and sol.metrics["max_violation"] <= 1e-6
+    assert sol.cost <= best
+    assert sol.solver["method"] == "trust-constr"
+    assert any(r.get("certify") for r in sol.solver["rounds"])
