@@ -8,12 +8,14 @@ Sections (each figure the median of repeated runs, with min-max spread):
 2. the project's contact inverse dynamics per sample and over N = 1, 10, 100, 1000 samples, with
    and without derivatives, as a ratio to a bare ``pin.rnea`` call timed in the same run;
 3. one full evaluation of the default climb's cost, constraints and their Jacobians;
-4. the whole default climb: analytic versus finite-difference derivatives, trust-constr versus
-   SLSQP (wall time, iterations, evaluations, final cost, success);
+4. whole solves as the CLI runs them: the default climb (multi-start, trust-constr's
+   certificate), SLSQP, one start, the calibration problems, the periodic and exact steps, the
+   exact mode's verdict on Table 2, finite differences (wall time, iterations, cost, success);
 5. an independent baseline: the same inverse dynamics through the sympy model the tests use.
 
-``--quick`` (under a minute) uses fewer repetitions and solves only the analytic trust-constr
-climb, once; the full run solves each of the four variants three times (about 6 minutes).
+``--quick`` (under a minute) uses fewer repetitions and solves only the default climb, once;
+the full run solves every case three times, alternating (a few minutes); ``--atlas`` adds
+6. the 55-point RABBIT atlas on 2 workers.
 The JSON holds the machine, Python, numpy, scipy and pin versions.
 """
 
@@ -162,26 +164,65 @@ def evaluation_rows(robot, repeat: int, scale: float) -> dict:
     return {"rows": rows, "samples": len(tr.grid), "path_rows": n_rows, "linear_rows": n_lin}
 
 
+#: Section 4: whole solves, as the CLI runs them (name, problem builder, solve arguments).
+def solve_cases(robot) -> list[tuple]:
+    cal = dict(limits=rp.Limits(clearance_ramp=0.025))
+    return [
+        ("climb (default: 2 starts, trust-constr certifies)", ClimbProblem(), {}),
+        ("climb --solver SLSQP", ClimbProblem(), {"solver": "SLSQP"}),
+        ("climb --starts 1 (one trust-constr solve)", ClimbProblem(), {"starts": 1}),
+        ("climb --starts 1 --solver SLSQP", ClimbProblem(), {"starts": 1, "solver": "SLSQP"}),
+        ("calibration, 41 samples", ClimbProblem(dense_factor=1, **cal), {}),
+        ("calibration, dense grid", ClimbProblem(**cal), {}),
+        (
+            "periodic --solver SLSQP",
+            rp.stair_problem(robot, hip_back=0.4, degree=6, periodic=True),
+            {"solver": "SLSQP"},
+        ),
+        (
+            "exact periodic --solver SLSQP",
+            rp.stair_problem(robot, hip_back=0.4, degree=6, zero_dynamics="exact"),
+            {"solver": "SLSQP"},
+        ),
+        (
+            "climb --exact (Table 2: the verdict)",
+            rp.stair_problem(robot, zero_dynamics="exact"),
+            {},
+        ),
+        (
+            "climb --starts 1, finite differences",
+            ClimbProblem(),
+            {"starts": 1, "derivatives": "fd"},
+        ),
+    ]
+
+
 def solve_rows(robot, quick: bool) -> list[dict]:
-    """Section 4: whole default climbs."""
-    configs = [("trust-constr", "analytic", 1 if quick else 3)]
-    if not quick:
-        configs += [("trust-constr", "fd", 3), ("SLSQP", "analytic", 3), ("SLSQP", "fd", 3)]
-    out = []
-    for solver, deriv, repeats in configs:
-        walls, sol = [], None
-        for _ in range(repeats):
+    """Section 4: whole solves; the repetitions alternate between the cases (so a change of
+    load hits every case alike)."""
+    cases = solve_cases(robot)[: 1 if quick else None]
+    repeats = 1 if quick else 3
+    walls: dict[int, list] = {i: [] for i in range(len(cases))}
+    sols: dict[int, object] = {}
+    for _ in range(repeats):
+        for i, (name, problem, kwargs) in enumerate(cases):
             start = time.perf_counter()
-            sol = solve(ClimbProblem(), robot, solver=solver, derivatives=deriv)
-            walls.append(time.perf_counter() - start)
+            sols[i] = solve(problem, robot, **kwargs)
+            walls[i].append(time.perf_counter() - start)
+            print(f"  {name}: {walls[i][-1]:.2f} s", file=sys.stderr, flush=True)
+    out = []
+    for i, (name, _, kwargs) in enumerate(cases):
+        sol = sols[i]
         out.append(
             {
-                "solver": solver,
-                "derivatives": deriv,
+                "case": name,
+                "solver": sol.solver["method"],
+                "derivatives": sol.solver["derivatives"],
+                "starts": kwargs.get("starts", "default"),
                 "repeat": repeats,
-                "wall_median_s": float(np.median(walls)),
-                "wall_min_s": float(min(walls)),
-                "wall_max_s": float(max(walls)),
+                "wall_median_s": float(np.median(walls[i])),
+                "wall_min_s": float(min(walls[i])),
+                "wall_max_s": float(max(walls[i])),
                 "initial_guess_s": float(sol.solver.get("initial_guess_time", 0.0)),
                 "success": bool(sol.success),
                 "message": sol.message,
@@ -192,13 +233,30 @@ def solve_rows(robot, quick: bool) -> list[dict]:
                 "max_violation": float(sol.metrics["max_violation"]),
             }
         )
-        r = out[-1]
-        print(
-            f"  solved {solver}/{deriv}: {r['wall_median_s']:.1f} s, success={r['success']}",
-            file=sys.stderr,
-            flush=True,
-        )
     return out
+
+
+def atlas_row(workers: int) -> dict:
+    """The 55-point RABBIT atlas (rise 0..0.25 m x T 0.4..0.8 s) on ``workers`` processes."""
+    import tempfile
+
+    spec = rp.SweepSpec(
+        axes={"rise": list(np.linspace(0, 0.25, 11)), "duration": list(np.linspace(0.4, 0.8, 5))},
+        timeout=300.0,
+    )
+    with tempfile.TemporaryDirectory() as d:
+        start = time.perf_counter()
+        rows = rp.run_sweep(spec, d, workers=workers)
+        wall = time.perf_counter() - start
+    return {
+        "points": len(rows),
+        "feasible": int(sum(r["success"] for r in rows)),
+        "wall_s": wall,
+        "workers": workers,
+        "rows": [
+            {k: r.get(k) for k in ("rise", "duration", "success", "cost", "start")} for r in rows
+        ],
+    }
 
 
 def print_table(title: str, rows: dict, base: float) -> None:
@@ -218,6 +276,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, one solve (< 1 min)")
     ap.add_argument("--json", default="benchmarks/results.json", help="where to write JSON")
+    ap.add_argument("--atlas", action="store_true", help="also time the 55-point atlas")
     args = ap.parse_args(argv)
     repeat, scale = (5, 0.2) if args.quick else (15, 1.0)
     robot = rp.load_rabbit()
@@ -244,27 +303,30 @@ def main(argv=None) -> int:
         base,
     )
     solves = solve_rows(robot, args.quick)
-    print("\n4. The whole default climb (Table 2, degree 4)")
+    print("\n4. Whole solves (median of the alternating repetitions; min-max spread)")
     print(
-        f"{'solver':<14} {'derivatives':<11} {'wall (median)':>14} {'spread':>16} {'runs':>5} "
-        f"{'success':>8} {'iter':>6} {'rounds':>6} {'fun/jac evals':>14} {'cost J':>9}"
+        f"{'case':<52} {'wall (median)':>13} {'spread':>15} {'starts+guess':>12} "
+        f"{'success':>8} {'iter':>6} {'cost J':>10}"
     )
     for r in solves:
-        ev_s = f"{r['evaluations'].get('nfev', 0)}/{r['evaluations'].get('njev', 0)}"
         print(
-            f"{r['solver']:<14} {r['derivatives']:<11} {r['wall_median_s']:>12.2f} s "
-            f"{r['wall_min_s']:>6.1f}-{r['wall_max_s']:<6.1f} s {r['repeat']:>4} "
-            f"{str(r['success']):>8} {r['iterations']:>6} {r['rounds']:>6} {ev_s:>14} "
-            f"{r['cost']:>9.2f}"
+            f"{r['case']:<52} {r['wall_median_s']:>11.2f} s "
+            f"{r['wall_min_s']:>6.2f}-{r['wall_max_s']:<6.2f} s {r['initial_guess_s']:>10.2f} s "
+            f"{str(r['success']):>8} {r['iterations']:>6} {r['cost']:>10.2f}"
         )
-    by = {(r["solver"], r["derivatives"]): r for r in solves}
+    by = {r["case"]: r for r in solves}
     ratio = None
-    if ("trust-constr", "fd") in by:
-        ratio = (
-            by[("trust-constr", "fd")]["wall_median_s"]
-            / by[("trust-constr", "analytic")]["wall_median_s"]
+    fd, one = "climb --starts 1, finite differences", "climb --starts 1 (one trust-constr solve)"
+    if fd in by and one in by:
+        ratio = by[fd]["wall_median_s"] / by[one]["wall_median_s"]
+        print(f"finite differences / analytic (one trust-constr solve): {ratio:.2f}x wall time")
+    atlas = None
+    if args.atlas:
+        atlas = atlas_row(2)
+        print(
+            f"\n6. The 55-point atlas on 2 workers: {atlas['wall_s']:.1f} s, "
+            f"{atlas['feasible']} of {atlas['points']} feasible"
         )
-        print(f"finite differences / analytic (trust-constr): {ratio:.2f}x wall time")
     out = {
         "machine": {
             "platform": platform.platform(),
@@ -284,6 +346,7 @@ def main(argv=None) -> int:
         "reference": ref,
         "solves": solves,
         "fd_over_analytic": ratio,
+        "atlas": atlas,
     }
     with open(args.json, "w") as fh:
         json.dump(out, fh, indent=1)
