@@ -34,17 +34,14 @@ linearization is taken by central differences about the fixed point reached by i
 
 from __future__ import annotations
 
-import json
-import os
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .errors import InvalidArgumentError, SolutionFileError
-from .model.pinned import PinnedStance
-from .trajectory import bernstein_to_monomial
+from ..errors import InvalidArgumentError
+from ..model.pinned import PinnedStance
+from .reference import Reference
 
 #: Closed-loop bandwidth of the output dynamics [rad/s] (critically damped).
 DEFAULT_OMEGA = 20.0
@@ -53,52 +50,6 @@ RTOL, ATOL = 1e-8, 1e-8
 ARM_FRACTION = 0.5
 #: The integration of a step stops at this multiple of the nominal duration (a fall).
 MAX_STEP_FACTOR = 3.0
-
-
-class Reference:
-    """Desired actuated coordinates of a solution, as outputs y = q_a - desired."""
-
-    def __init__(self, sol) -> None:
-        self.T = float(sol.problem.duration)
-        self.phase = sol.phase
-        self.coefficients = np.asarray(sol.coefficients, dtype=float)
-        self.degree = self.coefficients.shape[1] - 1
-        if self.phase is not None:
-            self.c = self.phase.c
-            self.theta_plus = self.phase.theta_plus
-            self.span = self.phase.theta_minus - self.theta_plus
-        # one sample at a time: q_a = s^j @ K with the monomial coefficients K = W^T c^T
-        j = np.arange(self.degree + 1, dtype=float)
-        self._j, self._j1, self._j2 = j, np.maximum(j - 1, 0), np.maximum(j - 2, 0)
-        self._d1, self._d2 = j, j * (j - 1)
-        self._K = bernstein_to_monomial(self.degree).T @ self.coefficients[1:].T
-
-    def _eval(self, x: float, duration: float):
-        """Desired q_a and its first two derivatives w.r.t. x (time or phase) at one x."""
-        s = x / duration
-        K = self._K
-        return (
-            (s**self._j) @ K,
-            (self._d1 * s**self._j1) @ K / duration,
-            (self._d2 * s**self._j2) @ K / duration**2,
-        )
-
-    @property
-    def kind(self) -> str:
-        return "virtual constraints h(theta)" if self.phase is not None else "time q_a*(t)"
-
-    def outputs(self, t: float, q: np.ndarray, dq: np.ndarray):
-        """y, dy, L (4, 5) and extra (4,) with  d2y/dt2 = L ddq + extra."""
-        S = np.eye(5)[1:]
-        if self.phase is None:
-            tau = min(max(t, 0.0), self.T)
-            qd, vd, ad = self._eval(tau, self.T)
-            if t > self.T:  # hold the final posture
-                vd, ad = 0.0 * vd, 0.0 * ad
-            return q[1:] - qd, dq[1:] - vd, S, -ad
-        theta, rate = float(self.c @ q), float(self.c @ dq)
-        h, h1, h2 = self._eval(theta - self.theta_plus, self.span)
-        return q[1:] - h, dq[1:] - h1 * rate, S - np.outer(h1, self.c), -h2 * rate**2
 
 
 @dataclass
@@ -379,6 +330,12 @@ class Simulator:
         return J, np.linalg.eigvals(J)
 
 
+def _max_ratio(fx: np.ndarray, fz: np.ndarray) -> float:
+    """max |F_x| / F_z over the samples with F_z > 0 (inf if there is none)."""
+    r = np.abs(fx) / np.where(fz > 0, fz, np.nan)
+    return float(np.nanmax(r)) if np.isfinite(r).any() else float("inf")
+
+
 def stability(sim: Simulator, states: list, stance: str) -> dict:
     """The return map's linearization at the last post-impact state of a run.
 
@@ -398,74 +355,3 @@ def stability(sim: Simulator, states: list, stance: str) -> dict:
         "max_abs_eigenvalue": mag,
         "stable": mag < 1.0,
     }
-
-
-def _max_ratio(fx: np.ndarray, fz: np.ndarray) -> float:
-    """max |F_x| / F_z over the samples with F_z > 0 (inf if there is none)."""
-    r = np.abs(fx) / np.where(fz > 0, fz, np.nan)
-    return float(np.nanmax(r)) if np.isfinite(r).any() else float("inf")
-
-
-SIMULATION_FORMAT = "rabbit_pin.simulation/1"
-
-
-def write_simulation(path: str | Path, robot_name: str, reports, samples, extra: dict) -> Path:
-    """Write ``simulation.json`` (``path`` may be a directory). ``extra["solution"]``, the
-    solution file simulated, is stored relative to the simulation file's folder."""
-    from .solution import write_atomically
-
-    path = Path(path)
-    if path.is_dir() or path.suffix != ".json":
-        path.mkdir(parents=True, exist_ok=True)
-        path = path / "simulation.json"
-    extra = dict(extra)
-    if "solution" in extra:
-        where = Path(extra["solution"]).resolve()
-        extra["solution"] = os.path.relpath(where, path.parent.resolve())
-    data = {
-        "format": SIMULATION_FORMAT,
-        "robot": robot_name,
-        "steps": [r.__dict__ | {"ok": r.ok} for r in reports],
-        "samples": samples,
-        **extra,
-    }
-    return write_atomically(path, json.dumps(data, indent=1, default=float))
-
-
-def read_simulation(path: str | Path) -> tuple[dict, Path]:
-    """A ``simulation.json`` (or the directory holding one) and the solution file it simulated.
-
-    Raises
-    ------
-    SolutionFileError
-        If it is missing, not JSON, or lacks the fields the viewer needs.
-    """
-    path = Path(path)
-    if path.is_dir():
-        path = path / "simulation.json"
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise SolutionFileError(
-            f"{path}: no such file; expected a simulation.json (rabbit-pin simulate DIR)"
-        ) from None
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise SolutionFileError(f"{path}: not a readable simulation ({exc})") from None
-    if not isinstance(data, dict) or data.get("format") != SIMULATION_FORMAT:
-        raise SolutionFileError(f"{path}: not a rabbit_pin simulation (format {SIMULATION_FORMAT})")
-    samples = data.get("samples")
-    keys = ("t", "q", "stance", "foot")
-    if (
-        not isinstance(samples, list)
-        or not samples
-        or not all(isinstance(s, dict) and all(k in s for k in keys) for s in samples)
-    ):
-        raise SolutionFileError(
-            f"{path}: 'samples' is missing or malformed; expected a list of steps with {keys}"
-        )
-    if not isinstance(data.get("solution"), str):
-        raise SolutionFileError(f"{path}: no 'solution' path; expected the simulated solution")
-    return data, (path.parent / data["solution"]).resolve()
-
-
-__all__ = ["Reference", "Simulator", "StepReport", "read_simulation", "stability"]
