@@ -277,8 +277,9 @@ class Simulator:
         return rep
 
     # ------------------------------------------------------------------ many steps
-    def run(self, stairs: int = 10, dq_push: np.ndarray | None = None):
-        """Climb ``stairs`` steps from the solution's own start (plus ``dq_push``).
+    def run(self, stairs: int = 10, dq_push: np.ndarray | None = None, progress=None):
+        """Climb ``stairs`` steps from the solution's own start (plus ``dq_push``);
+        ``progress(steps done, stairs)`` is called after each step.
 
         The run stops at the first step that is not clean (``not report.ok``: it ended in a
         slip, a flight, no touch-down or an inadmissible impact, or it scuffed); that step's
@@ -301,6 +302,8 @@ class Simulator:
                     "foot": foot.tolist(),
                 }
             )
+            if progress is not None:
+                progress(k + 1, stairs)
             if nxt is None or not rep.ok:  # the contact failed, or a scuff: stop there
                 break
             t0 += ts[-1]
