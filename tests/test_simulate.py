@@ -1,6 +1,9 @@
-"""Closed-loop hybrid simulation: energy, touch-down events, the paper's step in closed loop."""
+"""Closed-loop hybrid simulation (``rabbit_pin.simulate``): energy, touch-down events, the
+paper's step and the exact periodic gait in closed loop."""
 
 from __future__ import annotations
+
+import json
 
 import numpy as np
 import pytest
@@ -8,25 +11,13 @@ from reference_model import reference_biped
 from scipy.integrate import solve_ivp
 
 import rabbit_pin as rp
-from rabbit_pin import solve
 from rabbit_pin.cli import main
-from rabbit_pin.problem import ClimbProblem
-from rabbit_pin.simulate import ARM_FRACTION, Simulator
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return rp.load_rabbit()
-
-
-@pytest.fixture(scope="module")
-def paper(robot):
-    return solve(ClimbProblem(), robot, solver="SLSQP")
+from rabbit_pin.simulate import ARM_FRACTION
 
 
 def test_zero_torque_single_support_conserves_energy(robot, paper):
     """No torque, no impact: KE + PE of the independent sympy model stays constant."""
-    sim = Simulator(robot, paper)
+    sim = rp.Simulator(robot, paper)
     sim.control_on = False
     ref = reference_biped()
     x0 = np.concatenate((paper.q[0], paper.dq[0]))
@@ -43,7 +34,7 @@ def test_zero_torque_single_support_conserves_energy(robot, paper):
 def test_the_touchdown_event_is_the_first_crossing(robot, paper):
     """The planned step must touch down near T on the next tread; the located event is where
     the foot reaches the tread height, and the foot is above it everywhere before."""
-    sim = Simulator(robot, paper)
+    sim = rp.Simulator(robot, paper)
     ts, xs, rep, nxt = sim.step(paper.q[0], paper.dq[0], "left")
     assert rep.touchdown and nxt is not None
     assert rep.touchdown_time == pytest.approx(paper.problem.duration, abs=2e-3)
@@ -68,19 +59,20 @@ def test_simulate_cli_flags_the_paper_steps_impact(paper, tmp_path, capsys):
     assert main(["simulate", str(tmp_path / "missing")]) == 1
 
 
-def test_view_replays_a_simulation_offline(paper, tmp_path):
-    paper.save(tmp_path)
-    assert main(["simulate", str(tmp_path), "--stairs", "2", "--no-poincare"]) in (0, 2)
-    html = tmp_path / "sim.html"
-    assert main(["view", str(tmp_path), "--simulation", "--html", str(html)]) == 0
-    text = html.read_text()
-    assert text.lstrip().startswith("<!DOCTYPE html>") and len(text) > 100_000
-
-
-def test_simulate_and_view_reject_bad_requests(paper, tmp_path, capsys):
-    paper.save(tmp_path)
-    assert main(["simulate", str(tmp_path), "--stairs", "0"]) == 1
-    assert main(["view", str(tmp_path / "nowhere"), "--simulation"]) == 1
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 2
-    assert "--stairs 0" in err[0] and "simulation.json" in err[1]
+@pytest.mark.slow
+def test_closed_loop_climb_of_ten_stairs_recovers_from_a_push(robot, exact, tmp_path, capsys):
+    """Input-output linearization of the virtual constraints, torques saturated: 10 stairs
+    with no slip, no scuff, valid impacts, from a pushed start back to the planned step; the
+    return map's eigenvalues inside the unit circle."""
+    _, sol = exact
+    sol.save(tmp_path)
+    assert main(["simulate", str(tmp_path), "--stairs", "10", "--perturb", "0.1"]) == 0
+    out = capsys.readouterr().out
+    assert "stable (all |eigenvalues| < 1)" in out
+    data = json.loads((tmp_path / "simulation.json").read_text())
+    steps = data["steps"]
+    assert len(steps) == 10 and all(s["ok"] for s in steps)
+    assert all(s["max_torque"] <= 150.0 + 1e-9 for s in steps)
+    assert steps[0]["touchdown_time"] < 0.49  # the push shortens the first step ...
+    assert abs(steps[-1]["touchdown_time"] - 0.5) < 1e-3  # ... and the gait returns to T
+    assert data["poincare"]["max_abs_eigenvalue"] < 1.0

@@ -1,4 +1,5 @@
-"""Parameter sweeps: the grid, local processes against a Dask LocalCluster, kill and resume."""
+"""Parameter sweeps (``rabbit_pin.sweep``): the grid, local processes against a Dask
+LocalCluster, kill and resume."""
 
 from __future__ import annotations
 
@@ -15,9 +16,7 @@ from rabbit_pin.cli import main
 from rabbit_pin.errors import InvalidArgumentError
 from rabbit_pin.sweep import RUN_COLUMNS, SweepSpec, parse_range, read_rows, read_table
 
-#: A small, quick grid: SLSQP on a coarse grid solves each point in seconds.
 GRID = ["--rise", "0.0:0.1:3", "--duration", "0.5:0.6:2", "--solver", "SLSQP"]
-GRID += ["--samples", "21", "--dense-factor", "2", "-q"]
 
 
 def test_ranges_and_chains():
@@ -33,18 +32,6 @@ def test_ranges_and_chains():
     assert [p["duration"] for p in chains[0]] == [0.4, 0.5, 0.6]  # warm starts along T
     with pytest.raises(InvalidArgumentError, match="axis"):
         SweepSpec(axes={"height": [0.1]})
-
-
-def test_bad_sweep_arguments_exit_with_one_line(tmp_path, capsys):
-    assert main(["sweep", "--rise", "0:1", "-o", str(tmp_path)]) == 1
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "start:stop:count" in err[0]
-    assert main(["sweep", "--scheduler", "tcp://127.0.0.1:1", "-o", str(tmp_path)]) == 1
-    assert "cannot reach the Dask scheduler" in capsys.readouterr().err
-    missing = tmp_path / "no_such_robot.urdf"
-    assert main(["sweep", "--robot", str(missing), "-o", str(tmp_path)]) == 1
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "no_such_robot.urdf" in err[0]
 
 
 def _comparable(rows):

@@ -28,7 +28,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from rabbit_pin import load_rabbit
+import rabbit_pin as rp
+from rabbit_pin.cli import main
 from rabbit_pin.errors import InvalidArgumentError, RabbitPinError, ViewerError
 from rabbit_pin.model import other_leg
 from rabbit_pin.viewer import (
@@ -57,11 +58,6 @@ def step_trajectory(n: int = 26, duration: float = 0.5) -> tuple[np.ndarray, np.
     s = t / duration
     q = Q_INITIAL + np.outer(s, Q_FINAL - Q_INITIAL) + np.outer(np.sin(np.pi * s), SWING_BUMP)
     return t, q
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_rabbit()
 
 
 @pytest.fixture(scope="module")
@@ -432,3 +428,32 @@ def test_replay_html_plays_offline_in_headless_chromium(replay_html):
     assert moved.sum() > 300, "the two frames are the same: the robot does not move"
     assert errors == []
     assert off_disk == [], "the page asked for something that is not in the file"
+
+
+@pytest.mark.slow
+def test_view_html_of_the_climb(default_climb, tmp_path):
+    _, _, out = default_climb
+    html = tmp_path / "climb.html"
+    assert main(["view", str(out), "--html", str(html), "--steps", "2"]) == 0
+    assert html.stat().st_size > 100_000
+
+
+@pytest.mark.slow
+def test_viewer_plays_a_solution(default_climb):
+    from rabbit_pin.viewer import Viewer
+
+    _, sol, _ = default_climb
+    with Viewer(rp.load_rabbit()) as viewer:
+        times, frames = viewer.replay_solution(sol, steps=2)
+        assert viewer.url.startswith("http://127.0.0.1:")
+    assert frames.shape == (2 * (len(sol.t) - 1) + 1, 7)
+    assert times[-1] == pytest.approx(2 * sol.problem.duration)
+
+
+def test_view_replays_a_simulation_offline(paper, tmp_path):
+    paper.save(tmp_path)
+    assert main(["simulate", str(tmp_path), "--stairs", "2", "--no-poincare"]) in (0, 2)
+    html = tmp_path / "sim.html"
+    assert main(["view", str(tmp_path), "--simulation", "--html", str(html)]) == 0
+    text = html.read_text()
+    assert text.lstrip().startswith("<!DOCTYPE html>") and len(text) > 100_000

@@ -1,77 +1,37 @@
-"""Bad URDFs: each kind raises its own RabbitPinError subclass with a message naming the file,
-the element and the value, and ``rabbit-pin info --urdf BAD`` reports it on one line.
-
-Every bad file is an lxml edit of the real ``models/rabbit.urdf`` written into ``tmp_path``, so
-these tests follow the shipped model when it changes.
-"""
+"""Bad URDFs (``rabbit_pin.model.urdf``): each kind raises its own RabbitPinError subclass with a
+message naming the file, the element and the value. Every bad file is an lxml edit of the real
+``models/rabbit.urdf`` written into ``tmp_path`` (``tests/urdf_edits.py``), so these tests
+follow the shipped model when it changes."""
 
 from __future__ import annotations
 
 import copy
 import re
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 from lxml import etree
+from urdf_edits import (
+    Q_TABLE2_INITIAL,
+    RABBIT_URDF,
+    WEIGHT,
+    _edited,
+    _joint,
+    _link,
+    _set,
+    _with_attrs,
+    knee_axis_x,
+    leg_without_foot,
+    malformed_xml,
+    mass_five,
+    missing_file,
+    root_not_robot,
+)
 
 import rabbit_pin
 from rabbit_pin import errors
-from rabbit_pin.cli import main
-
-RABBIT_URDF = Path(__file__).resolve().parent.parent / "models" / "rabbit.urdf"
-Q_TABLE2_INITIAL = np.array([0.2618, 1.3140, -1.2267, -0.0219, 0.0])  # paper's Table 2
-WEIGHT = 40.0 * 9.81  # [N] RABBIT's total weight
-
-
-# ---------------------------------------------------------------------- editing the real URDF
-def _parse() -> etree._ElementTree:
-    return etree.parse(str(RABBIT_URDF))
-
-
-def _find(doc: etree._ElementTree, tag: str, name: str) -> etree._Element:
-    found = doc.getroot().findall(f"{tag}[@name='{name}']")
-    assert len(found) == 1, f"models/rabbit.urdf should have one <{tag} name={name!r}>"
-    return found[0]
-
-
-def _link(doc: etree._ElementTree, name: str) -> etree._Element:
-    return _find(doc, "link", name)
-
-
-def _joint(doc: etree._ElementTree, name: str) -> etree._Element:
-    return _find(doc, "joint", name)
-
-
-def _write(doc: etree._ElementTree, tmp_path: Path, name: str = "bad.urdf") -> Path:
-    path = tmp_path / name
-    doc.write(str(path), xml_declaration=True, encoding="utf-8")
-    return path
-
-
-def _edited(tmp_path: Path, edit: Callable[[etree._ElementTree], None]) -> Path:
-    doc = _parse()
-    edit(doc)
-    return _write(doc, tmp_path)
-
-
-def _set(element: etree._Element, **attrs: str) -> None:
-    for key, value in attrs.items():
-        assert element.get(key) is not None, f"{element.tag} has no attribute {key!r} to replace"
-        element.set(key, value)
-
-
-def _with_attrs(tmp_path: Path, tag: str, name: str, sub: str | None, **attrs: str) -> Path:
-    """Copy of the URDF with attributes of ``<tag name=name>`` (or of its ``sub`` path) replaced."""
-    doc = _parse()
-    element = _find(doc, tag, name)
-    if sub is not None:
-        element = element.find(sub)
-        assert element is not None, f"<{tag} name={name!r}> has no <{sub}>"
-    _set(element, **attrs)
-    return _write(doc, tmp_path)
 
 
 def _load_error(path: Path, error: type[errors.URDFError], *fragments: str) -> str:
@@ -87,47 +47,6 @@ def _load_error(path: Path, error: type[errors.URDFError], *fragments: str) -> s
     return message
 
 
-# ---------------------------------------------------------------------- bad files
-def missing_file(tmp_path: Path) -> Path:
-    return tmp_path / "no_such_robot.urdf"
-
-
-def malformed_xml(tmp_path: Path) -> Path:
-    text = RABBIT_URDF.read_text()
-    assert "</link>" in text
-    path = tmp_path / "bad.urdf"
-    path.write_text(text.replace("</link>", "", 1))  # the first <link> is never closed
-    return path
-
-
-def root_not_robot(tmp_path: Path) -> Path:
-    def edit(doc: etree._ElementTree) -> None:
-        doc.getroot().tag = "model"
-
-    return _edited(tmp_path, edit)
-
-
-def mass_five(tmp_path: Path) -> Path:
-    return _with_attrs(tmp_path, "link", "left_tibia", "inertial/mass", value="five")
-
-
-def prismatic_knee(tmp_path: Path) -> Path:
-    return _with_attrs(tmp_path, "joint", "left_knee", None, type="prismatic")
-
-
-def knee_axis_x(tmp_path: Path) -> Path:
-    return _with_attrs(tmp_path, "joint", "left_knee", "axis", xyz="1 0 0")
-
-
-def leg_without_foot(tmp_path: Path) -> Path:
-    def edit(doc: etree._ElementTree) -> None:
-        doc.getroot().remove(_link(doc, "left_foot"))
-        doc.getroot().remove(_joint(doc, "left_foot_joint"))
-
-    return _edited(tmp_path, edit)
-
-
-# ---------------------------------------------------------------------- the error hierarchy
 @pytest.mark.parametrize(
     "error",
     [
@@ -154,7 +73,6 @@ def test_original_urdf_loads() -> None:
     assert robot.total_mass == pytest.approx(40.0)
 
 
-# ---------------------------------------------------------------------- file and XML
 def test_missing_file(tmp_path: Path) -> None:
     path = missing_file(tmp_path)
     message = _load_error(path, errors.URDFNotFoundError, "no such file")
@@ -170,7 +88,6 @@ def test_root_element_not_robot(tmp_path: Path) -> None:
     _load_error(root_not_robot(tmp_path), errors.URDFSyntaxError, "<model>", "<robot>")
 
 
-# ---------------------------------------------------------------------- mass
 def test_mass_not_a_number(tmp_path: Path) -> None:
     path = mass_five(tmp_path)
     _load_error(path, errors.InvalidMassError, "'left_tibia'", "'five'")
@@ -196,7 +113,6 @@ def test_moving_link_without_inertial(tmp_path: Path) -> None:
     _load_error(path, errors.InvalidMassError, "'left_tibia'", "'left_knee'", "<inertial>")
 
 
-# ---------------------------------------------------------------------- inertia
 def test_inertia_not_a_number(tmp_path: Path) -> None:
     path = _with_attrs(tmp_path, "link", "left_femur", "inertial/inertia", ixx="abc")
     _load_error(path, errors.InvalidInertiaError, "'left_femur'", "ixx", "'abc'")
@@ -215,7 +131,6 @@ def test_inertia_violates_triangle_inequality(tmp_path: Path) -> None:
     _load_error(path, errors.InvalidInertiaError, "'torso'", "izz=5", "triangle inequality")
 
 
-# ---------------------------------------------------------------------- joints
 @pytest.mark.parametrize("jtype", ["prismatic", "continuous"])
 def test_unsupported_joint_type(tmp_path: Path, jtype: str) -> None:
     path = _with_attrs(tmp_path, "joint", "left_knee", None, type=jtype)
@@ -284,7 +199,6 @@ def test_joint_limit_lower_not_below_upper(tmp_path: Path, lower: str, upper: st
     _load_error(path, errors.JointLimitError, "'left_knee'", f"lower={lower}", f"upper={upper}")
 
 
-# ---------------------------------------------------------------------- leg structure
 def test_leg_without_foot(tmp_path: Path) -> None:
     path = leg_without_foot(tmp_path)
     _load_error(path, errors.LegStructureError, "'left_knee'", "'left_tibia'", "foot")
@@ -322,42 +236,3 @@ def test_three_legs(tmp_path: Path) -> None:
 
     path = _edited(tmp_path, edit)
     _load_error(path, errors.LegStructureError, "'torso'", "3", "left_hip", "middle_hip")
-
-
-# ---------------------------------------------------------------------- command line
-@pytest.mark.parametrize(
-    "make_bad",
-    [
-        missing_file,
-        malformed_xml,
-        root_not_robot,
-        mass_five,
-        prismatic_knee,
-        knee_axis_x,
-        leg_without_foot,
-    ],
-)
-def test_cli_info_bad_urdf(
-    tmp_path: Path, capfd: pytest.CaptureFixture[str], make_bad: Callable[[Path], Path]
-) -> None:
-    # capfd rather than capsys: it also sees what C++ code (urdfdom) would print to fd 2.
-    path = make_bad(tmp_path)
-    code = main(["info", "--urdf", str(path)])
-    out, err = capfd.readouterr()
-    assert code != 0
-    assert out == ""
-    lines = err.splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("rabbit-pin info: error:"), err
-    assert str(path) in lines[0]
-    assert "Traceback" not in err
-
-
-def test_cli_info_default(capfd: pytest.CaptureFixture[str]) -> None:
-    code = main(["info"])
-    out, err = capfd.readouterr()
-    assert code == 0
-    assert err == ""
-    assert "rabbit" in out
-    assert "total 40.000 kg" in out
-    assert "left_hip" in out and "right_knee" in out

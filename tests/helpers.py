@@ -1,0 +1,115 @@
+"""Plain helpers shared by several test files: Table 2's postures, seeded random states,
+finite differences and Pinocchio-only contact terms (fixtures are in ``conftest.py``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from reference_model import ReferenceBiped
+
+import rabbit_pin as rp
+
+STANCES = ("left", "right")
+
+
+Q_START = np.array([0.2618, 1.3140, -1.2267, -0.0219, 0.0])
+
+
+Q_END = np.array([0.1964, 0.0, 0.0219, 1.2267, 1.3140])
+
+
+def random_states(seed: int, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(-1.2, 1.2, (n, 5))
+    q[:, 1] = rng.uniform(0.0, 2.0, n)  # knees bent the human way
+    q[:, 4] = rng.uniform(0.0, 2.0, n)
+    return q, rng.normal(0.0, 3.0, (n, 5)), rng.normal(0.0, 20.0, (n, 5))
+
+
+def biped_states(seed: int, n: int, knee_sign: float = 1.0):
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(-1.0, 1.0, (n, 5))
+    q[:, 1] = knee_sign * rng.uniform(0.0, 2.0, n)
+    q[:, 4] = knee_sign * rng.uniform(0.0, 2.0, n)
+    return q, rng.normal(0.0, 3.0, (n, 5)), rng.normal(0.0, 20.0, (n, 5))
+
+
+def frame_xz(robot, x, name):
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, x)
+    t = data.oMf[robot.model.getFrameId(name)].translation
+    return np.array([t[0], t[2]])
+
+
+def fd_jacobian(f, x, h=1e-6):
+    cols = [(f(x + h * e) - f(x - h * e)) / (2 * h) for e in np.eye(len(x))]
+    return np.stack(cols, axis=-1)
+
+
+def fd(f, z, h=1e-6):
+    return np.stack([(f(z + h * e) - f(z - h * e)) / (2 * h) for e in np.eye(len(z))], -1)
+
+
+def assert_matches_reference(robot: rp.Biped, ref: ReferenceBiped, seed: int, tol: float):
+    q, dq, ddq = biped_states(seed, 40)
+    tau_ref, grf_ref = ref.inverse_dynamics_batch(q, dq, ddq)
+    for stance in STANCES:
+        out = robot.inverse_dynamics(q, dq, ddq, stance)
+        scale = np.abs(tau_ref).max(axis=1, keepdims=True)
+        np.testing.assert_array_less(np.abs(out.tau - tau_ref) / scale, tol)
+        np.testing.assert_array_less(
+            np.abs(out.grf - grf_ref) / np.abs(grf_ref).max(axis=1, keepdims=True), tol
+        )
+
+
+def _pin_state(robot: rp.Biped, q, dq, ddq, stance):
+    return (
+        robot.configuration(q, stance),
+        robot.velocity(q, dq, stance),
+        robot.acceleration(q, dq, ddq, stance),
+    )
+
+
+def _foot_contact(robot: rp.Biped, x, v, stance):
+    """x-z rows of the stance foot's Jacobian and drift, from Pinocchio alone."""
+    model, data = robot.model, robot.model.createData()
+    fid = model.getFrameId(robot.legs[stance].foot_frame)
+    pin.computeJointJacobians(model, data, x)
+    pin.forwardKinematics(model, data, x, v, np.zeros(model.nv))
+    pin.updateFramePlacements(model, data)
+    rf = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    J = pin.getFrameJacobian(model, data, fid, rf)[[0, 2]]
+    drift = pin.getFrameClassicalAcceleration(model, data, fid, rf).linear[[0, 2]]
+    return J, drift
+
+
+def _ground_torque_row(robot: rp.Biped, stance: str) -> np.ndarray:
+    """Generalized force of a unit ground torque about +y on the stance tibia."""
+    model = robot.model
+    row = np.zeros(model.nv)
+    jid = model.getJointId(robot.legs[stance].knee_joint)
+    fid = model.getFrameId(robot.legs[stance].foot_frame)
+    data = model.createData()
+    pin.computeJointJacobians(model, data, pin.neutral(model))
+    pin.updateFramePlacements(model, data)
+    row[:] = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.WORLD)[4]
+    assert model.frames[fid].parentJoint == jid
+    return row
+
+
+#: Bolt's legs and locked abduction joints as a spec file (test_model_spec, test_cli).
+BOLT_SPEC = """
+[legs.left]
+hip = "FL_HFE"
+knee = "FL_KFE"
+foot = "FL_FOOT"
+[legs.right]
+hip = "FR_HFE"
+knee = "FR_KFE"
+foot = "FR_FOOT"
+[lock]
+FL_HAA = 0.0
+FR_HAA = 0.0
+[limits]
+normal_force = 0.5
+"""

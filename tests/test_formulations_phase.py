@@ -1,0 +1,71 @@
+"""Exact zero dynamics (``rabbit_pin.formulations.phase``, virtual constraints in a phase):
+quadratures and consistency."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import rabbit_pin as rp
+from rabbit_pin.formulations import PhaseFormulation
+from rabbit_pin.model.dynamics import mass_matrix
+
+
+@pytest.fixture(scope="module")
+def tr(robot):
+    p = rp.stair_problem(robot, rise=0.2, tread=0.4, hip_back=0.4, degree=6, periodic=True)
+    tr = PhaseFormulation(robot, p.with_(zero_dynamics="exact"))
+    return tr
+
+
+def _x(tr, rate=3.0):
+    s = np.arange(1, tr.degree) / tr.degree
+    inner = tr.qa_start[:, None] + (tr.qa_end - tr.qa_start)[:, None] * s
+    inner[3] += 0.6 * np.sin(np.pi * s)  # swing knee bent
+    return np.concatenate((inner.ravel(), [rate]))
+
+
+def test_virtual_constraints_meet_the_boundary_configurations(tr):
+    x = _x(tr)
+    (q, _, _), _ = tr.geometry(x, np.array([0.0, 1.0]))
+    assert np.allclose(q[0], tr.problem.q_start, atol=1e-12)
+    assert np.allclose(q[1], tr.problem.q_end, atol=1e-12)
+    assert np.allclose(q @ tr.c, [tr.theta_plus, tr.theta_minus], atol=1e-12)
+
+
+def test_zero_dynamics_quadratures_against_a_fine_grid(tr, robot):
+    """zeta = sigma^2/2 and t(theta) from the Chebyshev interpolants against a 20 001-point
+    trapezoid of -g1 I and 1/theta_dot."""
+    x = _x(tr)
+    s = np.linspace(0.0, 1.0, 20001)
+    (q, qp, _), _ = tr.geometry(x, s)
+    zero = np.zeros_like(q)
+    g1 = robot.inverse_dynamics(q, zero, zero, "left").tau_v
+    inertia = np.einsum("ni,ni->n", mass_matrix(robot, q, "left")[:, 0, :], qp)
+    integrand = -g1 * inertia * tr.span
+    zeta_ref = 0.5 * (inertia[0] * x[-1]) ** 2 + np.concatenate(
+        ([0.0], np.cumsum(0.5 * (integrand[1:] + integrand[:-1]) * np.diff(s)))
+    )
+    m = tr.samples(x, s)
+    t, dq = m.t, m.dq
+    zeta = 0.5 * (inertia * (dq @ tr.c)) ** 2
+    assert zeta.min() > 0.0
+    assert np.allclose(zeta, zeta_ref, rtol=1e-7, atol=1e-7 * zeta_ref.max())
+    rate = dq @ tr.c
+    inv = tr.span / rate
+    t_ref = np.concatenate(([0.0], np.cumsum(0.5 * (inv[1:] + inv[:-1]) * np.diff(s))))
+    assert np.allclose(t, t_ref, atol=1e-8)
+
+
+def test_velocity_and_acceleration_are_consistent_along_the_step(tr):
+    """theta_ddot from the unactuated row equals d(theta_dot)/dt of the integrated velocity
+    (central differences in time): the step obeys the zero dynamics between samples too."""
+    x = _x(tr)
+    s = np.linspace(0.0, 1.0, 4001)
+    m = tr.samples(x, s)
+    t, q, dq, ddq = m.t, m.q, m.dq, m.ddq
+    rate, acc = dq @ tr.c, ddq @ tr.c
+    num = np.gradient(rate, t)
+    assert np.allclose(num[5:-5], acc[5:-5], rtol=1e-4, atol=1e-4 * np.abs(acc).max())
+    qd_num = np.gradient(q, t, axis=0)
+    assert np.allclose(qd_num[5:-5], dq[5:-5], atol=1e-4 * np.abs(dq).max())

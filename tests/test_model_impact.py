@@ -1,0 +1,84 @@
+"""The impact map and relabeling (``rabbit_pin.model.impact``): momentum invariants, the
+independent model's impact, linearity in the pre-impact velocity (``ImpactMap``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from helpers import (
+    Q_END,
+    Q_START,
+    STANCES,
+    random_states,
+)
+
+import rabbit_pin as rp
+from rabbit_pin.model import ImpactMap
+
+
+def angular_momentum_about(robot, x, v, point):
+    data = robot.model.createData()
+    hg = pin.computeCentroidalMomentum(robot.model, data, x, v)
+    c = data.com[0]
+    r = c - np.array([point[0], 0.0, point[1]])
+    return hg.angular[1] + np.cross(r, hg.linear)[1]
+
+
+@pytest.mark.parametrize("stance", STANCES)
+def test_impact_invariants(robot, ref, stance):
+    q, dq, _ = random_states(11, 4)
+    q[0] = Q_END
+    for i in range(4):
+        imp = robot.impact(q[i], dq[i], stance)
+        swing = robot.legs[rp.model.other_leg(stance)]
+        striking = robot.points(q[i], stance)["swing_foot"]
+        data = robot.model.createData()
+        pin.forwardKinematics(robot.model, data, imp.q_pin, imp.v_plus)
+        pin.updateFramePlacements(robot.model, data)
+        fid = robot.model.getFrameId(swing.foot_frame)
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        np.testing.assert_allclose(
+            pin.getFrameVelocity(robot.model, data, fid, lwa).linear, 0.0, atol=1e-10
+        )
+        before = angular_momentum_about(robot, imp.q_pin, imp.v_minus, striking)
+        after = angular_momentum_about(robot, imp.q_pin, imp.v_plus, striking)
+        assert after == pytest.approx(before, rel=1e-10, abs=1e-10)
+        # linear momentum jumps by the impulse
+        dp = (
+            pin.computeCentroidalMomentum(robot.model, data, imp.q_pin, imp.v_plus).linear
+            - pin.computeCentroidalMomentum(robot.model, data, imp.q_pin, imp.v_minus).linear
+        )
+        np.testing.assert_allclose(dp[[0, 2]], imp.impulse, atol=1e-9)
+        dq7, impulse_ref = ref.impact(q[i], dq[i])
+        np.testing.assert_allclose(imp.impulse, impulse_ref, rtol=1e-9, atol=1e-9)
+        # relabeled post-impact velocity: (dphi5, dq5, -dq4, -dq3, dq2) of the reference
+        d = dq7[2:]
+        expected = np.array([d[0] - d[1] - d[2] - d[3] + d[4], d[4], -d[3], -d[2], d[1]])
+        np.testing.assert_allclose(imp.dq, expected, rtol=1e-9, atol=1e-9)
+        assert imp.stance == rp.model.other_leg(stance)
+        # the new stance foot is at rest in the new coordinates
+        np.testing.assert_allclose(
+            robot.velocity(imp.q, imp.dq, imp.stance)[:2] + 0.0, imp.v_plus[:2], atol=1e-10
+        )
+
+
+@pytest.mark.parametrize("stance", STANCES)
+def test_relabeling_table2(robot, stance):
+    np.testing.assert_allclose(robot.relabel(Q_END, stance), Q_START, atol=1e-12)
+    np.testing.assert_allclose(robot.relabel(Q_START, stance), Q_END, atol=1e-12)
+    np.testing.assert_allclose(robot.impact(Q_END, np.zeros(5), stance).q, Q_START, atol=1e-12)
+    np.testing.assert_allclose(robot.points(Q_START, stance)["swing_foot"], [-0.4, -0.2], atol=2e-5)
+    np.testing.assert_allclose(robot.points(Q_END, stance)["swing_foot"], [0.4, 0.2], atol=2e-5)
+
+
+def test_impact_is_linear_in_the_pre_impact_velocity(robot):
+    q = np.array(rp.ClimbProblem().q_end)
+    imp = ImpactMap.at(robot, q, "left")
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        dq = rng.normal(size=5)
+        ref = robot.impact(q, dq, "left")
+        assert np.allclose(imp.L @ dq, ref.dq, atol=1e-10)
+        assert np.allclose(imp.K @ dq, ref.impulse, atol=1e-9)
+        assert np.allclose(imp.V @ dq, ref.liftoff_velocity, atol=1e-10)

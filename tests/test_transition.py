@@ -1,0 +1,52 @@
+"""Periodic steps (``rabbit_pin.transition``): the linear impact rows against the impact map
+itself, the relabeled ends, the periodicity metric."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import rabbit_pin as rp
+from rabbit_pin.errors import InvalidArgumentError
+from rabbit_pin.formulations import TimePolynomial
+from rabbit_pin.transition import MIN_LIFTOFF_SPEED
+
+
+def test_periodic_rows_are_the_impact_map_through_the_polynomial(robot):
+    """A_eq z - b_eq = dq(0) - impact(q(T), dq(T)).dq and the inequality rows are the
+    impulse and lift-off conditions, recomputed for random decision vectors."""
+    tr = TimePolynomial(robot, rp.ClimbProblem(periodic=True, degree=6))
+    A_eq, b_eq = tr.linear_equalities()
+    G, h = tr.linear_inequalities()
+    per = {"A_eq": A_eq, "b_eq": b_eq, "G": G, "h": h}
+    rng = np.random.default_rng(4)
+    mu = tr.problem.limits.mu
+    for _ in range(5):
+        z = tr.param.straight_line() + 0.3 * rng.normal(size=tr.size)
+        q, dq, _ = tr.param.polynomial(z).evaluate(np.array([0.0, tr.problem.duration]))
+        ref = robot.impact(q[1], dq[1], "left")
+        assert np.allclose(per["A_eq"] @ z - per["b_eq"], dq[0] - ref.dq, atol=1e-9)
+        g = (per["G"] @ z - per["h"]) * robot.total_mass  # impulse rows back to N s
+        F = ref.impulse
+        assert g[0] == pytest.approx(1e-3 - F[1], abs=1e-8)
+        assert g[1] == pytest.approx(F[0] - mu * F[1], abs=1e-8)
+        assert g[2] == pytest.approx(-F[0] - mu * F[1], abs=1e-8)
+        lift = (per["G"][3] @ z - per["h"][3]) + 0.0
+        assert lift == pytest.approx(MIN_LIFTOFF_SPEED - ref.liftoff_velocity[1], abs=1e-10)
+
+
+def test_periodic_needs_relabeled_ends(robot):
+    other = rp.stair_problem(robot, rise=0.2, tread=0.4, hip_back=0.4)  # feet placed, other posture
+    p = rp.ClimbProblem(periodic=True, q_start=other.q_start)  # Table 2's q_end
+    with pytest.raises(InvalidArgumentError, match="relabeled q_end"):
+        rp.solve(p, robot)
+
+
+def test_the_paper_formulation_step_does_not_repeat(robot, paper):
+    """The non-periodic optimum's own impact: a large velocity mismatch, reported."""
+    sol = paper
+    m = sol.metrics
+    imp = robot.impact(sol.q[-1], sol.dq[-1], "left")
+    assert m["periodicity_residual"] == pytest.approx(np.abs(sol.dq[0] - imp.dq).max())
+    assert m["periodicity_residual"] > 1.0  # rad/s: it does not repeat
+    assert "periodicity" not in m["violations"]
