@@ -69,3 +69,40 @@ def test_velocity_and_acceleration_are_consistent_along_the_step(tr):
     assert np.allclose(num[5:-5], acc[5:-5], rtol=1e-4, atol=1e-4 * np.abs(acc).max())
     qd_num = np.gradient(q, t, axis=0)
     assert np.allclose(qd_num[5:-5], dq[5:-5], atol=1e-4 * np.abs(dq).max())
+
+
+def _fd(f, x, h=1e-6):
+    return np.stack([(f(x + h * e) - f(x - h * e)) / (2 * h) for e in np.eye(len(x))], -1)
+
+
+def test_path_rows_jacobian_against_finite_differences(tr):
+    """The phase formulation's analytic Jacobian of every path row (torque, friction, normal,
+    the clearance rows of the tibia points and of the tibia segment against each nosing,
+    speed, joint range, momentum) against central differences, on a coarse grid."""
+    x = _x(tr)
+    pts = np.linspace(0.0, 1.0, 11)
+    rows = tr.path_rows(x, pts)
+    assert {"torque", "friction", "normal", "clearance", "speed", "momentum"} <= set(rows.kind)
+    num = _fd(lambda y: tr.path_rows(y, pts, jac=False).values, x)
+    scale = np.maximum(1.0, np.abs(num).max(axis=1, keepdims=True))
+    err = np.abs(num - rows.jacobian) / scale
+    assert err.max() < 1e-5, rows.kind[np.argmax(err.max(axis=1))]
+    # 5 tibia points x 3 tread boxes + the segment against 2 nosings at each point, and they
+    # depend on x at the 9 interior points
+    clear = rows.kind == "clearance"
+    assert clear.sum() == 11 * (5 * 3 + 2)
+    live = clear & (np.abs(rows.jacobian).max(axis=1) > 0)
+    assert live.sum() == 9 * (5 * 3 + 2)
+
+
+def test_cost_against_a_fine_trapezoid_in_time(tr, ref):
+    """J = int sum u^2 dt by the formulation's quadrature in theta against a 4001-point
+    trapezoid in time of the independent model's torques along the same motion."""
+    x = _x(tr)
+    m = tr.samples(x, np.linspace(0.0, 1.0, 4001))
+    u = ref.inverse_dynamics_batch(m.q, m.dq, m.ddq)[0][:, 1:]
+    fine = np.trapezoid(np.sum(u**2, axis=1), m.t)
+    assert tr.cost(x) == pytest.approx(fine, rel=1e-5)
+    J, g = tr.cost(x, gradient=True)
+    num = _fd(tr.cost, x)
+    assert np.abs(num - g).max() < 1e-5 * np.abs(g).max()

@@ -60,3 +60,18 @@ def test_analytic_gradients_at_the_optimum(default_climb):
     h = 1e-6
     num = np.array([(tr.cost(z + h * e) - tr.cost(z - h * e)) / (2 * h) for e in np.eye(len(z))])
     assert np.abs(num - g).max() < 1e-6 * np.abs(g).max()
+
+
+@pytest.mark.parametrize(("degree", "duration"), [(6, 0.6), (5, 0.35)])
+def test_cost_of_other_steps_against_a_fine_trapezoid(robot, ref, degree, duration):
+    """Gauss-Legendre J of another degree and duration, at a perturbed step, against a
+    20 001-point trapezoid of the independent model's torques."""
+    p = rp.stair_problem(robot, rise=0.1, degree=degree, duration=duration)
+    tr = TimePolynomial(robot, p)
+    z = tr.param.straight_line() + 0.05 * np.random.default_rng(7).normal(size=tr.size)
+    t = np.linspace(0.0, duration, 20001)
+    q, dq, ddq = tr.param.polynomial(z).evaluate(t)
+    u = ref.inverse_dynamics_batch(q, dq, ddq)[0][:, 1:]
+    fine = np.trapezoid(np.sum(u**2, axis=1), t)
+    assert tr.cost(z) == pytest.approx(fine, rel=1e-6)
+    assert tr.cost(z, gradient=True)[0] == pytest.approx(fine, rel=1e-6)

@@ -76,3 +76,56 @@ def test_closed_loop_climb_of_ten_stairs_recovers_from_a_push(robot, exact, tmp_
     assert steps[0]["touchdown_time"] < 0.49  # the push shortens the first step ...
     assert abs(steps[-1]["touchdown_time"] - 0.5) < 1e-3  # ... and the gait returns to T
     assert data["poincare"]["max_abs_eigenvalue"] < 1.0
+
+
+class _LinearReturnMap:
+    """A stand-in for a Simulator whose return map is x -> x* + A (x - x*): the real
+    ``Simulator.poincare`` (central differences of ``return_map``) then finds A."""
+
+    poincare = rp.Simulator.poincare
+
+    def __init__(self, A: np.ndarray, x_star: np.ndarray) -> None:
+        self.A, self.x_star = A, x_star
+
+    def return_map(self, x, stance):
+        return self.x_star + self.A @ (x - self.x_star)
+
+
+def _rotation_block(modulus: float, angle: float, rest: float) -> np.ndarray:
+    """10 x 10: a 2 x 2 block with eigenvalues modulus * exp(+-i angle), the rest diagonal."""
+    A = np.diag(np.full(10, rest))
+    c, s = modulus * np.cos(angle), modulus * np.sin(angle)
+    A[:2, :2] = [[c, -s], [s, c]]
+    return A
+
+
+@pytest.mark.parametrize(
+    ("modulus", "angle", "stable"),
+    [
+        (1.2, 1.2, False),  # |lambda| = 1.2 > 1 but Re lambda = 0.43 < 1: unstable
+        (0.9, 2.5, True),  # |Re lambda| = 0.72, |lambda| = 0.9
+        (1.05, np.pi, False),  # real and negative: -1.05
+    ],
+)
+def test_stability_judges_the_eigenvalue_magnitude(robot, modulus, angle, stable):
+    rng = np.random.default_rng(5)
+    x_star = rng.normal(size=10)
+    A = _rotation_block(modulus, angle, 0.3)
+    states = [(x_star[:5] + 0.1, x_star[5:]), (x_star[:5], x_star[5:])]
+    st = rp.simulate.stability(_LinearReturnMap(A, x_star), states, "left")
+    assert st["max_abs_eigenvalue"] == pytest.approx(modulus, rel=1e-6)
+    assert st["stable"] is stable
+    assert st["fixed_point_residual"] == pytest.approx(0.0, abs=1e-12)
+    eig = np.array([complex(*e) for e in st["eigenvalues"]])
+    expected = np.linalg.eigvals(A)
+    key = np.lexsort  # sort both by (real, imag)
+    np.testing.assert_allclose(
+        eig[key((eig.imag, eig.real))], expected[key((expected.imag, expected.real))], atol=1e-6
+    )
+    # the fixed-point residual is |P(x) - x| at the last state
+    off = [(x_star[:5], x_star[5:] + 0.01)]
+    res = rp.simulate.stability(_LinearReturnMap(A, x_star), off, "left")
+    expected_res = np.abs(
+        A @ np.r_[np.zeros(5), np.full(5, 0.01)] - np.r_[np.zeros(5), np.full(5, 0.01)]
+    )
+    assert res["fixed_point_residual"] == pytest.approx(expected_res.max(), rel=1e-9)

@@ -10,6 +10,8 @@ from reference_model import reference_biped
 
 import rabbit_pin as rp
 from rabbit_pin.errors import SolutionFileError
+from rabbit_pin.formulations import TimePolynomial
+from rabbit_pin.solution import metrics, verdict
 
 
 @pytest.mark.slow
@@ -35,12 +37,15 @@ def test_metrics_recomputed_through_the_independent_model(default_climb):
     pts = [ref.points(q) for q in sol.q]
     foot = np.array([p["swing_foot"] for p in pts])
     knee = np.array([p["swing_knee"] for p in pts])
-    s = np.linspace(0.0, 1.0, 401)
+    s = np.linspace(0.0, 1.0, 4001)  # 0.1 mm apart: sampling error ~1e-7 m at 2 cm
     seg = foot[:, None] + s[:, None] * (knee - foot)[:, None]
     T = sol.problem.duration
     full = (sol.t >= 0.1 * T) & (sol.t <= 0.9 * T)
     dist = sol.problem.stairs.distance(seg).min(axis=1)
-    assert m["min_clearance"] == pytest.approx(dist[full].min(), abs=1e-4)
+    # exact: never above any sampled point, and within the sampling's error of them (1e-4
+    # before, which hid a 2e-5 error of a segment_clearance without its corner candidates)
+    assert m["min_clearance"] <= dist[full].min() + 1e-12
+    assert m["min_clearance"] == pytest.approx(dist[full].min(), abs=1e-6)
 
 
 def test_solution_file_roundtrip_and_bad_files(robot, tmp_path):
@@ -61,4 +66,138 @@ def test_solution_file_roundtrip_and_bad_files(robot, tmp_path):
     d["q"] = d["q"][:-1]
     bad.write_text(json.dumps(d))
     with pytest.raises(SolutionFileError, match="shape"):
+        rp.Solution.load(bad)
+
+
+# ---------------------------------------------------------------------- metrics of made-up motions
+def _motion(robot, problem, z=None, n=201):
+    """(t, q, dq, ddq) of a time polynomial of ``problem`` (default: the straight line)."""
+    tr = TimePolynomial(robot, problem)
+    z = tr.param.straight_line() if z is None else z
+    s = tr.motion(z, np.linspace(0.0, problem.duration, n))
+    return s.t, s.q, s.dq, s.ddq
+
+
+def test_torque_violation_counts_a_negative_torque_beyond_the_limit(robot, ref):
+    """The straight-line step needs -123 N m at worst and +51 N m at most: with |u| <= 100
+    the torque limit is violated by the negative torque alone."""
+    t, q, dq, ddq = _motion(robot, rp.ClimbProblem())
+    u = ref.inverse_dynamics_batch(q, dq, ddq)[0][:, 1:]
+    assert u.min() < -100.0 and u.max() < 100.0  # only the lower bound is exceeded
+    problem = rp.ClimbProblem(limits=rp.Limits(torque=100.0))
+    m = metrics(robot, problem, t, q, dq, ddq)
+    assert m["violations"]["torque"] == pytest.approx(-u.min() - 100.0, rel=1e-7)
+    assert m["max_abs_u_all"] == pytest.approx(-u.min(), rel=1e-7)
+    np.testing.assert_allclose(m["max_abs_u"], np.abs(u).max(axis=0), rtol=1e-7)
+    assert m["max_violation"] >= m["violations"]["torque"] / 100.0
+    # and with the limit above every |u| there is no torque violation
+    roomy = rp.ClimbProblem(limits=rp.Limits(torque=150.0))
+    assert metrics(robot, roomy, t, q, dq, ddq)["violations"]["torque"] == 0.0
+
+
+def test_friction_metric_skips_samples_where_the_foot_pulls(robot, ref):
+    """A motion whose ground force pulls the foot down (F_z < 0) at some samples: |F_x|/F_z
+    is not a friction requirement there (the normal-force limit reports them), so the
+    reported max friction is over the samples with F_z > 0 (independent model's grf)."""
+    problem = rp.ClimbProblem()
+    tr = TimePolynomial(robot, problem)
+    z = tr.param.straight_line() + 0.3 * np.random.default_rng(1).normal(size=tr.size)
+    t, q, dq, ddq = _motion(robot, problem, z)
+    grf = ref.inverse_dynamics_batch(q, dq, ddq)[1]
+    fx, fz = grf[:, 0], grf[:, 1]
+    push = fz > 0.0
+    assert 0 < push.sum() < len(fz)  # both kinds of samples
+    expected = np.max(np.abs(fx[push]) / fz[push])
+    assert np.max(np.abs(fx) / np.abs(fz)) > expected * 1.01  # |F_z| would report more
+    m = metrics(robot, problem, t, q, dq, ddq)
+    assert m["max_friction"] == pytest.approx(expected, rel=1e-7)
+    assert m["min_fz"] == pytest.approx(fz.min(), rel=1e-7)
+    assert m["violations"]["normal"] == pytest.approx(problem.limits.normal_force - fz.min())
+    mu = problem.limits.mu
+    assert m["violations"]["friction"] == pytest.approx(np.max(np.abs(fx) - mu * fz), rel=1e-7)
+
+
+def test_clearance_metric_is_the_swing_tibia_segment(robot, ref, rng):
+    """Postures (not a motion) whose swing tibia stays outside the stairs: min_clearance is the
+    distance of the whole foot-knee segment (from the reference model's points, sampled at
+    4001 points), not of the foot; min_clearance_slack subtracts the ramped requirement."""
+    problem = rp.ClimbProblem()
+    st, lim, T = problem.stairs, problem.limits, problem.duration
+    s = np.linspace(0.0, 1.0, 4001)
+    keep, foot_d, seg_d = [], [], []
+    while len(keep) < 60:
+        q = rng.uniform(-1.2, 1.2, 5)
+        q[[1, 4]] = rng.uniform(0.0, 2.0, 2)
+        pts = ref.points(q)
+        foot, knee = pts["swing_foot"], pts["swing_knee"]
+        d = st.distance(foot + s[:, None] * (knee - foot)).min()
+        if d > 0.0 and st.distance(foot) > d + 0.02:  # outside, closest above the foot
+            keep.append(q)
+            foot_d.append(st.distance(foot))
+            seg_d.append(d)
+    q, foot_d, seg_d = np.array(keep), np.array(foot_d), np.array(seg_d)
+    n = len(q)
+    t = np.linspace(0.0, T, n)
+    zero = np.zeros_like(q)
+    m = metrics(robot, problem, t, q, zero, zero)
+    ramp = lim.clearance_ramp * T
+    need = lim.clearance * np.clip(np.minimum(t, T - t) / ramp, 0.0, 1.0)
+    full = (t >= ramp) & (t <= T - ramp)
+    interior = (t > 0.0) & (t < T)
+    assert foot_d[full].min() > seg_d[full].min() + 0.02  # the foot alone is farther
+    assert m["min_clearance"] <= seg_d[full].min() + 1e-12
+    assert m["min_clearance"] == pytest.approx(seg_d[full].min(), abs=1e-6)
+    slack = (seg_d - need)[interior].min()
+    assert m["min_clearance_slack"] == pytest.approx(slack, abs=1e-6)
+    assert m["violations"]["clearance"] == pytest.approx(max(0.0, -slack), abs=1e-6)
+
+
+# ---------------------------------------------------------------------- the verdict
+def test_a_converged_solve_violated_on_the_dense_grid_is_not_a_success(robot, tmp_path):
+    """SLSQP converges on 21 samples, and one round (no dense-grid exchange) leaves tau_v
+    violated between them: not a success, and the message names the limit."""
+    sol = rp.solve(rp.ClimbProblem(samples=21), robot, solver="SLSQP", max_rounds=1)
+    m = sol.metrics
+    assert m["max_violation"] > 1e-3
+    assert sol.success is False
+    assert sol.message.startswith("converged at the samples but a limit is violated")
+    named = [k for k, v in m["violations"].items() if f": {k} by" in sol.message]
+    assert len(named) == 1 and m["violations"][named[0]] > 0.0, sol.message
+    back = rp.Solution.load(sol.save(tmp_path))
+    assert back.success is False and back.message == sol.message
+
+
+def test_verdict_of_each_case():
+    met = {"violations": {"torque": 0.0, "friction": 2.5, "normal": 0.5}}
+    assert verdict(True, True, 0, "ok", met) == "converged: ok"
+    assert verdict(False, True, 9, "limit", met).startswith("optimizer did not converge (status 9)")
+    assert verdict(False, False, 9, "limit", met).startswith("optimizer did not converge")
+    text = verdict(True, False, 0, "ok", met, " after 2 rounds")
+    assert "dense grid after 2 rounds: friction by 2.5" in text
+
+
+# ---------------------------------------------------------------------- the saved file
+def test_saved_solution_loads_every_field_back(paper, tmp_path):
+    """Every array and field of solution.json comes back exactly (a load that dropped or
+    zeroed one, e.g. tau_v, would pass a round trip that compares q alone)."""
+    back = rp.Solution.load(paper.save(tmp_path))
+    for name in ("t", "q", "dq", "ddq", "u", "tau_v", "grf", "coefficients"):
+        got, want = getattr(back, name), getattr(paper, name)
+        assert got.shape == want.shape, name
+        np.testing.assert_array_equal(got, want, err_msg=name)
+    assert np.abs(back.tau_v).max() > 0.1  # a real tau_v, not zeros
+    for name in ("success", "status", "message", "iterations", "evaluations", "wall_time",
+                 "cost", "metrics", "problem", "robot", "history", "basis"):  # fmt: skip
+        assert getattr(back, name) == getattr(paper, name), name
+    assert json.loads(json.dumps(back.solver)) == json.loads(json.dumps(paper.solver))
+    np.testing.assert_array_equal(back.polynomial.evaluate(back.t)[0], back.q)
+
+
+@pytest.mark.parametrize("field", ["tau_v", "grf", "u", "dq", "ddq"])
+def test_load_rejects_an_array_of_the_wrong_shape(paper, tmp_path, field):
+    d = paper.to_dict()
+    d[field] = d[field][:-1]
+    bad = tmp_path / "solution.json"
+    bad.write_text(json.dumps(d))
+    with pytest.raises(SolutionFileError, match=f"'{field}' has shape"):
         rp.Solution.load(bad)

@@ -34,3 +34,90 @@ def test_stairs_distance():
     assert (
         len(rp.Stairs(0.4, 0.0).nosings()[0]) == 0 and len(rp.Stairs(0.4, -0.2).nosings()[0]) == 2
     )
+
+
+def _point_to_segment(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Euclidean distance of the point c to each segment [a, b] (N, 2)."""
+    ab = b - a
+    s = np.clip(np.einsum("ni,ni->n", c - a, ab) / np.einsum("ni,ni->n", ab, ab), 0.0, 1.0)
+    return np.linalg.norm(a + s[:, None] * ab - c, axis=1)
+
+
+@pytest.mark.parametrize("rise", [0.2, -0.15])
+def test_segment_clearance_is_exact_where_a_tibia_passes_a_nosing(rng, rise):
+    """Segments (0.4 m, a tibia) that pass 0.05-5 mm outside a stair nosing: their distance to
+    the stairs is the corner's distance to the segment (the closest point is between the
+    segment's ends, where no sampling along it lands). Independent: for a segment outside a
+    convex box the distance is attained at an end of the segment or at a corner of the box,
+    so it is min(ends to the stairs, corners to the segment)."""
+    st = rp.Stairs(0.4, rise)
+    corners, inward = st.nosings()
+    assert len(corners) == 2
+    n = 400
+    k = rng.integers(0, len(corners), n)
+    c, into = corners[k], inward[k]
+    out = -into  # the outward bisector, then turned by up to +-40 degrees
+    phi = rng.uniform(-0.7, 0.7, n)
+    cos, sin = np.cos(phi), np.sin(phi)
+    normal = np.column_stack((cos * out[:, 0] - sin * out[:, 1], sin * out[:, 0] + cos * out[:, 1]))
+    gap = 10.0 ** rng.uniform(-4.3, -2.3, n)  # 0.05 mm .. 5 mm
+    foot = c + gap[:, None] * normal  # the segment's closest point to the corner
+    along = np.column_stack((-normal[:, 1], normal[:, 0]))
+    frac = rng.uniform(0.05, 0.95, n)  # where along the tibia it passes
+    a = foot - 0.4 * frac[:, None] * along
+    b = foot + 0.4 * (1.0 - frac)[:, None] * along
+    s = np.linspace(0.0, 1.0, 2001)
+    sampled = st.distance(a[:, None] + s[:, None] * (b - a)[:, None]).min(axis=1)
+    keep = sampled > 0.0  # outside the stairs everywhere (no cut through another face)
+    assert keep.sum() > n // 2
+    a, b, gap, sampled = a[keep], b[keep], gap[keep], sampled[keep]
+    all_corners = [(x, top) for lo, hi, top in st.boxes() for x in (lo, hi) if np.isfinite(x)]
+    exact = np.minimum(st.distance(a), st.distance(b))
+    for cc in all_corners:
+        exact = np.minimum(exact, _point_to_segment(np.array(cc), a, b))
+    got = st.segment_clearance(a, b)
+    np.testing.assert_allclose(got, exact, rtol=0, atol=1e-9)
+    assert np.all(got <= sampled + 1e-12)  # never more than any point of the segment
+    assert np.all(got <= gap + 1e-9)  # and the pass by the nosing is seen
+    # one segment at a time gives the same (the (..., 2) broadcasting)
+    assert st.segment_clearance(a[0], b[0]) == pytest.approx(got[0], abs=1e-15)
+
+
+def _random_segments(rng, n=300):
+    a = rng.uniform([-0.6, -0.25], [0.6, 0.45], (n, 2))
+    return a, a + rng.normal(0.0, 0.15, (n, 2))
+
+
+def _sampled_clearance(st, a, b, n=4001):
+    s = np.linspace(0.0, 1.0, n)
+    return st.distance(a[:, None] + s[:, None] * (b - a)[:, None]).min(axis=1)
+
+
+def test_segment_clearance_of_segments_outside_the_stairs(rng):
+    """Random segments around the stance tread that stay outside the stairs: the exact
+    distance never exceeds a 4001-point sampling of the segment and is within 1e-6 of it (the
+    sampling's own error)."""
+    st = rp.Stairs(0.4, 0.2)
+    a, b = _random_segments(rng)
+    sampled = _sampled_clearance(st, a, b)
+    out = sampled > 0.0
+    assert out.sum() > 100
+    got = st.segment_clearance(a[out], b[out])
+    assert np.all(got <= sampled[out] + 1e-12)
+    np.testing.assert_allclose(got, sampled[out], rtol=0, atol=1e-6)
+
+
+@pytest.mark.xfail(
+    reason="inside a box the signed distance max(dx, dz) has its minimum along a segment where "
+    "dx = dz (the box's diagonal), which is not a candidate: a tibia cut through a tread is "
+    "reported up to ~3e-4 m less deep than it is (the 65-point backstop catches most of it)",
+    strict=False,
+)
+def test_segment_clearance_of_segments_through_the_stairs(rng):
+    st = rp.Stairs(0.4, 0.2)
+    a, b = _random_segments(rng)
+    sampled = _sampled_clearance(st, a, b)
+    cut = sampled <= 0.0
+    got = st.segment_clearance(a[cut], b[cut])
+    assert np.all(got <= sampled[cut] + 1e-12)
+    np.testing.assert_allclose(got, sampled[cut], rtol=0, atol=1e-6)

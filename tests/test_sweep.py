@@ -9,12 +9,22 @@ import signal
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
+import rabbit_pin.sweep
 from rabbit_pin.cli import main
 from rabbit_pin.errors import InvalidArgumentError
-from rabbit_pin.sweep import RUN_COLUMNS, SweepSpec, parse_range, read_rows, read_table
+from rabbit_pin.sweep import (
+    AXES,
+    RUN_COLUMNS,
+    SweepSpec,
+    parse_range,
+    read_rows,
+    read_table,
+    run_sweep,
+)
 
 GRID = ["--rise", "0.0:0.1:3", "--duration", "0.5:0.6:2", "--solver", "SLSQP"]
 
@@ -84,3 +94,44 @@ def test_a_killed_sweep_resumes_without_losing_or_repeating_rows(tmp_path):
     assert len(keys) == len(set(keys)) == 6  # nothing repeated, nothing missing
     assert after[: len(before)] == before  # finished rows kept as they were
     assert len(read_rows(rows)) == 6 and len(read_table(out / "atlas.csv")) == 6
+
+
+def _fake_solve_point(point, settings, initial=None):
+    """A made-up row per point (no solve): the sweep's bookkeeping only."""
+    return {
+        **{a: point[a] for a in AXES},
+        "success": True,
+        "status": 0,
+        "message": "fake",
+        "cost": 100.0 * point["rise"] + point["duration"],
+        "iterations": 1,
+        "start": "warm" if initial is not None else "cold",
+        "coefficients": [[point["duration"]]],
+        "wall_time": 0.0,
+    }
+
+
+def test_resume_cuts_a_half_written_last_line(tmp_path, monkeypatch):
+    """A driver killed mid-write leaves a last line without its newline: the resumed sweep
+    cuts it, so no finished row is lost or repeated and every line of rows.jsonl is a row."""
+    monkeypatch.setattr(rabbit_pin.sweep, "solve_point", _fake_solve_point)
+    spec = SweepSpec(axes={"rise": [0.0, 0.1, 0.2], "duration": [0.5, 0.6]})
+    out = tmp_path / "sweep"
+    with ThreadPoolExecutor(1) as pool:
+        full = run_sweep(spec, out, executor=pool)
+    rows = out / "rows.jsonl"
+    lines = rows.read_text().splitlines()
+    assert len(lines) == 6
+    # keep two finished rows and half of the third, with no newline after it
+    rows.write_text(lines[0] + "\n" + lines[1] + "\n" + lines[2][: len(lines[2]) // 2])
+    assert len(read_rows(rows)) == 2  # the half line is not a row
+    with ThreadPoolExecutor(1) as pool:
+        again = run_sweep(spec, out, executor=pool)
+    text = rows.read_text()
+    assert text.endswith("\n")
+    after = [json.loads(x) for x in text.splitlines()]  # every line parses
+    assert after[:2] == [json.loads(lines[0]), json.loads(lines[1])]
+    keys = [(r["rise"], r["duration"]) for r in after]
+    assert len(keys) == len(set(keys)) == 6
+    assert again == full
+    assert len(read_table(out / "atlas.csv")) == 6

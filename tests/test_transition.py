@@ -8,8 +8,9 @@ import pytest
 
 import rabbit_pin as rp
 from rabbit_pin.errors import InvalidArgumentError
-from rabbit_pin.formulations import TimePolynomial
-from rabbit_pin.transition import MIN_LIFTOFF_SPEED
+from rabbit_pin.formulations import PhaseFormulation, TimePolynomial
+from rabbit_pin.solution import metrics
+from rabbit_pin.transition import MIN_IMPULSE, MIN_LIFTOFF_SPEED
 
 
 def test_periodic_rows_are_the_impact_map_through_the_polynomial(robot):
@@ -50,3 +51,57 @@ def test_the_paper_formulation_step_does_not_repeat(robot, paper):
     assert m["periodicity_residual"] == pytest.approx(np.abs(sol.dq[0] - imp.dq).max())
     assert m["periodicity_residual"] > 1.0  # rad/s: it does not repeat
     assert "periodicity" not in m["violations"]
+
+
+def test_phase_formulation_transition_rows_are_its_own_impact(robot):
+    """The exact formulation's periodicity equalities and impact inequalities (impulse into
+    the tread, inside the cone, old stance foot lifting off) against the impact map of its
+    own end velocities, and their Jacobians against central differences."""
+    p = rp.stair_problem(robot, rise=0.2, tread=0.4, hip_back=0.4, degree=6, periodic=True)
+    tr = PhaseFormulation(robot, p.with_(zero_dynamics="exact"))
+    mu, M = p.limits.mu, robot.total_mass
+    s = np.arange(1, tr.degree) / tr.degree
+    rng = np.random.default_rng(8)
+    for rate in (2.0, 3.5):
+        inner = tr.qa_start[:, None] + (tr.qa_end - tr.qa_start)[:, None] * s
+        inner += 0.1 * rng.normal(size=inner.shape)
+        x = np.concatenate((inner.ravel(), [rate]))
+        e = tr.samples(x, np.array([0.0, 1.0]))
+        imp = robot.impact(e.q[1], e.dq[1], p.stance)
+        eq, _ = tr.equalities(x)
+        np.testing.assert_allclose(eq[1:], e.dq[0] - imp.dq, atol=1e-9)
+        g, G = tr.inequalities(x)
+        F = imp.impulse
+        np.testing.assert_allclose(
+            g * np.array([M, M, M, 1.0]),  # impulse rows in N s, the lift-off row in m/s
+            [
+                MIN_IMPULSE - F[1],
+                F[0] - mu * F[1],
+                -F[0] - mu * F[1],
+                MIN_LIFTOFF_SPEED - imp.liftoff_velocity[1],
+            ],
+            atol=1e-9,
+        )
+        h = 1e-6
+        num = np.stack(
+            [(tr.inequalities(x + h * d, False)[0] - tr.inequalities(x - h * d, False)[0]) / (2 * h)
+             for d in np.eye(len(x))], axis=-1,
+        )  # fmt: skip
+        np.testing.assert_allclose(G, num, atol=1e-6 * max(1.0, np.abs(num).max()))
+
+
+def test_periodic_metrics_report_the_lift_off(robot, paper):
+    """Metrics of a periodic problem: the lift-off speed of the old stance foot right after
+    the strike and its violation (MIN_LIFTOFF_SPEED - speed when positive)."""
+    imp = robot.impact(paper.q[-1], paper.dq[-1], "left")
+    p = paper.problem.with_(periodic=True)
+    m = metrics(robot, p, paper.t, paper.q, paper.dq, paper.ddq)
+    assert m["liftoff_speed"] == pytest.approx(imp.liftoff_velocity[1], rel=1e-9, abs=1e-12)
+    assert m["violations"]["liftoff"] == pytest.approx(
+        max(0.0, MIN_LIFTOFF_SPEED - imp.liftoff_velocity[1]), abs=1e-12
+    )
+    F = imp.impulse
+    assert m["violations"]["impact"] == pytest.approx(
+        max(0.0, MIN_IMPULSE - F[1], abs(F[0]) - p.limits.mu * F[1]), abs=1e-9
+    )
+    assert m["violations"]["periodicity"] == pytest.approx(np.abs(paper.dq[0] - imp.dq).max())
