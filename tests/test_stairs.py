@@ -110,7 +110,7 @@ def test_segment_clearance_of_segments_outside_the_stairs(rng):
 @pytest.mark.xfail(
     reason="inside a box the signed distance max(dx, dz) has its minimum along a segment where "
     "dx = dz (the box's diagonal), which is not a candidate: a tibia cut through a tread is "
-    "reported up to ~3e-4 m less deep than it is (the 65-point backstop catches most of it)",
+    "reported up to 2.4e-3 m less deep than it is (the 65-point backstop catches most of it)",
     strict=False,
 )
 def test_segment_clearance_of_segments_through_the_stairs(rng):
@@ -121,3 +121,73 @@ def test_segment_clearance_of_segments_through_the_stairs(rng):
     got = st.segment_clearance(a[cut], b[cut])
     assert np.all(got <= sampled[cut] + 1e-12)
     np.testing.assert_allclose(got, sampled[cut], rtol=0, atol=1e-6)
+
+
+def test_stairs_reject_bad_sizes():
+    for kwargs, match in (
+        ({"tread": 0.0}, "tread=0.0; expected a positive width"),
+        ({"tread": -0.4}, "tread=-0.4"),
+        ({"rise": float("nan")}, "rise=nan is not finite"),
+        ({"tread": float("inf")}, "tread=inf is not finite"),
+    ):
+        with pytest.raises(rp.InvalidArgumentError, match=match):
+            rp.Stairs(**kwargs)
+
+
+@pytest.mark.parametrize("rise", [0.2, -0.2, 0.05])
+def test_nosings_and_their_inward_bisectors(rise):
+    """A climb's nosings are the front edges of the stance tread and of the tread ahead, a
+    descent's those of the tread behind and of the stance tread; each inward vector is the unit
+    bisector into the solid (a step along it from the edge is inside, against it outside)."""
+    st = rp.Stairs(0.4, rise)
+    corners, inward = st.nosings()
+    if rise > 0:
+        np.testing.assert_allclose(corners, [[-0.2, 0.0], [0.2, rise]])
+        np.testing.assert_allclose(inward, [[1.0, -1.0], [1.0, -1.0]] / np.sqrt(2.0))
+    else:
+        np.testing.assert_allclose(corners, [[-0.2, -rise], [0.2, 0.0]])
+        np.testing.assert_allclose(inward, [[-1.0, -1.0], [-1.0, -1.0]] / np.sqrt(2.0))
+    np.testing.assert_allclose(np.linalg.norm(inward, axis=1), 1.0)
+    eps = 1e-3
+    np.testing.assert_allclose(st.distance(corners + eps * inward), -eps / np.sqrt(2.0))
+    np.testing.assert_allclose(st.distance(corners - eps * inward), eps)
+
+
+def test_nosing_distances_and_gradients(rng):
+    """Distance of each nosing to segments (the projection clipped to the segment's ends)
+    against an independent point-to-segment distance, and the gradients against central
+    differences, for segments whose closest point is an end or inside."""
+    st = rp.Stairs(0.4, 0.2)
+    corners, _ = st.nosings()
+    a = rng.uniform([-0.6, -0.2], [0.6, 0.6], (200, 2))
+    b = a + rng.normal(0.0, 0.3, (200, 2))
+    d, da, db = st.nosing_distances(a, b)
+    assert d.shape == (200, 2) and da.shape == db.shape == (200, 2, 2)
+    for k, c in enumerate(corners):
+        np.testing.assert_allclose(d[:, k], _point_to_segment(c, a, b), rtol=0, atol=1e-12)
+    ab = b - a
+    s = np.einsum("nci,ni->nc", corners[None] - a[:, None], ab) / np.sum(ab**2, axis=1)[:, None]
+    assert (s < 0).any() and (s > 1).any() and ((s > 0) & (s < 1)).any()  # every case
+    h = 1e-7
+    for k in range(2):
+        e = np.zeros(2)
+        e[k] = h
+        num_a = (st.nosing_distances(a + e, b)[0] - st.nosing_distances(a - e, b)[0]) / (2 * h)
+        num_b = (st.nosing_distances(a, b + e)[0] - st.nosing_distances(a, b - e)[0]) / (2 * h)
+        np.testing.assert_allclose(da[..., k], num_a, atol=1e-6)
+        np.testing.assert_allclose(db[..., k], num_b, atol=1e-6)
+
+
+def test_segment_clearance_sees_a_cut_through_a_tread(rng):
+    """Segments that cut into the stairs have a negative clearance, at most the sampled one
+    plus 3e-3 m (the current approximation inside a box, see the xfail test above) and never
+    more than at their ends."""
+    st = rp.Stairs(0.4, 0.2)
+    a, b = _random_segments(rng)
+    sampled = _sampled_clearance(st, a, b)
+    cut = sampled < -1e-3
+    assert cut.sum() > 50
+    got = st.segment_clearance(a[cut], b[cut])
+    assert np.all(got < 0.0)
+    assert np.all(got <= np.minimum(st.distance(a[cut]), st.distance(b[cut])) + 1e-15)
+    assert np.all(got - sampled[cut] <= 3e-3)
