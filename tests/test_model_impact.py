@@ -82,3 +82,5 @@ def test_impact_is_linear_in_the_pre_impact_velocity(robot):
         assert np.allclose(imp.L @ dq, ref.dq, atol=1e-10)
         assert np.allclose(imp.K @ dq, ref.impulse, atol=1e-9)
         assert np.allclose(imp.V @ dq, ref.liftoff_velocity, atol=1e-10)
+        np.testing.assert_allclose(imp.q_plus, ref.q, atol=1e-12)  # relabeled configuration
+    np.testing.assert_allclose(imp.q_plus, robot.relabel(q, "left"), atol=1e-12)

@@ -115,6 +115,17 @@ def test_friction_metric_skips_samples_where_the_foot_pulls(robot, ref):
     assert m["violations"]["normal"] == pytest.approx(problem.limits.normal_force - fz.min())
     mu = problem.limits.mu
     assert m["violations"]["friction"] == pytest.approx(np.max(np.abs(fx) - mu * fz), rel=1e-7)
+    # at the sample that pulls hardest, scale ddq (F_z is affine in it) so that F_z = 0.5 N:
+    # barely pushing, a real and the largest friction requirement
+    k = int(np.argmin(fz))
+    f0 = ref.inverse_dynamics_batch(q[k : k + 1], dq[k : k + 1], 0.0 * ddq[k : k + 1])[1][0, 1]
+    ddq[k] *= (0.5 - f0) / (fz[k] - f0)
+    fx, fz = ref.inverse_dynamics_batch(q, dq, ddq)[1].T
+    assert fz[k] == pytest.approx(0.5, abs=1e-6)
+    push = fz > 0.0
+    m = metrics(robot, problem, t, q, dq, ddq)
+    assert m["max_friction"] == pytest.approx(np.max(np.abs(fx[push]) / fz[push]), rel=1e-7)
+    assert m["max_friction"] == pytest.approx(abs(fx[k]) / 0.5, rel=1e-5)
 
 
 def test_clearance_metric_is_the_swing_tibia_segment(robot, ref, rng):
@@ -201,3 +212,79 @@ def test_load_rejects_an_array_of_the_wrong_shape(paper, tmp_path, field):
     bad.write_text(json.dumps(d))
     with pytest.raises(SolutionFileError, match=f"'{field}' has shape"):
         rp.Solution.load(bad)
+
+
+def _tibia_clearance(ref, stairs, q, n=4001):
+    s = np.linspace(0.0, 1.0, n)
+    out = []
+    for qi in q:
+        pts = ref.points(qi)
+        foot, knee = pts["swing_foot"], pts["swing_knee"]
+        out.append(stairs.distance(foot + s[:, None] * (knee - foot)).min())
+    return np.array(out)
+
+
+def test_clearance_metric_windows(robot, ref, rng):
+    """min_clearance is over [ramp, T - ramp] (both ends included), the slack and the clearance
+    violation over the open step (0, T): postures placed at t = 0, ramp, inside the ramp, T -
+    ramp and T (t need not be uniform), closest to the stairs at the instants left out."""
+    problem = rp.ClimbProblem()
+    st, lim, T = problem.stairs, problem.limits, problem.duration
+    ramp = lim.clearance_ramp * T  # the same expression as the metric's
+    pool = []
+    while len(pool) < 40:
+        q = rng.uniform(-1.2, 1.2, 5)
+        q[[1, 4]] = rng.uniform(0.0, 2.0, 2)
+        pool.append(q)
+    pool = np.array(pool)
+    d = _tibia_clearance(ref, st, pool)
+    pool, d = pool[d > 0.0], d[d > 0.0]
+    order = np.argsort(d)  # closest first
+    # the two closest at t = 0 and T (ignored), the next at the ramp ends, then one inside the
+    # ramp (in the slack only), the rest in the middle
+    t = np.concatenate(([0.0, T, ramp, T - ramp, 0.5 * ramp], np.linspace(0.2, 0.3, len(d) - 5)))
+    pick = np.concatenate((order[:5], order[5:]))
+    q, dd = pool[pick], d[pick]
+    idx = np.argsort(t, kind="stable")
+    t, q, dd = t[idx], q[idx], dd[idx]
+    zero = np.zeros_like(q)
+    m = metrics(robot, problem, t, q, zero, zero)
+    full = (t >= ramp) & (t <= T - ramp)
+    inner = (t > 0.0) & (t < T)
+    assert full.sum() == len(d) - 3 and inner.sum() == len(d) - 2
+    need = lim.clearance * np.clip(np.minimum(t, T - t) / ramp, 0.0, 1.0)
+    assert m["min_clearance"] == pytest.approx(dd[full].min(), abs=1e-6)
+    assert m["min_clearance"] == pytest.approx(d[order[2]], abs=1e-6)  # the one at t = ramp
+    assert m["min_clearance_slack"] == pytest.approx((dd - need)[inner].min(), abs=1e-6)
+    assert m["violations"]["clearance"] == pytest.approx(
+        max(0.0, (need - dd)[inner].max()), abs=1e-6
+    )
+
+
+def test_joint_range_metrics_against_the_urdf_angles(robot, rng):
+    """joint_range_slack and the joint-range violation from Pinocchio's joint angles of the
+    configuration and the URDF limits (and limits.knee on q2, q5)."""
+    problem = rp.ClimbProblem(limits=rp.Limits(knee=(0.0, 1.5)))
+    n = 50
+    q = rng.uniform(-1.0, 1.0, (n, 5))
+    q[:, [1, 4]] = rng.uniform(-0.2, 2.4, (n, 2))
+    t = np.linspace(0.0, problem.duration, n)
+    zero = np.zeros_like(q)
+    m = metrics(robot, problem, t, q, zero, zero)
+    slack, worst = np.inf, -np.inf
+    for i in range(n):
+        x = robot.configuration(q[i], problem.stance)
+        for leg in robot.legs.values():
+            for joint, index in ((leg.hip_joint, leg.hip_index), (leg.knee_joint, leg.knee_index)):
+                lim = robot.joint_limits[joint]
+                slack = min(slack, x[index] - lim.lower, lim.upper - x[index])
+                worst = max(worst, lim.lower - x[index], x[index] - lim.upper)
+        for k in (1, 4):
+            slack = min(slack, q[i, k] - 0.0, 1.5 - q[i, k])
+            worst = max(worst, 0.0 - q[i, k], q[i, k] - 1.5)
+    assert worst > 0.0
+    assert m["joint_range_slack"] == pytest.approx(slack, abs=1e-12)
+    assert m["violations"]["joint_range"] == pytest.approx(worst, abs=1e-12)
+    inside = rp.ClimbProblem()
+    ok = metrics(robot, inside, t[:2], np.array([inside.q_start, inside.q_end]), zero[:2], zero[:2])
+    assert ok["violations"]["joint_range"] == 0.0 and ok["joint_range_slack"] >= 0.0

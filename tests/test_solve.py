@@ -58,10 +58,10 @@ def test_descent_and_level_walking_are_feasible(command, rise, tmp_path):
     assert m["max_friction"] == pytest.approx(np.max(np.abs(grf[:, 0]) / grf[:, 1]), rel=1e-7)
 
 
-@pytest.mark.slow
 def test_slsqp_reaches_a_feasible_optimum_of_the_climb(paper):
     """The SQP route (the paper's family of methods) on the same problem and dense checks
-    (``paper``: ``rp.solve(rp.ClimbProblem(), robot, solver="SLSQP")``, solved once)."""
+    (``paper``: ``rp.solve(rp.ClimbProblem(), robot, solver="SLSQP")``, solved once for the
+    session and used by fast tests too, so this one is no longer marked slow)."""
     sol = paper
     assert sol.success, sol.message
     assert sol.metrics["max_violation"] <= 1e-6

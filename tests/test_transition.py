@@ -39,8 +39,12 @@ def test_periodic_rows_are_the_impact_map_through_the_polynomial(robot):
 def test_periodic_needs_relabeled_ends(robot):
     other = rp.stair_problem(robot, rise=0.2, tread=0.4, hip_back=0.4)  # feet placed, other posture
     p = rp.ClimbProblem(periodic=True, q_start=other.q_start)  # Table 2's q_end
-    with pytest.raises(InvalidArgumentError, match="relabeled q_end"):
+    with pytest.raises(InvalidArgumentError, match="relabeled q_end") as info:
         rp.solve(p, robot)
+    q_plus = np.round(robot.relabel(np.array(p.q_end), p.stance), 5).tolist()
+    message = str(info.value)
+    assert f"({q_plus}; max difference" in message
+    assert message.endswith("a step that repeats needs q(0) = relabel(q(T))")
 
 
 def test_the_paper_formulation_step_does_not_repeat(robot, paper):
