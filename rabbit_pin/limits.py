@@ -17,7 +17,14 @@ clearance      c(t) - d_box(p)      p on the swing tibia      clearance margin
 clearance      c(t) - d_nosing      signed, tibia segment     clearance margin
 speed          +-dq_i - V           (affine in q, dq)         V
 joint_range    theta_j - upper, lower - theta_j (affine)      joint range
+body           -d_flight(p)   p on the stance leg, torso,     clearance margin
+                              swing femur (BODY_ROW_POINTS)   (at least 1 mm)
 =============  =============================================  ===============
+
+The body rows keep every point of :data:`BODY_ROW_POINTS` out of the whole flight of stairs the
+robot can reach (:func:`body_flight`): its distance to the nearest tread box is >= 0. They are
+evaluated only when a formulation asks for the kind "body". The reported metric is exact
+(:func:`body_clearance`: the signed distance of every segment, :data:`BODY_SEGMENTS`).
 
 The required clearance c(t) ramps from 0 at lift-off and touch-down (where the foot is on a
 tread) to the margin over ``clearance_ramp * T`` (:func:`required_clearance`). The speed and
@@ -38,6 +45,58 @@ from .problem import ClimbProblem
 
 #: Points along the swing tibia (0 = foot, 1 = knee) kept clear of the stairs.
 TIBIA_POINTS = (0.0, 0.25, 0.5, 0.75, 1.0)
+#: The body segments as (name, lower end, upper end) in :meth:`Biped.points` names.
+BODY_SEGMENTS = (
+    ("stance tibia", "stance_foot", "stance_knee"),
+    ("stance femur", "stance_knee", "stance_hip"),
+    ("torso", "hip", "head"),
+    ("swing femur", "swing_hip", "swing_knee"),
+    ("swing tibia", "swing_foot", "swing_knee"),
+)
+#: Points of the body rows as fractions along each segment (0 = lower end): the stance foot,
+#: which stands on its tread, is left out, and so is the swing tibia (the clearance rows).
+BODY_ROW_POINTS = {
+    "stance tibia": (0.25, 0.5, 0.75, 1.0),
+    "stance femur": (0.25, 0.5, 0.75, 1.0),
+    "torso": (0.25, 0.5, 0.75, 1.0),
+    "swing femur": (0.0, 0.25, 0.5, 0.75),
+}
+
+
+def body_clearance(robot: Biped, problem: ClimbProblem, q: np.ndarray, t=None) -> dict:
+    """Exact signed distance [m] of every body segment to the whole flight of stairs, (N,) per
+    segment name (:data:`BODY_SEGMENTS`), at configurations q (N, 5); negative = inside.
+
+    The feet stand on their treads, so the stance tibia's distance is 0 and the swing tibia's
+    is 0 at lift-off and touch-down: with the times t (N,) given, the swing tibia counts only
+    strictly between 0 and T (NaN at the ends).
+    """
+    pts = robot.points(q, problem.stance)
+    n = len(pts["hip"])
+    a = np.concatenate([pts[lo] for _, lo, _ in BODY_SEGMENTS])
+    b = np.concatenate([pts[hi] for _, _, hi in BODY_SEGMENTS])
+    d = problem.stairs.segment_clearance(a, b).reshape(len(BODY_SEGMENTS), n)
+    out = {name: d[i] for i, (name, _, _) in enumerate(BODY_SEGMENTS)}
+    if t is not None:
+        t = np.asarray(t, float)
+        ends = (t <= 0.0) | (t >= problem.duration)
+        out["swing tibia"] = np.where(ends, np.nan, out["swing tibia"])
+    return out
+
+
+def body_flight(robot: Biped, problem: ClimbProblem) -> np.ndarray:
+    """The tread boxes the robot can reach from its stance foot (the body rows' stairs): treads
+    -n .. n with n w beyond the longest leg plus the torso, the outer ones unbounded."""
+    reach = robot.torso_length + max(
+        leg.tibia_length + leg.femur_length for leg in robot.legs.values()
+    )
+    n = int(np.ceil(reach / problem.stairs.tread)) + 1
+    return problem.stairs.boxes(-n, n)
+
+
+def body_scale(problem: ClimbProblem) -> float:
+    """The normalization of the body rows and metric [m]: the clearance margin, >= 1 mm."""
+    return max(problem.limits.clearance, 1e-3)
 
 
 @dataclass(frozen=True)
@@ -145,8 +204,8 @@ def path_rows(
     kinds: tuple[str, ...],
     jac: bool,
 ) -> Rows:
-    """The nonlinear rows of ``kinds`` (of torque, friction, normal, tau_v, clearance) at the
-    samples, laid out sample by sample."""
+    """The nonlinear rows of ``kinds`` (of torque, friction, normal, tau_v, clearance, body) at
+    the samples, laid out sample by sample."""
     lim = problem.limits
     n = len(s.t)
     vals, jacs, kind_list, scales = [], [], [], []
@@ -187,6 +246,10 @@ def path_rows(
     if "clearance" in kinds and lim.clearance > 0.0 and np.any(s.interior):
         for value, d in _clearance_rows(robot, problem, s, jac):
             add("clearance", value, lim.clearance, d)
+    if "body" in kinds:
+        scale = body_scale(problem)
+        for value, d in _body_rows(robot, problem, s, jac, scale):
+            add("body", value, scale, d)
     if not vals:
         return empty_rows(len(s.jq[0, 0]) if jac else 0)
     values = np.concatenate(vals, axis=1).ravel()
@@ -244,6 +307,34 @@ def _clearance_rows(robot: Biped, problem: ClimbProblem, s: Samples, jac: bool):
                 dd = dd + dneed[:, None, :]
             dd[~s.interior] = 0.0
         out.append((val, dd))
+    return out
+
+
+def _body_rows(robot: Biped, problem: ClimbProblem, s: Samples, jac: bool, scale: float):
+    """(values (N, P), Jacobian (N, P, nx)) of the points of :data:`BODY_ROW_POINTS` against
+    the nearest box of :func:`body_flight`: -d / scale <= 0."""
+    box = body_flight(robot, problem)
+    ends = {name: (lo, hi) for name, lo, hi in BODY_SEGMENTS}
+    kin = {}
+    out = []
+    for name, fractions in BODY_ROW_POINTS.items():
+        for end in ends[name]:
+            if end not in kin:
+                kin[end] = robot.point_kinematics(end, s.q, None, problem.stance)
+        lo, hi = kin[ends[name][0]], kin[ends[name][1]]
+        f = np.array(fractions)
+        pos = lo.position[:, None] + f[None, :, None] * (hi.position - lo.position)[:, None]
+        d, g = problem.stairs.box_distances(pos, box)  # (n, P, K), (n, P, K, 2)
+        k = np.argmin(d, axis=-1)[..., None]
+        dmin = np.take_along_axis(d, k, axis=-1)[..., 0]
+        gmin = np.take_along_axis(g, k[..., None], axis=-2)[..., 0, :]  # (n, P, 2)
+        dd = None
+        if jac:
+            jp = (
+                lo.jacobian[:, None] + f[None, :, None, None] * (hi.jacobian - lo.jacobian)[:, None]
+            )  # (n, P, 2, 5)
+            dd = chain_position(-np.einsum("npi,npik->npk", gmin, jp) / scale, s)
+        out.append((-dmin / scale, dd))
     return out
 
 

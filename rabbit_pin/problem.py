@@ -210,7 +210,16 @@ class ClimbProblem:
         return cls(**d)
 
     def check_boundary(self, robot: Biped, tol: float = 2e-3) -> None:
-        """The boundary configurations put the swing foot where the stairs say."""
+        """The boundary configurations put the swing foot where the stairs say, and no body
+        segment inside the stairs (stairs too steep or too narrow for the robot to stand on).
+
+        Raises
+        ------
+        InvalidArgumentError
+            Naming the posture, the foot position or the segment and its depth.
+        """
+        from .limits import body_clearance
+
         for name, q, target in (
             ("q_start", self.q_start, self.stairs.start_foot),
             ("q_end", self.q_end, self.stairs.end_foot),
@@ -221,6 +230,15 @@ class ClimbProblem:
                     f"{name}={q} puts the swing foot at ({foot[0]:.4f}, {foot[1]:.4f}) m; the "
                     f"stairs (tread {self.stairs.tread}, rise {self.stairs.rise}) need "
                     f"({target[0]:.4f}, {target[1]:.4f}) m (tolerance {tol} m)"
+                )
+        for name, q in (("lift-off (q_start)", self.q_start), ("touch-down (q_end)", self.q_end)):
+            depth = {k: float(v[0]) for k, v in body_clearance(robot, self, np.array([q])).items()}
+            worst = min(depth, key=depth.get)
+            if depth[worst] < -tol:
+                raise InvalidArgumentError(
+                    f"stairs with tread {self.stairs.tread} m and rise {self.stairs.rise} m "
+                    f"cannot be stood on: at {name} the {worst} is {-depth[worst]:.3f} m inside "
+                    f"the stairs; expected every body segment outside them (tolerance {tol} m)"
                 )
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import RabbitPinError, SolutionFileError
-from .limits import joint_ranges, required_clearance
+from .limits import body_clearance, body_scale, joint_ranges, required_clearance
 from .model import Biped
 from .problem import ClimbProblem
 from .trajectory import Polynomial
@@ -48,7 +48,11 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
     ``max_abs_dq`` [rad/s], ``max_friction`` (max |F_x|/F_z), ``min_fz`` [N], ``max_abs_tau_v``
     [N m], ``min_clearance`` [m] (exact swing-tibia distance to the stairs where the full margin
     applies), ``min_clearance_slack`` [m] (clearance minus the ramped requirement, over the whole
-    swing), ``joint_range_slack`` [rad], ``boundary_error`` [rad], ``cost_trapezoid`` and
+    swing), ``min_body_clearance`` [m] (the exact signed distance of every body segment to the
+    whole flight, :func:`~rabbit_pin.limits.body_clearance`; negative = a segment inside the
+    stairs; 0 when fine, since the stance foot stands on its tread), the segment where it is
+    least (``min_body_clearance_segment``) and each segment's (``body_clearance``),
+    ``joint_range_slack`` [rad], ``boundary_error`` [rad], ``cost_trapezoid`` and
     ``violations`` (per limit, physical units, 0 when met) and ``max_violation`` (normalized by
     each limit). ``extra`` (a formulation's own equality errors, e.g. ``duration_error`` [s])
     is added to the metrics and its absolute value to the violations.
@@ -63,6 +67,9 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
     need = required_clearance(problem, t, T)
     interior = (t > 0.0) & (t < T)
     full = (t >= ramp) & (t <= T - ramp)
+    body = body_clearance(robot, problem, q, t)
+    body_min = {k: float(np.nanmin(v)) if np.isfinite(v).any() else 0.0 for k, v in body.items()}
+    worst_segment = min(body_min, key=body_min.get)
     range_slack = np.inf
     range_violation = 0.0
     for row, off, lo, hi, _ in joint_ranges(robot, problem):
@@ -76,6 +83,7 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
         "normal": max(0.0, float(lim.normal_force - fz.min())),
         "clearance": max(0.0, float(np.max((need - clear)[interior]))) if interior.any() else 0.0,
         "joint_range": max(0.0, range_violation),
+        "body": max(0.0, -body_min[worst_segment]),
     }
     scales = {
         "torque": lim.torque,
@@ -84,6 +92,7 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
         "normal": robot.total_mass * 9.81,
         "clearance": max(lim.clearance, 1e-3),
         "joint_range": 1.0,
+        "body": body_scale(problem),
     }
     if problem.zero_dynamics in ("bound", "exact"):
         bound = lim.tau_v if problem.zero_dynamics == "bound" else EXACT_TAU_V_TOL
@@ -112,6 +121,9 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
         "max_abs_tau_v": float(np.abs(tau_v).max()),
         "min_clearance": float(clear[full].min()) if full.any() else float("nan"),
         "min_clearance_slack": float((clear - need)[interior].min()) if interior.any() else 0.0,
+        "min_body_clearance": body_min[worst_segment],
+        "min_body_clearance_segment": worst_segment,
+        "body_clearance": body_min,
         "joint_range_slack": float(range_slack),
         "boundary_error": boundary,
         "cost_trapezoid": float(np.trapezoid(np.sum(u**2, axis=1), t)),
@@ -275,6 +287,18 @@ class Solution:
             ),
         ]
 
+    def _body_rows(self) -> list[tuple[str, str, str]]:
+        m = self.metrics
+        if "min_body_clearance" not in m:  # a solution.json from before the body metric
+            return []
+        return [
+            (
+                "min body clearance [m] (segment)",
+                f"{m['min_body_clearance']:.4f} ({m['min_body_clearance_segment']})",
+                ">= 0 (no segment inside the stairs)",
+            )
+        ]
+
     def table(self) -> str:
         """Metrics beside the paper's figures, as aligned text."""
         m, lim = self.metrics, self.problem.limits
@@ -290,6 +314,7 @@ class Solution:
             ("min Fz [N]", f"{m['min_fz']:.2f}", f">= {lim.normal_force:g}"),
             ("max |tau_v| [N m]", f"{m['max_abs_tau_v']:.4g}", "~0"),
             ("min clearance [m]", f"{m['min_clearance']:.4f}", f">= {lim.clearance:g}"),
+            *self._body_rows(),
             ("boundary error [rad]", f"{m['boundary_error']:.2e}", "0"),
             *self._impact_rows(),
             ("max violation (normalized)", f"{m['max_violation']:.2e}", "0"),

@@ -1,11 +1,15 @@
-"""Stair geometry in the stance frame and the swing leg's clearance.
+"""Stair geometry in the stance frame: the flight, exact signed distances, the optimizer's boxes.
 
-The stance tread is x in [-w/2, w/2] at z = 0, tread j (j = -1, 0, 1) is x in [(j - 1/2) w,
-(j + 1/2) w] at z = j h; the outer treads extend to infinity. The solid is the union of the boxes
-below the treads, so the signed distance of a point to the stairs is the minimum over the boxes of
-its signed distance to each (every box is convex, so each distance is C^1 outside the box). The
-optimizer constrains each box separately; :meth:`Stairs.segment_clearance` computes the exact
-distance of a segment (the swing tibia) for the reported metric.
+Tread j is x in [(j - 1/2) w, (j + 1/2) w] at z = j h (the stance tread j = 0 at z = 0); the
+flight goes on in both directions. The solid is the union of the boxes B_j below the treads and
+the air the union of the columns A_j above them, so the exact signed distance of a point is
+min_j dist(p, B_j) outside and -min_j dist(p, A_j) inside (:meth:`Stairs.distance`), over the
+treads within reach of the point (:meth:`Stairs.flight`); :meth:`Stairs.segment_clearance` is
+the exact minimum of it along a segment (a body segment), penetration included.
+
+The optimizer's swing-tibia rows use :meth:`Stairs.box_distances` over the treads -1, 0, 1 (the
+outer ones unbounded; each box distance is C^1 outside the box) and the nosings; the body rows
+(:mod:`rabbit_pin.limits`) use the same boxes over the flight the robot can reach.
 """
 
 from __future__ import annotations
@@ -51,15 +55,43 @@ class Stairs:
         """Where the swing foot lands, (+w, +h)."""
         return np.array([self.tread, self.rise])
 
-    def boxes(self) -> np.ndarray:
-        """(3, 3) array of (x_min, x_max, z_top) for treads -1, 0, 1 (outer ones unbounded)."""
+    def boxes(
+        self, first: int = TREADS[0], last: int = TREADS[-1], unbounded: bool = True
+    ) -> np.ndarray:
+        """(K, 3) array of (x_min, x_max, z_top) for treads ``first .. last``.
+
+        The defaults are the optimizer's three treads -1, 0, 1, the outer ones unbounded
+        (``unbounded``); :meth:`flight` gives the treads a set of points can reach, and the
+        exact distances (:meth:`distance`, :meth:`segment_clearance`) use those, bounded.
+        """
         w, h = self.tread, self.rise
-        out = []
-        for j in TREADS:
-            lo = -np.inf if j == TREADS[0] else (j - 0.5) * w
-            hi = np.inf if j == TREADS[-1] else (j + 0.5) * w
-            out.append((lo, hi, j * h))
-        return np.array(out)
+        j = np.arange(first, last + 1, dtype=float)
+        lo, hi = (j - 0.5) * w, (j + 0.5) * w
+        if unbounded:
+            lo[0], hi[-1] = -np.inf, np.inf
+        return np.stack((lo, hi, j * h), axis=-1)
+
+    def reach(self, p: np.ndarray) -> np.ndarray:
+        """How far from each point (..., 2) the stair surface can be at most [m] (...,).
+
+        The surface lies in the band of vertical height |h| around the line z = h x / w, which
+        every line perpendicular to it crosses; so the distance from p to the surface is at
+        most p's distance to the band's far side, measured along that perpendicular.
+        """
+        p = np.asarray(p, float)
+        w, h = self.tread, self.rise
+        return (np.abs(p[..., 1] - h * p[..., 0] / w) + abs(h)) * w / np.hypot(h, w)
+
+    def flight(self, p: np.ndarray) -> tuple[int, int]:
+        """The treads (first, last) within reach of points p (..., 2): no tread outside them
+        is nearer to any of the points (or to any point between two of them) than the stair
+        surface is."""
+        p = np.asarray(p, float).reshape(-1, 2)
+        r = self.reach(p)
+        w = self.tread
+        first = int(np.floor(np.min(p[:, 0] - r) / w + 0.5)) - 1
+        last = int(np.ceil(np.max(p[:, 0] + r) / w - 0.5)) + 1
+        return first, last
 
     def profile(self, margin: float = 0.3) -> np.ndarray:
         """Polyline (M, 2) of the stair surface from behind tread -1 to beyond tread 1."""
@@ -72,19 +104,23 @@ class Stairs:
         pts.append((1.5 * w + margin, h))
         return np.array(pts)
 
-    def box_distances(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def box_distances(
+        self, p: np.ndarray, box: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Signed distance of points to each tread box, and its gradient.
 
         Parameters
         ----------
         p : (..., 2) array [m]
+        box : (K, 3) array, optional
+            The boxes (:meth:`boxes`); default the three treads -1, 0, 1.
 
         Returns
         -------
-        d : (..., 3) array [m], positive outside
-        grad : (..., 3, 2) array, d d / d p
+        d : (..., K) array [m], positive outside
+        grad : (..., K, 2) array, d d / d p
         """
-        b = self.boxes()
+        b = self.boxes() if box is None else box
         x, z = p[..., 0, None], p[..., 1, None]
         lo, hi, top = b[:, 0], b[:, 1], b[:, 2]
         left, right = lo - x, x - hi  # > 0 when outside on that side
@@ -154,37 +190,151 @@ class Stairs:
         return d, (1.0 - s)[..., None] * n, s[..., None] * n
 
     def distance(self, p: np.ndarray) -> np.ndarray:
-        """Signed distance of points (..., 2) to the stairs (positive above/outside)."""
-        return self.box_distances(p)[0].min(axis=-1)
+        """Exact signed distance of points (..., 2) to the whole flight of stairs [m], (...,):
+        positive outside (above), negative inside the solid (minus the depth)."""
+        p = np.asarray(p, float)
+        flat = p.reshape(-1, 2)
+        if not len(flat):
+            return np.zeros(p.shape[:-1])
+        return _point_sd(flat, self.boxes(*self.flight(flat), unbounded=False)).reshape(
+            p.shape[:-1]
+        )
 
     def segment_clearance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Exact signed distance of segments [a, b] to the stairs, (...,) for (..., 2) ends.
+        """Exact signed distance of segments [a, b] to the whole flight, (...,) for (..., 2)
+        ends: the minimum over the segment of :meth:`distance`, negative when it cuts into the
+        stairs (minus the depth of its deepest point).
 
-        The signed distance to a convex box is convex, so along a segment its minimum is at an
-        end, at the foot of the perpendicular from a box corner, or (inside) on a crossing of a
-        box face; all those candidates are checked.
+        The solid is the union of the tread boxes B_j and the air the union of the columns A_j
+        above the treads; outside, the distance is min_j dist(p, B_j), inside it is
+        -min_j dist(p, A_j). Each of these is convex along the segment, so the minimum over the
+        segment lies at an end, at the foot of the perpendicular from a box corner, on a
+        crossing of a face line, or (inside) where the distances to two air columns are equal
+        (the deepest point between two faces, e.g. the middle of a box); all of these are
+        candidates, and the exact signed distance is taken at each.
         """
-        a, b = np.asarray(a, float), np.asarray(b, float)
-        cands = [a, b]
-        ab = b - a
-        L2 = np.maximum(np.einsum("...i,...i->...", ab, ab), 1e-300)
-        box = self.boxes()
-        for lo, hi, top in box:
-            for cx in (lo, hi):
-                if np.isfinite(cx):
-                    c = np.array([cx, top])
-                    s = np.clip(np.einsum("...i,...i->...", c - a, ab) / L2, 0.0, 1.0)
-                    cands.append(a + s[..., None] * ab)
-                    # crossings of the vertical face x = cx and of the top z = top
-                    with np.errstate(divide="ignore", invalid="ignore"):
-                        sx = np.clip((cx - a[..., 0]) / ab[..., 0], 0.0, 1.0)
-                    cands.append(a + np.nan_to_num(sx)[..., None] * ab)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                sz = np.clip((top - a[..., 1]) / ab[..., 1], 0.0, 1.0)
-            cands.append(a + np.nan_to_num(sz)[..., None] * ab)
-        # a dense backstop: the minimum over 65 points along the segment
-        s = np.linspace(0.0, 1.0, 65)
-        pts = a[..., None, :] + s[:, None] * ab[..., None, :]
-        dense = self.distance(pts).min(axis=-1)
-        exact = np.min([self.distance(c) for c in cands], axis=0)
-        return np.minimum(exact, dense)
+        a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
+        shape = a.shape[:-1]
+        a, b = a.reshape(-1, 2), b.reshape(-1, 2)
+        if not len(a):
+            return np.zeros(shape)
+        out = np.empty(len(a))
+        for i in range(0, len(a), _CHUNK):
+            out[i : i + _CHUNK] = self._segment_chunk(a[i : i + _CHUNK], b[i : i + _CHUNK])
+        return out.reshape(shape)
+
+    def _segment_chunk(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        w = self.tread
+        ends = np.concatenate((a, b))
+        first, last = self.flight(ends)
+        box = self.boxes(first, last, unbounded=False)  # (K, 3)
+        lo, hi, top = box[:, 0], box[:, 1], box[:, 2]
+        # each segment's own treads (those within its reach), as a mask over the flight
+        r = np.maximum(self.reach(a), self.reach(b))
+        xmin, xmax = np.minimum(a[:, 0], b[:, 0]) - r, np.maximum(a[:, 0], b[:, 0]) + r
+        j = np.arange(first, last + 1)
+        own = (j[None] >= np.floor(xmin / w + 0.5)[:, None] - 1) & (
+            j[None] <= np.ceil(xmax / w - 0.5)[:, None] + 1
+        )  # (N, K)
+        u = b - a
+        L2 = np.maximum(np.einsum("ni,ni->n", u, u), 1e-300)
+        cands = [np.zeros((len(a), 1)), np.ones((len(a), 1))]
+        # perpendicular feet from the top corners of every box
+        for cx in (lo, hi):
+            c = np.stack((np.broadcast_to(cx, top.shape), top), axis=-1)  # (K, 2)
+            feet = np.einsum("nki,ni->nk", c[None] - a[:, None], u) / L2[:, None]
+            cands.append(np.where(own, feet, np.nan))
+        # crossings of the face lines x = lo, x = hi, z = top
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for line, axis in ((lo, 0), (hi, 0), (top, 1)):
+                cross = (line[None] - a[:, axis, None]) / u[:, axis, None]
+                cands.append(np.where(own, cross, np.nan))
+        cands.append(_switch_points(a, u, box, own))
+        s = np.concatenate(cands, axis=1)  # (N, C), NaN: no candidate
+        seg, col = np.nonzero(np.isfinite(s))
+        s = np.clip(s[seg, col], 0.0, 1.0)
+        pts = a[seg] + s[:, None] * u[seg]
+        out = np.full(len(a), np.inf)
+        step = max(1, _POINTS // len(box))
+        for i in range(0, len(pts), step):
+            np.minimum.at(out, seg[i : i + step], _point_sd(pts[i : i + step], box))
+        return out
+
+
+#: Segments handled at once by :meth:`Stairs.segment_clearance` (bounds its memory).
+_CHUNK = 64
+#: Point-box pairs evaluated at once (bounds the memory of the candidates' distances).
+_POINTS = 4_000_000
+#: Air columns up to this many treads apart are paired for the inside candidates.
+_PAIR_SPAN = 2
+
+
+def _point_sd(p: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """Exact signed distance of points (M, 2) to the union of bounded boxes (K, 3) that tile
+    their strips: min over boxes outside, minus the distance to the nearest air column
+    inside."""
+    x, z = p[:, 0, None], p[:, 1, None]
+    lo, hi, top = box[:, 0], box[:, 1], box[:, 2]
+    dx = np.maximum(lo - x, x - hi)
+    dz = z - top
+    sd_box = np.where(
+        (dx > 0.0) | (dz > 0.0),
+        np.hypot(np.maximum(dx, 0.0), np.maximum(dz, 0.0)),
+        np.maximum(dx, dz),
+    ).min(axis=1)
+    depth = np.hypot(np.maximum(dx, 0.0), np.maximum(top - z, 0.0)).min(axis=1)
+    return np.where(sd_box < 0.0, -depth, sd_box)
+
+
+def _switch_points(a: np.ndarray, u: np.ndarray, box: np.ndarray, own: np.ndarray) -> np.ndarray:
+    """Parameters s in [0, 1] (N, M) along the segments a + s u where the distances to two air
+    columns (treads up to ``_PAIR_SPAN`` apart, both among the segment's ``own``) are equal;
+    NaN where there is none. Each distance squared is a quadratic in s between the points
+    where a face line is crossed, so every piece gives at most two roots."""
+    K = len(box)
+    pairs = [(i, k) for i in range(K) for k in range(i + 1, min(K, i + _PAIR_SPAN + 1))]
+    if not pairs:
+        return np.full((len(a), 0), np.nan)
+    I, Kk = np.array(pairs).T
+    lo, hi, top = box[:, 0], box[:, 1], box[:, 2]
+    ax, az, ux, uz = (v[:, None] for v in (a[:, 0], a[:, 1], u[:, 0], u[:, 1]))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        brk = [(lo[idx][None] - ax) / ux for idx in (I, Kk)]
+        brk += [(hi[idx][None] - ax) / ux for idx in (I, Kk)]
+        brk += [(top[idx][None] - az) / uz for idx in (I, Kk)]
+    n, P = len(a), len(pairs)
+    edges = np.concatenate(
+        [np.zeros((n, P, 1)), np.ones((n, P, 1))]
+        + [np.where(np.isfinite(e), np.clip(e, 0.0, 1.0), 0.0)[..., None] for e in brk],
+        axis=2,
+    )
+    edges.sort(axis=2)
+    s0, s1 = edges[..., :-1], edges[..., 1:]  # (n, P, 7) pieces
+    mid = 0.5 * (s0 + s1)
+    xm, zm = ax[..., None] + mid * ux[..., None], az[..., None] + mid * uz[..., None]
+
+    def square(idx):
+        """(A, B, C) of the column's distance squared, A s^2 + B s + C, on each piece."""
+        l, h_, t = (v[idx][None, :, None] for v in (lo, hi, top))
+        left, right = l - xm, xm - h_
+        c0 = np.where(left > 0, l - ax[..., None], np.where(right > 0, ax[..., None] - h_, 0.0))
+        c1 = np.where(left > 0, -ux[..., None], np.where(right > 0, ux[..., None], 0.0))
+        below = t - zm > 0
+        e0 = np.where(below, t - az[..., None], 0.0)
+        e1 = np.where(below, -uz[..., None], 0.0)
+        return c1**2 + e1**2, 2 * (c0 * c1 + e0 * e1), c0**2 + e0**2
+
+    Ai, Bi, Ci = square(I)
+    Ak, Bk, Ck = square(Kk)
+    A, B, C = Ai - Ak, Bi - Bk, Ci - Ck
+    scale = np.maximum(np.abs(A) + np.abs(B) + np.abs(C), 1e-300)
+    quad = np.abs(A) > 1e-12 * scale
+    with np.errstate(divide="ignore", invalid="ignore"):
+        disc = np.sqrt(np.where(quad, B**2 - 4 * A * C, np.nan))
+        r1 = np.where(quad, (-B - disc) / (2 * A), -C / B)
+        r2 = np.where(quad, (-B + disc) / (2 * A), np.nan)
+    roots = np.stack((r1, r2), axis=-1)  # (n, P, 7, 2)
+    tol = 1e-12
+    ok = (roots >= s0[..., None] - tol) & (roots <= s1[..., None] + tol)
+    ok &= (own[:, I] & own[:, Kk])[:, :, None, None]
+    return np.where(ok, roots, np.nan).reshape(n, -1)

@@ -1,0 +1,141 @@
+"""Issue #14: every body segment against the whole flight of stairs.
+
+The exact segment distance (:meth:`Stairs.segment_clearance`) against dense sampling, the flight
+(no tread left out, none unbounded), the body rows' Jacobian against central differences, the
+``min_body_clearance`` metric and the refusal of stairs the robot cannot stand on.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rabbit_pin.errors import InvalidArgumentError
+from rabbit_pin.formulations import formulation_for
+from rabbit_pin.limits import BODY_SEGMENTS, body_clearance, path_rows
+from rabbit_pin.model import load_rabbit
+from rabbit_pin.motion import Dynamics
+from rabbit_pin.problem import ClimbProblem, stair_problem
+from rabbit_pin.solution import metrics
+from rabbit_pin.stairs import Stairs
+
+STAIRS = [
+    Stairs(0.4, 0.2),
+    Stairs(0.25, 0.18),
+    Stairs(0.4, -0.2),
+    Stairs(0.4, 0.0),
+    Stairs(0.05, 0.2),
+]
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_rabbit()
+
+
+def _dense_min(st: Stairs, a: np.ndarray, b: np.ndarray, n: int = 20_001) -> np.ndarray:
+    s = np.linspace(0.0, 1.0, n)
+    pts = a[:, None, :] + s[None, :, None] * (b - a)[:, None, :]
+    return st.distance(pts).min(axis=1)
+
+
+def test_the_deepest_point_of_a_segment_inside_a_box_is_found():
+    """The known defect: a segment cutting into the stance tread was reported 0.0506 m deep
+    where it is 0.0513 m (the point where two face distances are equal was no candidate)."""
+    st = Stairs(0.4, 0.2)
+    a, b = np.array([[-0.15, 0.05]]), np.array([[0.19, -0.18]])
+    exact = st.segment_clearance(a, b)[0]
+    dense = _dense_min(st, a, b, 200_001)[0]
+    assert exact < 0
+    assert exact <= dense + 1e-12  # never shallower than any sampled point
+    assert exact == pytest.approx(dense, abs=2e-6)
+
+
+@pytest.mark.parametrize("st", STAIRS, ids=str)
+def test_segment_clearance_is_the_minimum_of_the_point_distance(st):
+    rng = np.random.default_rng(14)
+    n = 12 if st.tread < 0.1 else 60
+    a = rng.uniform(-0.7, 0.7, (n, 2))
+    b = a + rng.uniform(-0.45, 0.45, (n, 2))
+    exact = st.segment_clearance(a, b)
+    dense = _dense_min(st, a, b)
+    # no sampled point of a segment is nearer (or deeper) than the exact value: a missed
+    # candidate of 1e-5 m would show here
+    assert np.all(exact <= dense + 1e-12)
+    # and the exact value is attained: within the sampling's resolution of the dense minimum
+    spacing = np.linalg.norm(b - a, axis=1) / 20_000
+    assert np.all(dense - exact <= spacing + 1e-12)
+    assert (exact < 0).any() and (exact > 0).any()
+
+
+def test_point_distance_is_exact_on_a_flight_beyond_three_treads():
+    st = Stairs(0.4, 0.2)
+    # above tread 2 (0.6 .. 1.0 at z = 0.4): the old stairs had tread 1 going on at z = 0.2
+    assert st.distance(np.array([0.8, 0.45])) == pytest.approx(0.05)
+    assert st.distance(np.array([0.8, 0.3])) == pytest.approx(-0.1)  # inside tread 2
+    # deep inside: the depth is the distance to the nearest air, not to one box's faces
+    assert st.distance(np.array([0.3, 0.0])) == pytest.approx(-np.hypot(0.1, 0.0) - 0.0)
+    assert st.distance(np.array([-2.0, -0.95])) == pytest.approx(0.05)  # tread -5 at z = -1
+
+
+def test_narrow_treads_put_the_robot_inside_a_wall(robot):
+    """A 1 cm tread under a 20 cm rise: the metric sees the stance leg inside the stairs."""
+    problem = stair_problem(robot, rise=0.2, tread=0.4)
+    narrow = problem.with_(stairs=Stairs(0.01, 0.2))
+    q = np.array([problem.q_start])
+    depth = body_clearance(robot, narrow, q)
+    assert depth["stance tibia"][0] < -0.05
+    # the same posture on the paper's stairs is clear of them (the feet stand on treads)
+    clear = body_clearance(robot, problem, q)
+    assert min(float(v[0]) for v in clear.values()) >= -1e-9
+    assert clear["torso"][0] > 0.3
+
+
+def test_stairs_the_robot_cannot_stand_on_are_refused(robot):
+    with pytest.raises(InvalidArgumentError, match="cannot be stood on.*inside the stairs"):
+        formulation_for(robot, stair_problem(robot, rise=0.2, tread=0.01))
+
+
+def test_min_body_clearance_is_reported_and_counted_as_a_violation(robot):
+    problem = stair_problem(robot, rise=0.2, tread=0.4)
+    t = np.linspace(0.0, problem.duration, 41)
+    s = t / problem.duration
+    q = np.array(problem.q_start) + s[:, None] * (np.array(problem.q_end) - problem.q_start)
+    dq = np.gradient(q, t, axis=0)
+    ddq = np.gradient(dq, t, axis=0)
+    m = metrics(robot, problem, t, q, dq, ddq)
+    assert set(m["body_clearance"]) == {name for name, _, _ in BODY_SEGMENTS}
+    # the straight line in q swings the foot through the stance tread's nosing
+    assert m["min_body_clearance"] < 0 and m["min_body_clearance_segment"] == "swing tibia"
+    assert m["violations"]["body"] == pytest.approx(-m["min_body_clearance"])
+    assert m["max_violation"] > 1e-6
+
+
+def test_body_rows_jacobian_matches_central_differences(robot):
+    problem = ClimbProblem()
+    form = formulation_for(robot, problem)
+    x = np.asarray(_guess(form), dtype=float)
+    x = x + np.random.default_rng(3).normal(0.0, 1e-2, x.shape)
+    grid = np.linspace(0.0, problem.duration, 5)
+
+    def rows(x, jac):
+        s = form.samples(x, grid, jac=jac)
+        dyn = Dynamics.along(robot, problem.stance, s, jac)
+        return path_rows(robot, problem, s, dyn, ("body",), jac)
+
+    r = rows(x, True)
+    assert len(r.values) == 5 * 16 and set(r.kind) == {"body"}
+    assert np.all(r.values < 0)  # the guess keeps the body clear of the stairs
+    h = 1e-6
+    num = np.empty_like(r.jacobian)
+    for i in range(len(x)):
+        e = np.zeros_like(x)
+        e[i] = h
+        num[:, i] = (rows(x + e, False).values - rows(x - e, False).values) / (2 * h)
+    np.testing.assert_allclose(r.jacobian, num, atol=1e-6 * max(1.0, np.abs(num).max()))
+
+
+def _guess(form):
+    from rabbit_pin.guess import initial_guess
+
+    return initial_guess(form)
