@@ -90,3 +90,8 @@ class SweepError(RabbitPinError):
 
 class ReportError(RabbitPinError):
     """A report cannot be written (no solution or sweep in the folder, unwritable output)."""
+
+
+class OutputError(RabbitPinError):
+    """An output path cannot be used: a file where a directory is expected (or the reverse), a
+    folder that cannot be created or written, or one another run is writing."""

@@ -278,7 +278,8 @@ def boundary_configurations(
     At lift-off the stance (leading) foot is in the middle of its tread at the origin and the
     trailing foot in the middle of the tread behind, (-w, -h). The hip is ``hip_back * w``
     behind the stance foot, as high as the more stretched leg allows with its knee bent by
-    ``knee_bend`` (0: straight); the other leg reaches it with its knee bent forward (backward
+    ``knee_bend`` (0: straight; a negative bend is refused, it would give the posture of the
+    positive one); the other leg reaches it with its knee bent forward (backward
     if ``robot.knee_direction`` is -1, from the robot spec's ``knee = "backward"``). The torso
     leans forward by ``torso_lean`` (absolute, from vertical). The final configuration is the
     initial one relabeled, so the step repeats on alternating legs. With the defaults
@@ -294,6 +295,13 @@ def boundary_configurations(
     hip_back = default_hip_back(stairs.rise) if hip_back is None else hip_back
     for name, v in (("torso_lean", torso_lean), ("hip_back", hip_back), ("knee_bend", knee_bend)):
         _finite(name, v)
+    if not 0.0 <= knee_bend < math.pi:
+        # the reach depends on cos(knee_bend): -b would silently give the posture of +b
+        raise InvalidArgumentError(
+            f"knee_bend={knee_bend} rad; expected 0 <= knee_bend < pi (how far the more "
+            "stretched leg's knee is bent; the direction of the bend comes from the robot, "
+            "knee = 'backward' in its spec)"
+        )
     st, sw = robot.legs[stance], robot.legs[other_leg(stance)]
     feet = {"stance": (np.zeros(2), st), "trailing": (stairs.start_foot, sw)}
     x_hip = -hip_back * stairs.tread

@@ -157,6 +157,8 @@ def _load_toml(path: Path) -> dict:
         raise RobotSpecError(path, f"cannot be read: {exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise RobotSpecError(path, f"not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise RobotSpecError(path, f"not a text file (TOML must be UTF-8: {exc})") from None
 
 
 def spec_from_dict(d: Mapping, source: str, base_dir: Path | None = None) -> RobotSpec:

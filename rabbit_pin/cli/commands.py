@@ -1,0 +1,373 @@
+"""The subcommands of ``rabbit-pin``: each parses nothing (see :mod:`.parser`), checks its
+output paths before any work (:mod:`rabbit_pin.outputs`), calls the package, prints and returns
+an exit code."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from ..errors import InvalidArgumentError, RabbitPinError, RobotSpecError
+from ..outputs import RunDirectory, check_output_dir, check_output_file, replace_with
+
+#: Exit codes: 0 success, 1 bad input (one line on stderr), 2 the run itself failed.
+EXIT_FAILED = 2
+
+
+def _load_robot(args: argparse.Namespace, default: str = "rabbit"):
+    from ..model import load_biped
+
+    if args.robot is None:
+        source = args.spec if args.spec is not None else default
+        return load_biped(source)
+    return load_biped(args.robot, spec=args.spec)
+
+
+def _info(args: argparse.Namespace) -> int:
+    if args.urdf is not None and args.robot is None:
+        args.robot = args.urdf
+    print(_load_robot(args).summary())
+    return 0
+
+
+def _problem(args: argparse.Namespace, robot):
+    from ..problem import limits_for, stair_problem
+
+    limits = limits_for(
+        robot,
+        **{
+            name: getattr(args, name)
+            for name in ("torque", "speed", "mu", "tau_v", "normal_force", "clearance")
+        },
+        clearance_ramp=args.clearance_ramp,
+    )
+    return stair_problem(
+        robot,
+        rise=args.rise,
+        tread=args.tread,
+        torso_lean=args.torso_lean,
+        hip_back=args.hip_back,
+        knee_bend=args.knee_bend,
+        periodic=args.periodic,
+        duration=args.duration,
+        degree=args.degree,
+        limits=limits,
+        samples=args.samples,
+        zero_dynamics=args.zero_dynamics or "bound",
+        dense_factor=args.dense_factor,
+    )
+
+
+def _step(args: argparse.Namespace) -> int:
+    from ..plots import write_figures
+    from ..solve import solve
+
+    check_output_dir(args.output, "the run's files")  # before the model and the solve
+    robot = _load_robot(args)
+    problem = _problem(args, robot)
+    html = None if args.html is None else check_output_file(args.html, "--html", (".html",))
+    print(
+        f"rabbit-pin {args.command}: robot {robot.name}, rise {problem.stairs.rise} m, "
+        f"tread {problem.stairs.tread} m,"
+        f" T {problem.duration} s, degree {problem.degree}, solver {args.solver}"
+    )
+
+    def progress(e: dict) -> None:
+        if not args.quiet and (e["iteration"] % 50 == 1):
+            print(
+                f"  round {e['round']} iter {e['iteration']:5d}  cost {e['cost']:12.6g}  "
+                f"violation {e['violation']:.2e}",
+                flush=True,
+            )
+
+    with RunDirectory(args.output) as run:
+        sol = solve(
+            problem,
+            robot,
+            solver=args.solver,
+            maxiter=args.maxiter,
+            progress=progress,
+            starts=args.starts,
+            seed=args.seed,
+        )
+        for rec in sol.solver.get("starts", []):
+            print(
+                f"  start {rec['start']:3d}: cost {rec['cost']:12.6g}  violation "
+                f"{rec['violation']:.2e}  {'feasible' if rec['feasible'] else 'infeasible'}  "
+                f"({rec['time']:.1f} s)"
+            )
+        print(sol.table())
+        sol.save(run.file("solution.json"))
+        keep_earlier = not sol.success and run.has_success
+        if not args.no_figures and not keep_earlier:
+            write_figures(robot, sol, run.stage)
+        if args.report and not keep_earlier:
+            from ..report import write_report
+
+            write_report(run.stage, robot=robot)
+        for path in run.commit(sol.success):
+            print(f"wrote {path}")
+        if keep_earlier:
+            print(
+                f"rabbit-pin {args.command}: kept the earlier successful run in {run.path}; "
+                f"this one is {run.path / 'solution.failed.json'}",
+                file=sys.stderr,
+            )
+    if html is not None:
+        from ..viewer import write_replay_html
+
+        st = problem.stairs
+
+        def write(tmp):
+            write_replay_html(robot, sol.t, sol.q, problem.stance, st.rise, st.tread, 5, tmp)
+
+        print(f"wrote {replace_with(html, write)}")
+    if not sol.success:
+        print(f"rabbit-pin {args.command}: FAILED: {sol.message}", file=sys.stderr)
+        return EXIT_FAILED
+    print(f"rabbit-pin {args.command}: feasible optimum ({sol.message})")
+    return 0
+
+
+def _print_steps(reports) -> None:
+    print(
+        f"{'step':>4} {'ok':>3} {'t_td [s]':>9} {'x_td, z_td [m]':>16} {'|y| max':>8} "
+        f"{'|u| max':>8} {'mu req':>7} {'clear [m]':>9} {'imp mu':>7} {'lift [m/s]':>10} flags"
+    )
+    for r in reports:
+        x, z = r.touchdown_position
+        print(
+            f"{r.step:>4} {'yes' if r.ok else 'no':>3} {r.touchdown_time:9.4f} "
+            f"{x:7.4f}, {z:7.4f} {r.max_tracking_error:8.2e} {r.max_torque:8.2f} "
+            f"{r.max_friction:7.3f} {r.min_clearance:9.4f} {r.impact_friction:7.3f} "
+            f"{r.liftoff_speed:10.3f} {' '.join(r.flags)}"
+        )
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from ..model import other_leg
+    from ..simulate import Simulator, stability, write_simulation
+    from ..solution import Solution
+
+    if args.stairs < 1:
+        raise InvalidArgumentError(f"--stairs {args.stairs}; expected at least 1")
+    if not np.isfinite(args.perturb):
+        raise InvalidArgumentError(f"--perturb {args.perturb}; expected a finite push [rad/s]")
+    sol = Solution.load(args.dir)
+    robot = _solution_robot(args, sol, args.dir)
+    out = args.output or args.dir
+    if Path(out).suffix.lower() == ".json":
+        check_output_file(out, "simulation.json", (".json",))
+    else:
+        check_output_dir(out, "simulation.json")
+    sim = Simulator(robot, sol, omega=args.omega)
+    push = np.array([args.perturb, 0, 0, 0, 0], dtype=float)
+    print(
+        f"rabbit-pin simulate: {args.dir} ({sim.ref.kind}), {args.stairs} stairs, push "
+        f"{args.perturb:g} rad/s, bandwidth {args.omega:g} rad/s",
+        flush=True,
+    )
+    reports, samples, states = sim.run(args.stairs, push)
+    _print_steps(reports)
+    climbed = sum(r.touchdown for r in reports)
+    clean = all(r.ok for r in reports) and len(reports) == args.stairs
+    dist = [float(np.abs(np.concatenate(s) - np.concatenate(states[-1])).max()) for s in states]
+    extra = {
+        "solution": str(Path(args.dir) / "solution.json"),
+        "push": args.perturb,
+        "omega": args.omega,
+        "climbed": climbed,
+        "clean": clean,
+        "distance_to_last_state": dist,
+    }
+    if not args.no_poincare and climbed == len(reports) and len(states) >= 2:
+        stance = sol.problem.stance if len(states) % 2 == 1 else other_leg(sol.problem.stance)
+        try:
+            extra["poincare"] = st = stability(sim, states, stance)
+        except RabbitPinError as exc:
+            print(f"Poincare map: {exc}")
+        else:
+            mags = sorted((abs(complex(*e)) for e in st["eigenvalues"]), reverse=True)
+            print(
+                "Poincare return map at the last post-impact state (|P(x) - x| = "
+                f"{st['fixed_point_residual']:.2e}): |eigenvalues| = "
+                + ", ".join(f"{m:.3g}" for m in mags)
+            )
+            print(
+                "  stable (all |eigenvalues| < 1)"
+                if st["stable"]
+                else "  NOT stable: an eigenvalue has magnitude >= 1"
+            )
+    path = write_simulation(out, robot.model.name, reports, samples, extra)
+    print(f"wrote {path}")
+    if not clean:
+        bad = next((r for r in reports if not r.ok), None)
+        why = "it stopped early" if bad is None else f"step {bad.step} failed"
+        print(f"rabbit-pin simulate: the climb was not clean: {why}", file=sys.stderr)
+        return EXIT_FAILED
+    print(f"rabbit-pin simulate: climbed {climbed} stairs, no slip, no scuff, valid impacts")
+    return 0
+
+
+def _solution_robot(args: argparse.Namespace, sol, where) -> object:
+    """The robot a solution was solved for: built in by name, else --robot/--spec."""
+    from ..model.spec import BUILTIN_ROBOTS
+
+    if args.robot is None and args.spec is None:
+        if sol.robot not in BUILTIN_ROBOTS:
+            raise RobotSpecError(
+                where,
+                f"the solution was solved for robot {sol.robot!r}, not a built-in one "
+                f"{BUILTIN_ROBOTS}; expected --robot URDF_OR_SPEC",
+            )
+        args.robot = sol.robot
+    robot = _load_robot(args)
+    if robot.model.name != sol.robot:
+        raise RobotSpecError(
+            where,
+            f"the solution was solved for robot {sol.robot!r} but --robot loads "
+            f"{robot.model.name!r}; expected the same robot",
+        )
+    return robot
+
+
+def _view(args: argparse.Namespace) -> int:
+    from ..solution import Solution
+    from ..viewer import serve_replay, write_replay_html
+
+    if args.html is not None:
+        check_output_file(args.html, "--html", (".html",))
+    if args.simulation:
+        return _view_simulation(args)
+    sol = Solution.load(args.dir)
+    robot = _solution_robot(args, sol, args.dir)
+    st, stance = sol.problem.stairs, sol.problem.stance
+    if args.html:
+        path = write_replay_html(
+            robot, sol.t, sol.q, stance, st.rise, st.tread, args.steps, args.html
+        )
+        print(f"wrote {path}")
+    else:
+        serve_replay(robot, sol.t, sol.q, stance, st.rise, st.tread, args.steps, port=args.port)
+    return 0
+
+
+def _view_simulation(args: argparse.Namespace) -> int:
+    from ..simulate import read_simulation
+    from ..solution import Solution
+    from ..viewer import Viewer, simulation_frames
+
+    data, solution_path = read_simulation(args.dir)
+    sol = Solution.load(solution_path)
+    robot = _solution_robot(args, sol, Path(args.dir) / "simulation.json")
+    times, frames = simulation_frames(robot, data["samples"])
+    st = sol.problem.stairs
+    with Viewer(robot, port=args.port) as v:
+        v.set_scene(frames, st.rise, st.tread)
+        if args.html:
+            v.record(times, frames, loop=True)
+            print(f"wrote {v.write_html(args.html)}")
+        else:
+            print(f"Meshcat replay at {v.url}  (Ctrl-C to stop)", flush=True)
+            try:
+                v.play(times, frames, loop=True, realtime=True)
+            except KeyboardInterrupt:
+                pass
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from ..model import load_biped
+    from ..sweep import (
+        AXES,
+        SweepSpec,
+        executor_for,
+        parse_range,
+        plot_atlas,
+        run_sweep,
+        text_progress,
+    )
+
+    axes = {a: parse_range(getattr(args, a), a) for a in AXES}
+    map_axes = None
+    if args.axes:
+        map_axes = tuple(args.axes.split(","))
+        if len(map_axes) != 2 or any(a not in AXES for a in map_axes):
+            raise InvalidArgumentError(
+                f"--axes {args.axes!r}: expected two of {AXES}, e.g. rise,duration"
+            )
+    spec = SweepSpec(
+        axes=axes,
+        robot=args.robot,
+        solver=args.solver,
+        samples=args.samples,
+        dense_factor=args.dense_factor,
+        maxiter=args.maxiter,
+        timeout=args.timeout,
+    )
+    load_biped(args.robot)  # a bad robot fails here, in one line, not on every worker
+    check_output_dir(args.output, "the sweep")
+    n = len(spec.points())
+    start = time.perf_counter()
+    with executor_for(args.scheduler) as executor:
+        where = f"Dask at {args.scheduler}" if executor else f"{args.workers or 'all'} local cores"
+        print(f"rabbit-pin sweep: {n} points on {where} -> {args.output}", flush=True)
+        try:
+            rows = run_sweep(
+                spec,
+                args.output,
+                executor=executor,
+                workers=args.workers,
+                progress=None if args.quiet else text_progress(),
+            )
+        except KeyboardInterrupt:
+            print(
+                f"\nrabbit-pin sweep: interrupted; finished points are in {args.output}/"
+                "rows.jsonl, rerun the same command to resume",
+                file=sys.stderr,
+            )
+            return 130
+    fig = plot_atlas(spec, rows, Path(args.output) / "atlas.png", map_axes)
+    ok = sum(r["success"] for r in rows)
+    print(
+        f"rabbit-pin sweep: {ok} of {len(rows)} points feasible, {time.perf_counter() - start:.1f}"
+        f" s; wrote {Path(args.output) / 'atlas.csv'}, {fig}"
+    )
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from ..report import write_report
+
+    if args.html is not None:
+        check_output_file(args.html, "--html", (".html",))
+    print(f"wrote {write_report(args.dir, args.html)}")
+    return 0
+
+
+COMMANDS = {
+    "info": _info,
+    "climb": _step,
+    "descend": _step,
+    "walk": _step,
+    "view": _view,
+    "sweep": _sweep,
+    "simulate": _simulate,
+    "report": _report,
+}
+
+
+COMMANDS = {
+    "info": _info,
+    "climb": _step,
+    "descend": _step,
+    "walk": _step,
+    "view": _view,
+    "sweep": _sweep,
+    "simulate": _simulate,
+    "report": _report,
+}

@@ -1,0 +1,333 @@
+"""The argument parser of ``rabbit-pin``: every option, its type (checked here, so a value that
+makes no sense is refused in one line before any work) and its default (read from the
+dataclasses, shown by ``--help``)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+
+from ..problem import ClimbProblem, Limits
+from ..scipy_adapters import SOLVERS
+
+
+class ArgumentError(Exception):
+    """A command line that argparse refuses (printed by ``main`` as one line, exit 1)."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are exceptions (one line from ``main``, no usage dump)."""
+
+    def error(self, message: str):
+        raise ArgumentError(f"{message} (see {self.prog} --help)")
+
+
+def finite(text: str) -> float:
+    """A finite float (NaN and infinities refused)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a finite number")
+    return v
+
+
+def _integer(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+
+
+def positive_int(text: str) -> int:
+    v = _integer(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{v}: expected an integer >= 1")
+    return v
+
+
+def nonnegative_int(text: str) -> int:
+    v = _integer(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"{v}: expected an integer >= 0")
+    return v
+
+
+def port(text: str) -> int:
+    v = _integer(text)
+    if not 0 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f"{v}: expected a TCP port, 0 .. 65535")
+    return v
+
+
+def _default(cls, name: str):
+    """A dataclass field's default (for the help text)."""
+    f = {f.name: f for f in dataclasses.fields(cls)}[name]
+    return f.default if f.default is not dataclasses.MISSING else f.default_factory()
+
+
+def _robot_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--robot",
+        default=None,
+        metavar="NAME_OR_URDF",
+        help="'rabbit' (default), 'bolt', a URDF path or a robot spec TOML",
+    )
+    p.add_argument(
+        "--spec", default=None, metavar="FILE", help="robot spec TOML: legs, feet, locked joints"
+    )
+
+
+def _limit_arguments(p: argparse.ArgumentParser) -> None:
+    helps = {
+        "torque": ("torque limit [N m]", "the URDF's smallest effort"),
+        "speed": ("speed limit on every dq_i [rad/s]", "the URDF's smallest velocity"),
+        "mu": ("friction available", None),
+        "tau_v": ("|tau_v| bound at the samples [N m]", None),
+        "normal_force": ("minimum F_z [N]", None),
+        "clearance": ("swing-tibia clearance [m]", None),
+        "clearance_ramp": ("clearance ramp at lift-off and touch-down, fraction of T", None),
+    }
+    for name, (text, source) in helps.items():
+        default = source or f"{_default(Limits, name)}, or the robot spec's [limits]"
+        p.add_argument(
+            f"--{name.replace('_', '-')}",
+            type=finite,
+            default=None,
+            help=f"{text} (default {default})",
+        )
+
+
+def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
+    _robot_arguments(p)
+    p.add_argument("--rise", type=finite, default=rise, help=f"step rise h [m] (default {rise})")
+    p.add_argument("--tread", type=finite, default=0.4, help="tread width w [m] (default 0.4)")
+    for name, text in (("duration", "step duration T [s]"), ("degree", "polynomial degree n")):
+        kind = positive_int if name == "degree" else finite
+        p.add_argument(
+            f"--{name}",
+            type=kind,
+            default=_default(ClimbProblem, name),
+            help=f"{text} (default {_default(ClimbProblem, name)})",
+        )
+    _limit_arguments(p)
+    p.add_argument(
+        "--torso-lean",
+        type=finite,
+        default=None,
+        help="boundary posture: torso lean from vertical [rad] (default 0.1745)",
+    )
+    p.add_argument(
+        "--hip-back",
+        type=finite,
+        default=None,
+        help="boundary posture: hip behind the stance foot at lift-off, fraction of the tread "
+        "(default 0.61 climbing, 0.5 otherwise)",
+    )
+    p.add_argument(
+        "--knee-bend",
+        type=finite,
+        default=None,
+        help="boundary posture: knee bend of the more stretched leg [rad], >= 0 (default 0; the "
+        "direction of the bend is the robot's)",
+    )
+    for name, text in (
+        ("dense_factor", "metrics grid = this many times finer than the samples"),
+        ("samples", "constraint samples"),
+    ):
+        p.add_argument(
+            f"--{name.replace('_', '-')}",
+            type=positive_int,
+            default=_default(ClimbProblem, name),
+            help=f"{text} (default {_default(ClimbProblem, name)})",
+        )
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument(
+        "--zero-dynamics",
+        choices=("bound", "collocation", "exact"),
+        default=None,
+        help="tau_v bounded at the samples (default), = 0 at collocation points, or exact "
+        "(virtual constraints in a phase variable)",
+    )
+    mode.add_argument(
+        "--exact",
+        action="store_const",
+        const="exact",
+        dest="zero_dynamics",
+        help="same as --zero-dynamics exact: tau_v = 0 along the whole step (degree = Bezier "
+        "degree; periodic unless --no-periodic)",
+    )
+    per = p.add_mutually_exclusive_group()
+    per.add_argument(
+        "--periodic",
+        action="store_const",
+        const=True,
+        default=None,
+        help="the step repeats through the impact: dq(0) = impact(q(T), dq(T)).dq (default "
+        "for --exact)",
+    )
+    per.add_argument("--no-periodic", action="store_const", const=False, dest="periodic")
+    _solve_arguments(p)
+    p.add_argument(
+        "--starts",
+        type=positive_int,
+        default=1,
+        metavar="N",
+        help="multi-start: the best of N local solves (the usual guess, then seeded random "
+        "starts around the straight line) starts the rounds (default 1: the usual guess only)",
+    )
+    p.add_argument(
+        "--seed", type=nonnegative_int, default=0, help="seed of the random starts (default 0)"
+    )
+    p.add_argument(
+        "--output",
+        "-o",
+        default="out",
+        metavar="DIR",
+        help="directory of this run's solution.json and PNGs (default out). A directory holds "
+        "one run: a new run replaces the files of the one before it, unless it fails where "
+        "that one succeeded: then it is written as DIR/solution.failed.json and the earlier "
+        "success is kept",
+    )
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--quiet", "-q", action="store_true", help="no per-iteration progress")
+    p.add_argument(
+        "--html", metavar="FILE", default=None, help="also write a self-contained offline replay"
+    )
+    p.add_argument("--report", action="store_true", help="also write OUTPUT/report.html")
+
+
+def _solve_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--solver",
+        choices=tuple(SOLVERS),
+        default="trust-constr",
+        help="the optimizer: scipy's trust-region interior point or SLSQP (default trust-constr)",
+    )
+    p.add_argument(
+        "--maxiter",
+        type=positive_int,
+        default=3000,
+        help="iteration limit per round (default 3000)",
+    )
+
+
+def _sweep_parser(sub) -> None:
+    from ..sweep import DEFAULTS
+
+    sweep = sub.add_parser(
+        "sweep",
+        help="solve every point of a parameter grid (local processes or a Dask cluster)",
+        description="Gait atlas: one solve per grid point; resumable (rerun to continue).",
+    )
+    for axis, default in DEFAULTS.items():
+        sweep.add_argument(
+            f"--{axis}",
+            default=str(default),
+            metavar="A:B:N",
+            help=f"N values from A to B, or one value (default {default})",
+        )
+    sweep.add_argument("--robot", default="rabbit", help="robot (default rabbit)")
+    _solve_arguments(sweep)
+    for name, text in (("samples", "constraint samples"), ("dense_factor", "metrics grid")):
+        sweep.add_argument(
+            f"--{name.replace('_', '-')}",
+            type=positive_int,
+            default=_default(ClimbProblem, name),
+            help=f"{text} (default {_default(ClimbProblem, name)})",
+        )
+    sweep.add_argument(
+        "--timeout", type=finite, default=300.0, help="wall-time limit per point [s] (default 300)"
+    )
+    sweep.add_argument(
+        "--workers", type=positive_int, default=None, help="local processes (default: all cores)"
+    )
+    sweep.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run on an existing Dask cluster (tcp://HOST:PORT; needs rabbit-pin[cluster])",
+    )
+    sweep.add_argument(
+        "--axes", default=None, metavar="X,Y", help="the two axes of the map (default: varied)"
+    )
+    sweep.add_argument(
+        "--output",
+        "-o",
+        default="atlas",
+        metavar="DIR",
+        help="directory (default atlas); rerun the same grid into it to resume, a different "
+        "grid is refused",
+    )
+    sweep.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+
+
+def get_argument_parser() -> argparse.ArgumentParser:
+    parser = Parser(
+        prog="rabbit-pin",
+        description="Optimal stair-climbing gaits for planar under-actuated bipeds (RABBIT).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    info = sub.add_parser("info", help="load a biped URDF and print its model summary")
+    info.add_argument("--urdf", default=None, help="URDF path (default: the built-in RABBIT)")
+    _robot_arguments(info)
+    for name, rise, text in (
+        ("climb", 0.2, "optimize one step up the stairs (default: the paper's)"),
+        ("descend", -0.2, "optimize one step down 20 cm stairs"),
+        ("walk", 0.0, "optimize one step on level ground"),
+    ):
+        _step_arguments(sub.add_parser(name, help=text), rise)
+    _sweep_parser(sub)
+    report = sub.add_parser("report", help="write one self-contained offline HTML report")
+    report.add_argument("dir", metavar="DIR", help="folder with solution.json, or a sweep's")
+    report.add_argument(
+        "--html", metavar="FILE", default=None, help="where (default DIR/report.html)"
+    )
+    sim = sub.add_parser(
+        "simulate",
+        help="closed-loop hybrid simulation of a solved gait up a flight of stairs",
+        description="Track DIR/solution.json with input-output linearization (torques "
+        "saturated), impacts at touch-down, and print the Poincare return map's eigenvalues.",
+    )
+    sim.add_argument("dir", metavar="DIR", help="folder with solution.json")
+    sim.add_argument("--stairs", type=positive_int, default=10, help="steps to climb (default 10)")
+    sim.add_argument(
+        "--perturb",
+        type=finite,
+        default=0.0,
+        metavar="DQ1",
+        help="push: add DQ1 [rad/s] to the stance tibia's initial angular velocity (default 0)",
+    )
+    sim.add_argument(
+        "--omega", type=finite, default=20.0, help="output-dynamics bandwidth [rad/s] (default 20)"
+    )
+    sim.add_argument("--no-poincare", action="store_true", help="skip the return-map analysis")
+    _robot_arguments(sim)
+    sim.add_argument(
+        "--output", "-o", default=None, help="where to write simulation.json (default DIR)"
+    )
+    view = sub.add_parser(
+        "view", help="replay a solved gait in the browser (Meshcat on 127.0.0.1 only)"
+    )
+    view.add_argument("dir", metavar="DIR", help="folder written by climb/descend/walk")
+    view.add_argument(
+        "--html",
+        metavar="FILE",
+        default=None,
+        help="write one self-contained offline HTML file instead of serving live",
+    )
+    view.add_argument(
+        "--steps", type=positive_int, default=5, metavar="K", help="stairs (default 5)"
+    )
+    view.add_argument(
+        "--port", type=port, default=None, help="port of the live page (default: any)"
+    )
+    view.add_argument(
+        "--simulation",
+        action="store_true",
+        help="replay DIR/simulation.json (written by simulate) instead of the solution",
+    )
+    _robot_arguments(view)
+    return parser

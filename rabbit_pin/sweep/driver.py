@@ -1,0 +1,234 @@
+"""The driver of a sweep: schedule, resume, lock, record (see :mod:`rabbit_pin.sweep`)."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import sys
+import time
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+
+from ..errors import SweepError
+from ..outputs import check_output_dir
+from ..solution import write_atomically
+from .atlas import write_table
+from .grid import SweepSpec, point_dir, point_key
+from .point import die_with_parent, solve_point
+
+LOCK_NAME = ".lock"
+
+
+def _save_point(out: Path, row: dict, solution: dict) -> None:
+    """Write a point's solution.json atomically (:func:`~rabbit_pin.solution.write_atomically`);
+    a failure to write it is a warning, not the end of the sweep (the row is recorded all the
+    same)."""
+    folder = out / point_dir(row)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        write_atomically(folder / "solution.json", json.dumps(solution))
+    except OSError as exc:
+        print(
+            f"rabbit-pin sweep: warning: cannot save {folder}/solution.json: {exc}", file=sys.stderr
+        )
+
+
+@contextlib.contextmanager
+def locked(out: Path):
+    """Hold DIR/.lock (fcntl.flock) for the sweep's run: a second sweep into the same
+    directory is refused instead of solving every point twice."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock
+        yield
+        return
+    fh = open(out / LOCK_NAME, "a+")
+    try:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.seek(0)
+            holder = fh.read().strip() or "another process"
+            raise SweepError(
+                f"{out}: another sweep ({holder}) is running into this directory; wait for it "
+                "or choose another -o"
+            ) from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"pid {os.getpid()}\n")
+        fh.flush()
+        yield
+    finally:
+        fh.close()
+
+
+def check_grid(spec: SweepSpec, out: Path) -> None:
+    """A directory that holds a sweep holds one grid: rows of another grid or other settings
+    in it are refused (its atlas.csv and rows would be mixed or replaced)."""
+    path = out / "sweep.json"
+    if not path.exists():
+        return
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise SweepError(f"{path}: unreadable ({exc}); expected a sweep's settings") from None
+    new = json.loads(json.dumps({"axes": spec.axes, **spec.settings()}))
+    if not isinstance(old, dict):
+        raise SweepError(f"{path}: not a sweep's settings")
+    diff = sorted(k for k in set(old) | set(new) if k != "timeout" and old.get(k) != new.get(k))
+    if diff:
+        detail = "; ".join(f"{k}: {old.get(k)!r} there, {new.get(k)!r} now" for k in diff)
+        raise SweepError(
+            f"{out} holds a sweep of another grid ({detail}); rerun that sweep to resume it, "
+            "or choose another -o"
+        )
+
+
+def read_rows(path: Path) -> dict[tuple, dict]:
+    """Finished rows of ``rows.jsonl``; an unparsable (half-written) line is skipped."""
+    rows: dict[tuple, dict] = {}
+    if not path.exists():
+        return rows
+    for line in path.read_text().splitlines():
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        rows.setdefault(point_key(row), row)
+    return rows
+
+
+def _drop_partial_line(path: Path) -> None:
+    """A driver killed mid-write leaves a last line without its newline: cut it, so the next
+    row does not join it."""
+    if not path.exists():
+        return
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        with open(path, "r+b") as fh:
+            fh.truncate(data.rfind(b"\n") + 1)
+
+
+def _append(fh, row: dict) -> None:
+    fh.write(json.dumps(row) + "\n")
+    fh.flush()
+    os.fsync(fh.fileno())
+
+
+def run_sweep(
+    spec: SweepSpec,
+    output: str | Path,
+    executor: Executor | None = None,
+    workers: int | None = None,
+    progress: Callable[[int, int, int, float], None] | None = None,
+) -> list[dict]:
+    """Solve every point not yet in ``output/rows.jsonl``; return all rows in grid order.
+
+    The directory is locked for the run (:func:`locked`) and holds one grid
+    (:func:`check_grid`); local worker processes end with the driver (:func:`die_with_parent`).
+
+    Parameters
+    ----------
+    executor : concurrent.futures.Executor, optional
+        Default: a ``ProcessPoolExecutor`` of ``workers`` processes (all cores).
+    progress : callable(done, failed, total, eta_seconds), optional
+    """
+    out = check_output_dir(output, "the sweep")
+    with locked(out):
+        check_grid(spec, out)
+        write_atomically(
+            out / "sweep.json", json.dumps({"axes": spec.axes, **spec.settings()}, indent=1) + "\n"
+        )
+        return _run(spec, out, executor, workers, progress)
+
+
+def _run(spec, out, executor, workers, progress) -> list[dict]:
+    path = out / "rows.jsonl"
+    _drop_partial_line(path)
+    done = read_rows(path)
+    total = len(spec.points())
+    own = executor is None
+    if own:
+        executor = ProcessPoolExecutor(
+            max_workers=workers or os.cpu_count() or 1,
+            initializer=die_with_parent,
+            initargs=(os.getpid(),),
+        )
+    settings = spec.settings()
+    chains = [list(c) for c in spec.chains()]
+    pending: dict = {}
+    started = time.perf_counter()
+    n_new = 0
+
+    def next_of(chain: list[dict], prev: dict | None = None):
+        """Skip the recorded points of a chain; submit its first unfinished one, warm-started
+        from its predecessor ``prev`` (the last finished point of the chain)."""
+        while chain and point_key(chain[0]) in done:
+            prev = done[point_key(chain.pop(0))]
+        if chain:
+            init = prev["coefficients"] if prev and prev.get("success") else None
+            fut = executor.submit(solve_point, chain[0], settings, init)
+            pending[fut] = chain
+
+    def report():
+        if progress is not None:
+            n = len(done)
+            failed = sum(not r["success"] for r in done.values())
+            per_point = (time.perf_counter() - started) / n_new if n_new else float("nan")
+            progress(n, failed, total, per_point * (total - n))
+
+    try:
+        with open(path, "a") as fh:
+            for chain in chains:
+                next_of(chain)
+            report()
+            while pending:
+                finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    chain = pending.pop(fut)
+                    try:
+                        row = fut.result()
+                    except BrokenProcessPool as exc:
+                        raise SweepError(
+                            f"a worker process died ({exc}); {len(done)} of {total} points are "
+                            f"recorded in {path}: rerun the same command to resume"
+                        ) from None
+                    solution = row.pop("solution", None)
+                    if solution is not None:
+                        _save_point(out, row, solution)
+                    _append(fh, row)
+                    done[point_key(row)] = row
+                    n_new += 1
+                    chain.pop(0)
+                    next_of(chain, row)
+                report()
+    finally:
+        if own:
+            executor.shutdown(wait=False, cancel_futures=True)
+    rows = [done[point_key(p)] for p in spec.points()]
+    write_table(rows, out / "atlas.csv")
+    return rows
+
+
+@contextlib.contextmanager
+def executor_for(scheduler: str | None):
+    """The executor of a sweep: None (run_sweep's own local processes), or a Dask cluster's
+    ``Client(scheduler).get_executor()``, closed on exit."""
+    if scheduler is None:
+        yield None
+        return
+    try:
+        from distributed import Client
+    except ImportError:
+        raise SweepError("--scheduler needs Dask: pip install 'rabbit-pin[cluster]'") from None
+    try:
+        client = Client(scheduler, timeout="5s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise SweepError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
+    try:
+        yield client.get_executor()
+    finally:
+        client.close()

@@ -1,0 +1,158 @@
+"""One point of a sweep, solved on a worker process; and the worker's tie to its parent."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import signal
+import sys
+import threading
+import time
+from functools import lru_cache
+
+import numpy as np
+
+from .grid import AXES
+
+#: Columns of the atlas that describe the run, not the result: excluded when two runs of the
+#: same sweep are compared.
+RUN_COLUMNS = ("wall_time",)
+METRIC_COLUMNS = (
+    "max_abs_u_all",
+    "max_abs_dq",
+    "max_friction",
+    "min_fz",
+    "max_abs_tau_v",
+    "min_clearance",
+    "min_clearance_slack",
+    "min_body_clearance",
+    "joint_range_slack",
+    "boundary_error",
+    "cost_trapezoid",
+    "periodicity_residual",
+    "impact_friction",
+    "liftoff_speed",
+    "max_violation",
+)
+#: max |u| per joint (stance knee, stance hip, swing hip, swing knee), from metrics["max_abs_u"].
+U_COLUMNS = (
+    "max_abs_u_stance_knee",
+    "max_abs_u_stance_hip",
+    "max_abs_u_swing_hip",
+    "max_abs_u_swing_knee",
+)
+
+
+class _Timeout(Exception):
+    pass
+
+
+@lru_cache(maxsize=4)
+def _robot(name: str):
+    from ..model import load_biped
+
+    return load_biped(name)
+
+
+def solve_point(point: dict, settings: dict, initial: list | None = None) -> dict:
+    """Solve one grid point; never raises (a failure is a row). Runs on the workers."""
+    from ..problem import limits_for, stair_problem
+    from ..solve import solve
+
+    start = time.perf_counter()
+    row = {a: point[a] for a in AXES}
+
+    def run(init):
+        def watchdog(_entry):
+            if time.perf_counter() - start > settings["timeout"]:
+                raise _Timeout
+
+        robot = _robot(settings["robot"])
+        problem = stair_problem(
+            robot,
+            rise=point["rise"],
+            tread=point["tread"],
+            duration=point["duration"],
+            limits=limits_for(robot, mu=point["mu"]),
+            samples=settings["samples"],
+            dense_factor=settings["dense_factor"],
+        )
+        return solve(
+            problem,
+            robot,
+            solver=settings["solver"],
+            initial=None if init is None else np.asarray(init),
+            maxiter=settings["maxiter"],
+            progress=watchdog,
+        )
+
+    try:
+        sol, used = None, "default"
+        if initial is not None:
+            sol, used = run(initial), "warm"
+        if sol is None or not sol.success:
+            cold = run(None)
+            if sol is None or cold.success or cold.cost < sol.cost:
+                sol, used = cold, ("default" if sol is None else "default (warm start failed)")
+        row.update(
+            success=bool(sol.success),
+            status=int(sol.status),
+            message=sol.message,
+            cost=float(sol.cost),
+            iterations=int(sol.iterations),
+            start=used,
+        )
+        row.update({k: float(sol.metrics[k]) for k in METRIC_COLUMNS})
+        row.update(zip(U_COLUMNS, map(float, sol.metrics["max_abs_u"]), strict=True))
+        row["coefficients"] = np.asarray(sol.coefficients).tolist()
+        row["solution"] = sol.to_dict()  # saved by the driver under DIR/points/<key>/
+    except _Timeout:
+        row.update(_failed(f"timed out after {settings['timeout']:g} s"))
+    except Exception as exc:  # a failed point is a row, the sweep goes on
+        row.update(_failed(f"{type(exc).__name__}: {exc}"))
+    row["wall_time"] = time.perf_counter() - start
+    return row
+
+
+def _failed(reason: str) -> dict:
+    return {
+        "success": False,
+        "status": -1,
+        "message": reason,
+        "cost": float("nan"),
+        "iterations": 0,
+        "start": "",
+        **{k: float("nan") for k in (*METRIC_COLUMNS, *U_COLUMNS)},
+        "coefficients": None,
+    }
+
+
+# ------------------------------------------------------------------------------ workers
+#: Seconds between the watchdog's checks that the parent process is alive.
+WATCHDOG_PERIOD = 1.0
+#: prctl option: the signal the kernel sends this process when its parent dies (Linux).
+PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent(parent: int | None = None) -> None:
+    """Make this (worker) process end when its parent does: PR_SET_PDEATHSIG on Linux, and a
+    daemon thread that polls os.getppid() elsewhere and in case the parent died before the
+    prctl call. ``ProcessPoolExecutor(initializer=die_with_parent, initargs=(os.getpid(),))``.
+    """
+    parent = os.getppid() if parent is None else parent
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):  # no prctl: the watchdog alone
+            pass
+    if os.getppid() != parent:  # the parent died before the prctl took effect
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(WATCHDOG_PERIOD)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="rabbit-pin-parent-watchdog", daemon=True).start()
