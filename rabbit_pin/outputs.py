@@ -93,7 +93,8 @@ def check_output_file(
         raise OutputError(f"{p}: expected a file name ending in {' or '.join(suffixes)} for {what}")
     parent = p.parent
     if not parent.is_dir():
-        raise OutputError(f"{parent}: no such directory (for {what} {p.name})")
+        why = "is not a directory" if parent.exists() else "no such directory"
+        raise OutputError(f"{parent}: {why}; cannot write {what} {p.name} there")
     _probe(parent, what)
     return p
 

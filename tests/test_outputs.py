@@ -103,7 +103,7 @@ def test_html_outputs_are_checked_before_the_work(work, capsys):
     assert main(["walk", "--html", "notes.txt", "-o", "run"]) == EXIT_BAD_INPUT
     one_error_line(capsys.readouterr().err, "notes.txt", ".html")
     assert main(["walk", "--html", "nowhere/replay.html", "-o", "run"]) == EXIT_BAD_INPUT
-    one_error_line(capsys.readouterr().err, "nowhere", "no such directory")
+    one_error_line(capsys.readouterr().err, "nowhere", "no such directory", "cannot write")
     assert not (work / "run" / "solution.json").exists()
 
 

@@ -344,7 +344,7 @@ def _report(args: argparse.Namespace) -> int:
     from ..report import write_report
 
     if args.html is not None:
-        check_output_file(args.html, "--html", (".html",))
+        check_output_file(args.html, "the report", (".html",))
     print(f"wrote {write_report(args.dir, args.html)}")
     return 0
 

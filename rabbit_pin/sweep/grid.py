@@ -27,15 +27,17 @@ def parse_range(text: str, name: str) -> list[float]:
             if count < 1:
                 raise ValueError
             if count > MAX_POINTS:
-                raise InvalidArgumentError(
-                    f"--{name} {text!r}: {count} values; a sweep has at most {MAX_POINTS} points"
-                )
+                raise OverflowError(count)
             values = np.linspace(float(parts[0]), float(parts[1]), count).tolist()
         else:
             raise ValueError
     except ValueError:
         raise InvalidArgumentError(
             f"--{name} {text!r}: expected a value or start:stop:count (count >= 1)"
+        ) from None
+    except OverflowError:
+        raise InvalidArgumentError(
+            f"--{name} {text!r}: {parts[2]} values; a sweep has at most {MAX_POINTS} points"
         ) from None
     if not all(math.isfinite(v) for v in values):
         raise InvalidArgumentError(f"--{name} {text!r}: values must be finite")
