@@ -155,7 +155,6 @@ def _run(spec, out, executor, workers, progress) -> list[dict]:
         executor = ProcessPoolExecutor(
             max_workers=workers or os.cpu_count() or 1,
             initializer=die_with_parent,
-            initargs=(os.getpid(),),
         )
     settings = spec.settings()
     chains = [list(c) for c in spec.chains()]

@@ -134,20 +134,18 @@ WATCHDOG_PERIOD = 1.0
 PR_SET_PDEATHSIG = 1
 
 
-def die_with_parent(parent: int | None = None) -> None:
+def die_with_parent() -> None:
     """Make this (worker) process end when its parent does: PR_SET_PDEATHSIG on Linux, and a
-    daemon thread that polls os.getppid() elsewhere and in case the parent died before the
-    prctl call. ``ProcessPoolExecutor(initializer=die_with_parent, initargs=(os.getpid(),))``.
+    daemon thread polling os.getppid() (other systems, and a parent that dies while this
+    runs). The ``initializer`` of the sweep's ``ProcessPoolExecutor``.
     """
-    parent = os.getppid() if parent is None else parent
+    parent = os.getppid()
     if sys.platform.startswith("linux"):
         try:
             libc = ctypes.CDLL(None, use_errno=True)
             libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
         except (OSError, AttributeError):  # no prctl: the watchdog alone
             pass
-    if os.getppid() != parent:  # the parent died before the prctl took effect
-        os._exit(1)
 
     def watch() -> None:
         while True:
