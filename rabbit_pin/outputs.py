@@ -80,7 +80,8 @@ def check_output_dir(path: str | os.PathLike, what: str = "the results") -> Path
 def check_output_file(
     path: str | os.PathLike, what: str, suffixes: tuple[str, ...] | None = None
 ) -> Path:
-    """An output file ``path``: not a directory, the expected suffix, its folder writable.
+    """An output file ``path``: not a directory, the expected suffix, its folder writable
+    (created if missing).
 
     Raises
     ------
@@ -92,9 +93,15 @@ def check_output_file(
     if suffixes and p.suffix.lower() not in suffixes:
         raise OutputError(f"{p}: expected a file name ending in {' or '.join(suffixes)} for {what}")
     parent = p.parent
-    if not parent.is_dir():
-        why = "is not a directory" if parent.exists() else "no such directory"
-        raise OutputError(f"{parent}: {why}; cannot write {what} {p.name} there")
+    blocker = next((a for a in (parent, *parent.parents) if a.exists()), None)
+    if blocker is not None and not blocker.is_dir():
+        raise OutputError(f"{blocker}: is not a directory; cannot write {what} {p.name} there")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(
+            f"{parent}: cannot create the directory for {what} {p.name} ({exc.strerror or exc})"
+        ) from None
     _probe(parent, what)
     return p
 

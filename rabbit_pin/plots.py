@@ -22,10 +22,12 @@ def _pyplot():
 
 
 def write_figures(robot: Biped, sol: Solution, directory: str | Path) -> list[Path]:
-    """Write torques.png, friction.png, angles.png and stick.png; return their paths."""
+    """Write torques.png, friction.png, angles.png and stick.png (each atomically); return their
+    paths."""
+    from .outputs import check_output_dir
+
     plt = _pyplot()
-    out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_output_dir(directory, "the figures")
     lim = sol.problem.limits
     t = sol.t
     paths = []
@@ -77,8 +79,11 @@ def write_figures(robot: Biped, sol: Solution, directory: str | Path) -> list[Pa
 
 
 def _save(fig, path: Path) -> Path:
+    """Save a figure atomically (temporary name, then rename) and close it."""
+    from .outputs import replace_with
+
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    replace_with(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     import matplotlib.pyplot as plt
 
     plt.close(fig)

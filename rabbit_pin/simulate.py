@@ -330,12 +330,14 @@ SIMULATION_FORMAT = "rabbit_pin.simulation/1"
 def write_simulation(path: str | Path, robot_name: str, reports, samples, extra: dict) -> Path:
     """Write ``simulation.json`` (``path`` may be a directory). ``extra["solution"]``, the
     solution file simulated, is stored relative to the simulation file's folder."""
+    from .outputs import check_output_dir, check_output_file
     from .solution import write_atomically
 
     path = Path(path)
-    if path.is_dir() or path.suffix != ".json":
-        path.mkdir(parents=True, exist_ok=True)
-        path = path / "simulation.json"
+    if path.suffix == ".json" and not path.is_dir():
+        check_output_file(path, "simulation.json", (".json",))
+    else:
+        path = check_output_dir(path, "simulation.json") / "simulation.json"
     extra = dict(extra)
     if "solution" in extra:
         where = Path(extra["solution"]).resolve()

@@ -208,11 +208,15 @@ class Solution:
         }
 
     def save(self, path: str | Path) -> Path:
-        """Write ``solution.json`` (``path`` may be a directory)."""
+        """Write ``solution.json`` atomically (``path`` may be a directory); an unusable path
+        raises :class:`~rabbit_pin.errors.OutputError`."""
+        from .outputs import check_output_dir, check_output_file
+
         path = Path(path)
-        if path.is_dir() or path.suffix != ".json":
-            path.mkdir(parents=True, exist_ok=True)
-            path = path / "solution.json"
+        if path.suffix == ".json" and not path.is_dir():
+            check_output_file(path, "the solution", (".json",))
+        else:
+            path = check_output_dir(path, "the solution") / "solution.json"
         return write_atomically(path, json.dumps(self.to_dict(), indent=1))
 
     @classmethod

@@ -102,8 +102,8 @@ def test_unusable_outputs_in_a_subprocess_are_one_line(work):
 def test_html_outputs_are_checked_before_the_work(work, capsys):
     assert main(["walk", "--html", "notes.txt", "-o", "run"]) == EXIT_BAD_INPUT
     one_error_line(capsys.readouterr().err, "notes.txt", ".html")
-    assert main(["walk", "--html", "nowhere/replay.html", "-o", "run"]) == EXIT_BAD_INPUT
-    one_error_line(capsys.readouterr().err, "nowhere", "no such directory", "cannot write")
+    assert main(["walk", "--html", "notes.txt/replay.html", "-o", "run"]) == EXIT_BAD_INPUT
+    one_error_line(capsys.readouterr().err, "notes.txt", "not a directory", "cannot write")
     assert not (work / "run" / "solution.json").exists()
 
 
@@ -234,3 +234,17 @@ def test_a_moved_simulation_folder_still_finds_its_solution(work, capsys):
     assert solution == (work / "moved" / "solution.json").resolve()
     assert main(["view", "moved", "--simulation", "--html", "replay.html"]) == 0
     assert (work / "replay.html").stat().st_size > 10_000
+
+
+def test_library_writers_check_their_paths(tmp_path):
+    """The public writers refuse an unusable path in one line too (not FileExistsError)."""
+    from rabbit_pin.simulate import write_simulation
+    from rabbit_pin.solution import Solution
+
+    blocker = tmp_path / "notes.txt"
+    blocker.write_text("mine")
+    with pytest.raises(OutputError, match="not a directory"):
+        Solution.save(None, blocker)  # the path is checked before the solution is read
+    with pytest.raises(OutputError, match="not a directory"):
+        write_simulation(blocker, "rabbit", [], [], {})
+    assert blocker.read_text() == "mine"

@@ -176,3 +176,20 @@ def test_workers_get_the_parent_death_signal():
     )
     r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert r.stdout.strip() == "True", r.stderr
+
+
+def test_run_sweep_refuses_nonsense_arguments(tmp_path):
+    with pytest.raises(InvalidArgumentError, match="workers=0"):
+        run_sweep(SweepSpec(), tmp_path / "s", workers=0)
+    with pytest.raises(InvalidArgumentError, match="maxiter=0"):
+        SweepSpec(maxiter=0)
+    assert not (tmp_path / "s").exists()
+
+
+def test_damaged_rows_are_solved_again_not_a_traceback(tmp_path):
+    from rabbit_pin.sweep import read_rows
+
+    path = tmp_path / "rows.jsonl"
+    good = {"rise": 0.2, "tread": 0.4, "duration": 0.5, "mu": 0.69, "success": True}
+    path.write_bytes(b"[1, 2]\n\xff\xfe garbage\n" + json.dumps(good).encode() + b"\n{}\n")
+    assert list(read_rows(path).values()) == [good]

@@ -12,11 +12,11 @@ from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, w
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
-from ..errors import SweepError
+from ..errors import InvalidArgumentError, SweepError
 from ..outputs import check_output_dir
 from ..solution import write_atomically
 from .atlas import write_table
-from .grid import SweepSpec, point_dir, point_key
+from .grid import AXES, SweepSpec, point_dir, point_key
 from .point import die_with_parent, solve_point
 
 LOCK_NAME = ".lock"
@@ -92,11 +92,13 @@ def read_rows(path: Path) -> dict[tuple, dict]:
     rows: dict[tuple, dict] = {}
     if not path.exists():
         return rows
-    for line in path.read_text().splitlines():
+    for line in path.read_text(errors="replace").splitlines():
         try:
             row = json.loads(line)
         except json.JSONDecodeError:
             continue
+        if not isinstance(row, dict) or not all(a in row for a in AXES):
+            continue  # not a row of a sweep (a damaged line): solved again
         rows.setdefault(point_key(row), row)
     return rows
 
@@ -136,6 +138,12 @@ def run_sweep(
         Default: a ``ProcessPoolExecutor`` of ``workers`` processes (all cores).
     progress : callable(done, failed, total, eta_seconds), optional
     """
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
+    ):
+        raise InvalidArgumentError(
+            f"workers={workers!r}; expected an integer >= 1 (or None: all cores)"
+        )
     out = check_output_dir(output, "the sweep")
     with locked(out):
         check_grid(spec, out)

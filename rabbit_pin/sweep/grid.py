@@ -62,6 +62,10 @@ class SweepSpec:
                 raise InvalidArgumentError(f"unknown sweep axis {k!r}; expected one of {AXES}")
         if not self.timeout > 0:
             raise InvalidArgumentError(f"timeout={self.timeout}; expected > 0 seconds")
+        for name, low in (("samples", 3), ("dense_factor", 1), ("maxiter", 1)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise InvalidArgumentError(f"{name}={v!r}; expected an integer >= {low}")
         n = math.prod(len(self.values(a)) for a in AXES)
         if n > MAX_POINTS:
             sizes = " x ".join(f"{len(self.values(a))} {a}" for a in AXES)

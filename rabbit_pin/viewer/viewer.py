@@ -431,10 +431,12 @@ class Viewer:
         return html.replace("<title>MeshCat</title>", f"<title>{_escape(title)}</title>", 1)
 
     def write_html(self, path: str | os.PathLike[str], title: str = "rabbit_pin replay") -> Path:
-        """Write :meth:`static_html` to ``path``; returns the path."""
+        """Write :meth:`static_html` to ``path`` (atomically); returns the path."""
+        from ..solution import write_atomically
+
         out = Path(path)
         try:
-            out.write_text(self.static_html(title), encoding="utf-8")
+            write_atomically(out, self.static_html(title))
         except OSError as exc:
             raise InvalidArgumentError(f"cannot write the HTML file {out}: {exc}") from None
         return out
