@@ -63,15 +63,17 @@ BODY_ROW_POINTS = {
 }
 
 
-def body_clearance(robot: Biped, problem: ClimbProblem, q: np.ndarray, t=None) -> dict:
+def body_clearance(
+    robot: Biped, problem: ClimbProblem, q: np.ndarray, t=None, stance: str | None = None
+) -> dict:
     """Exact signed distance [m] of every body segment to the whole flight of stairs, (N,) per
     segment name (:data:`BODY_SEGMENTS`), at configurations q (N, 5); negative = inside.
 
     The feet stand on their treads, so the stance tibia's distance is 0 and the swing tibia's
     is 0 at lift-off and touch-down: with the times t (N,) given, the swing tibia counts only
-    strictly between 0 and T (NaN at the ends).
+    strictly between 0 and T (NaN at the ends). ``stance`` defaults to the problem's.
     """
-    pts = robot.points(q, problem.stance)
+    pts = robot.points(q, problem.stance if stance is None else stance)
     n = len(pts["hip"])
     a = np.concatenate([pts[lo] for _, lo, _ in BODY_SEGMENTS])
     b = np.concatenate([pts[hi] for _, _, hi in BODY_SEGMENTS])

@@ -13,7 +13,8 @@ limit. Touch-down is the swing foot reaching the next tread's height, an event l
 integrator's root finder after half the nominal step; the impact map
 (:func:`rabbit_pin.dynamics.impact`) and the relabeling give the next step's state. Each step
 is checked for slipping (required friction above mu, or F_z <= 0), scuffing (the swing tibia
-inside the stairs before touch-down), and a valid impact.
+inside the stairs before touch-down, or any other body segment inside the flight at any time),
+and a valid impact.
 
 The Poincare return map P takes the post-impact state of one step to that of the next; its
 linearization is taken by central differences about the fixed point reached by iterating P.
@@ -30,6 +31,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .errors import InvalidArgumentError, SolutionFileError
+from .limits import body_clearance
 from .model.dynamics import mass_matrix
 from .trajectory import basis
 
@@ -90,6 +92,7 @@ class StepReport:
     max_friction: float = float("nan")
     min_fz: float = float("nan")
     min_clearance: float = float("nan")
+    min_body_clearance: float = float("nan")
     scuffed: bool = False
     slipped: bool = False
     impact_friction: float = float("nan")
@@ -243,7 +246,10 @@ class Simulator:
             min_fz=float(fz.min()),
             min_clearance=float(clear[inner].min()) if inner.any() else float("nan"),
         )
-        rep.scuffed = bool(inner.any() and clear[inner].min() < -1e-3)
+        body = body_clearance(self.robot, self.sol.problem, q, stance=stance)
+        others = min(float(v.min()) for k, v in body.items() if k != "swing tibia")
+        rep.min_body_clearance = min(others, rep.min_clearance) if inner.any() else others
+        rep.scuffed = bool(inner.any() and clear[inner].min() < -1e-3) or others < -1e-3
         rep.slipped = bool(fz.min() <= 0.0 or rep.max_friction > self.mu)
         if td and abs(foot[0] - self.stairs.tread) > 0.5 * self.stairs.tread:
             rep.scuffed = True  # landed off the next tread

@@ -139,3 +139,17 @@ def _guess(form):
     from rabbit_pin.guess import initial_guess
 
     return initial_guess(form)
+
+
+def test_the_simulation_flags_a_body_segment_inside_the_stairs(robot):
+    """The closed loop's scuff check covers every segment, not only the swing tibia."""
+    from rabbit_pin.simulate import StepReport
+
+    assert "min_body_clearance" in StepReport.__dataclass_fields__
+    problem = stair_problem(robot, rise=0.2, tread=0.4)
+    narrow = problem.with_(stairs=Stairs(0.05, 0.2))
+    q = np.array([problem.q_start, problem.q_end])
+    left = body_clearance(robot, narrow, q, stance="left")
+    right = body_clearance(robot, narrow, q, stance="right")
+    assert min(v.min() for v in left.values()) < -1e-3
+    assert set(left) == set(right)

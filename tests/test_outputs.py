@@ -174,7 +174,7 @@ def test_a_new_run_replaces_every_file_of_the_previous_one(work, capsys):
         (run / name).write_text("old run")
     (run / "my_notes.txt").write_text("not a run file")
     assert main([*FAST, "-o", "run"]) == EXIT_FAILED  # the old run was no success: replaced
-    capsys.readouterr()
+    assert "this run replaces the earlier one in run" in capsys.readouterr().out
     names = sorted(p.name for p in run.iterdir())
     assert names == ["my_notes.txt", "solution.json"]  # no stale figure or simulation
     assert json.loads((run / "solution.json").read_text())["format"] == "rabbit_pin.solution/1"

@@ -107,6 +107,8 @@ def _step(args: argparse.Namespace) -> int:
             from ..report import write_report
 
             write_report(run.stage, robot=robot)
+        if not keep_earlier and (run.path / "solution.json").exists():
+            print(f"rabbit-pin {args.command}: this run replaces the earlier one in {run.path}")
         for path in run.commit(sol.success):
             print(f"wrote {path}")
         if keep_earlier:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import re
 
 from ..problem import ClimbProblem, Limits
 from ..scipy_adapters import SOLVERS
@@ -20,6 +21,8 @@ class Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are exceptions (one line from ``main``, no usage dump)."""
 
     def error(self, message: str):
+        # "argument --stairs: 0: expected ..." -> "--stairs 0: expected ..."
+        message = re.sub(r"^argument (\S+): (\S+): ", r"\1 \2: ", message)
         raise ArgumentError(f"{message} (see {self.prog} --help)")
 
 
