@@ -18,11 +18,14 @@ clearance      c(t) - d_nosing      signed, tibia segment     clearance margin
 speed          +-dq_i - V           (affine in q, dq)         V
 joint_range    theta_j - upper, lower - theta_j (affine)      joint range
 body           -d_flight(p)   p on the stance leg, torso,     clearance margin
-                              swing femur (BODY_ROW_POINTS)   (at least 1 mm)
+                              swing femur (BODY_ROW_POINTS),  (at least 1 mm)
+                              swing tibia (treads beyond +-1)
 =============  =============================================  ===============
 
 The body rows keep every point of :data:`BODY_ROW_POINTS` out of the whole flight of stairs the
-robot can reach (:func:`body_flight`): its distance to the nearest tread box is >= 0. They are
+robot can reach (:func:`body_flight`): its distance to the nearest tread box is >= 0; and the
+swing tibia out of the treads beyond -1, 0, 1, which its clearance rows (the three treads, the
+outer ones unbounded) do not see on narrow treads. They are
 evaluated only when a formulation asks for the kind "body". The reported metric is exact
 (:func:`body_clearance`: the signed distance of every segment, :data:`BODY_SEGMENTS`).
 
@@ -312,9 +315,24 @@ def _clearance_rows(robot: Biped, problem: ClimbProblem, s: Samples, jac: bool):
     return out
 
 
+def flight_beyond(robot: Biped, problem: ClimbProblem) -> tuple[np.ndarray, np.ndarray]:
+    """The tread boxes of :func:`body_flight` other than -1, 0, 1, and the nosings of the
+    flight other than those of :meth:`Stairs.nosings`: what the swing tibia's rows add to the
+    three treads (together they cover the whole flight the robot can reach)."""
+    stairs = problem.stairs
+    box = body_flight(robot, problem)
+    n = (len(box) - 1) // 2
+    far = np.concatenate((box[: n - 1], box[n + 2 :]))
+    corners = stairs.nosings(box)[0]
+    near = stairs.nosings()[0]
+    keep = [not np.any(np.all(np.isclose(c, near), axis=1)) for c in corners]
+    return far, corners[np.array(keep, dtype=bool)].reshape(-1, 2)
+
+
 def _body_rows(robot: Biped, problem: ClimbProblem, s: Samples, jac: bool, scale: float):
     """(values (N, P), Jacobian (N, P, nx)) of the points of :data:`BODY_ROW_POINTS` against
-    the nearest box of :func:`body_flight`: -d / scale <= 0."""
+    the nearest box of :func:`body_flight`, and of the swing tibia's :data:`TIBIA_POINTS`
+    against the nearest tread beyond -1, 0, 1 (:func:`flight_beyond`): -d / scale <= 0."""
     box = body_flight(robot, problem)
     ends = {name: (lo, hi) for name, lo, hi in BODY_SEGMENTS}
     kin = {}
@@ -337,6 +355,24 @@ def _body_rows(robot: Biped, problem: ClimbProblem, s: Samples, jac: bool, scale
             )  # (n, P, 2, 5)
             dd = chain_position(-np.einsum("npi,npik->npk", gmin, jp) / scale, s)
         out.append((-dmin / scale, dd))
+    # the swing tibia against the treads beyond -1, 0, 1 (its clearance rows see those three)
+    far, _ = flight_beyond(robot, problem)
+    foot = robot.point_kinematics("swing_foot", s.q, None, problem.stance)
+    knee = robot.point_kinematics("swing_knee", s.q, None, problem.stance)
+    f = np.array(TIBIA_POINTS)
+    pos = foot.position[:, None] + f[None, :, None] * (knee.position - foot.position)[:, None]
+    d, g = problem.stairs.box_distances(pos, far)
+    k = np.argmin(d, axis=-1)[..., None]
+    dmin = np.take_along_axis(d, k, axis=-1)[..., 0]
+    gmin = np.take_along_axis(g, k[..., None], axis=-2)[..., 0, :]
+    dd = None
+    if jac:
+        jp = (
+            foot.jacobian[:, None]
+            + f[None, :, None, None] * (knee.jacobian - foot.jacobian)[:, None]
+        )
+        dd = chain_position(-np.einsum("npi,npik->npk", gmin, jp) / scale, s)
+    out.append((-dmin / scale, dd))
     return out
 
 

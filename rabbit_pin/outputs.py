@@ -52,8 +52,11 @@ def _probe(folder: Path, what: str) -> None:
         raise OutputError(f"{folder}: cannot write {what} there ({exc.strerror or exc})") from None
 
 
-def check_output_dir(path: str | os.PathLike, what: str = "the results") -> Path:
-    """The output directory ``path``, created if missing and checked writable.
+def check_output_dir(
+    path: str | os.PathLike, what: str = "the results", create: bool = True
+) -> Path:
+    """The output directory ``path``, created if missing (``create``; otherwise its nearest
+    existing folder must be a writable directory) and checked writable.
 
     Raises
     ------
@@ -69,6 +72,13 @@ def check_output_dir(path: str | os.PathLike, what: str = "the results") -> Path
             f"{p}: names a file ({p.suffix}); expected a directory for {what}, e.g. "
             f"{p.with_suffix('')}"
         )
+    if not create and not p.exists():
+        base = next(a for a in p.absolute().parents if a.exists())
+        if not base.is_dir():
+            raise OutputError(f"{base}: is not a directory; cannot create {p} for {what}")
+        if not os.access(base, os.W_OK | os.X_OK):
+            raise OutputError(f"{p}: cannot create the directory ({base} is not writable)")
+        return p
     try:
         p.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

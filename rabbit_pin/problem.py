@@ -359,6 +359,12 @@ def stair_problem(
     stairs. ``periodic`` defaults to True for the exact zero dynamics (virtual constraints are
     designed for a repeating gait) and False otherwise. Other keyword arguments are
     :class:`ClimbProblem` fields.
+
+    Raises
+    ------
+    InvalidArgumentError
+        If the legs cannot reach the treads, or a boundary posture puts a body segment inside
+        the stairs (:meth:`ClimbProblem.check_boundary`).
     """
     stairs = Stairs(tread=tread, rise=rise)
     stance = kwargs.get("stance", "left")
@@ -377,4 +383,6 @@ def stair_problem(
             0.0 if knee_bend is None else knee_bend,
             stance,
         )
-    return ClimbProblem(stairs=stairs, q_start=q0, q_end=q1, periodic=periodic, **kwargs)
+    problem = ClimbProblem(stairs=stairs, q_start=q0, q_end=q1, periodic=periodic, **kwargs)
+    problem.check_boundary(robot)  # stairs the robot cannot stand on are refused here
+    return problem

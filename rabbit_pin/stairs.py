@@ -137,7 +137,7 @@ class Stairs:
         gz = np.where(outside, oz / safe, np.where(inside_x, 0.0, 1.0))
         return d, np.stack((gx, gz), axis=-1)
 
-    def nosings(self) -> tuple[np.ndarray, np.ndarray]:
+    def nosings(self, box: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Exposed (convex) stair edges and the direction into the solid at each.
 
         Returns
@@ -147,7 +147,7 @@ class Stairs:
         A climb has the nosings of the stance tread and of the tread ahead, a descent those of
         the tread behind and of the stance tread, level ground none.
         """
-        b = self.boxes()
+        b = self.boxes() if box is None else box
         corners, inward = [], []
         for j in range(len(b)):
             lo, hi, top = b[j]
@@ -160,7 +160,7 @@ class Stairs:
         return np.array(corners).reshape(-1, 2), np.array(inward).reshape(-1, 2) / np.sqrt(2.0)
 
     def nosing_distances(
-        self, a: np.ndarray, b: np.ndarray
+        self, a: np.ndarray, b: np.ndarray, corners: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Distance of each nosing to the segments [a, b] and its gradients.
 
@@ -172,13 +172,16 @@ class Stairs:
         Parameters
         ----------
         a, b : (N, 2) arrays [m]
+        corners : (C, 2) array [m], optional
+            The nosings; default those of the three treads -1, 0, 1 (:meth:`nosings`).
 
         Returns
         -------
         d : (N, C) array [m]
         dd_da, dd_db : (N, C, 2) arrays
         """
-        corners, _ = self.nosings()
+        if corners is None:
+            corners = self.nosings()[0]
         ab = (b - a)[:, None, :]
         ca = corners[None, :, :] - a[:, None, :]
         L2 = np.maximum(np.einsum("nci,nci->nc", ab, ab), 1e-300)

@@ -124,7 +124,7 @@ def test_body_rows_jacobian_matches_central_differences(robot):
         return path_rows(robot, problem, s, dyn, ("body",), jac)
 
     r = rows(x, True)
-    assert len(r.values) == 5 * 16 and set(r.kind) == {"body"}
+    assert len(r.values) == 5 * 21 and set(r.kind) == {"body"}
     assert np.all(r.values < 0)  # the guess keeps the body clear of the stairs
     h = 1e-6
     num = np.empty_like(r.jacobian)
@@ -153,3 +153,25 @@ def test_the_simulation_flags_a_body_segment_inside_the_stairs(robot):
     right = body_clearance(robot, narrow, q, stance="right")
     assert min(v.min() for v in left.values()) < -1e-3
     assert set(left) == set(right)
+
+
+@pytest.mark.parametrize("st", [Stairs(0.4, 0.2), Stairs(0.1, 0.2), Stairs(0.4, -0.2)], ids=str)
+def test_the_swing_tibia_rows_cover_the_whole_reachable_flight(robot, st):
+    """The optimizer's boxes (treads -1, 0, 1 and the rest of the flight, flight_beyond) hold
+    every point of the real stairs within the robot's reach: a point inside the stairs is
+    inside one of them (the old three treads missed tread 2 and beyond)."""
+    from rabbit_pin.limits import flight_beyond
+
+    problem = ClimbProblem(stairs=st)
+    far, corners = flight_beyond(robot, problem)
+    boxes = np.concatenate((st.boxes(), far))
+    p = np.random.default_rng(5).uniform(-1.2, 1.2, (4000, 2))
+    inside = st.distance(p) < -1e-9
+    d = st.box_distances(p, boxes)[0].min(axis=1)
+    assert inside.any() and np.all(d[inside] < 0)
+    three = st.box_distances(p)[0].min(axis=1)
+    if st.tread < 0.4:  # narrow treads: the three alone miss a part of the flight
+        assert np.any(three[inside] > 0)
+    # the far nosings are new edges, none of the three treads' own
+    near = st.nosings()[0]
+    assert not any(np.all(np.isclose(c, near), axis=1).any() for c in corners)

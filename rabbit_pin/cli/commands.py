@@ -64,7 +64,7 @@ def _step(args: argparse.Namespace) -> int:
     from ..plots import write_figures
     from ..solve import solve
 
-    check_output_dir(args.output, "the run's files")  # before the model and the solve
+    check_output_dir(args.output, "the run's files", create=False)  # before the model, the solve
     robot = _load_robot(args)
     problem = _problem(args, robot)
     html = None if args.html is None else check_output_file(args.html, "--html", (".html",))
