@@ -8,6 +8,7 @@ status, the one-line message, no traceback, and that nothing was written.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -160,3 +161,12 @@ def test_the_table_prints_the_friction_limit_given(work, capsys):
     sol = Solution.load(work / "out")
     assert sol.problem.limits.mu == 0.3
     assert np.isfinite(sol.metrics["min_body_clearance"])
+
+
+def test_the_cli_package_keeps_its_entry_points():
+    """``from rabbit_pin.cli import main`` and the ``rabbit_pin.cli:run`` console script."""
+    import rabbit_pin.cli as cli
+
+    assert callable(cli.main) and callable(cli.run) and callable(cli.get_argument_parser)
+    text = (Path(__file__).parent.parent / "pyproject.toml").read_text()
+    assert 'rabbit-pin = "rabbit_pin.cli:run"' in text
