@@ -40,13 +40,15 @@ def _dense_min(st: Stairs, a: np.ndarray, b: np.ndarray, n: int = 20_001) -> np.
 
 
 def test_the_deepest_point_of_a_segment_inside_a_box_is_found():
-    """The known defect: a segment cutting into the stance tread was reported 0.0506 m deep
-    where it is 0.0513 m (the point where two face distances are equal was no candidate)."""
+    """The known defect: the depth of a segment cutting into the stairs was under-reported
+    (-0.0506 m where dense sampling gave -0.0513 m): the points where two face distances are
+    equal were no candidates. This segment, into the stance tread, was reported at -0.111 m by
+    the old candidates; it is 0.180 m deep."""
     st = Stairs(0.4, 0.2)
     a, b = np.array([[-0.15, 0.05]]), np.array([[0.19, -0.18]])
     exact = st.segment_clearance(a, b)[0]
     dense = _dense_min(st, a, b, 200_001)[0]
-    assert exact < 0
+    assert exact == pytest.approx(-0.18, abs=1e-12)
     assert exact <= dense + 1e-12  # never shallower than any sampled point
     assert exact == pytest.approx(dense, abs=2e-6)
 
