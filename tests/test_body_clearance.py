@@ -34,9 +34,15 @@ def robot():
 
 
 def _dense_min(st: Stairs, a: np.ndarray, b: np.ndarray, n: int = 20_001) -> np.ndarray:
+    """The minimum of the point distance over n samples of each segment, refined by 2001
+    samples within two spacings of the best one (a resolution of about 1e-8 m)."""
     s = np.linspace(0.0, 1.0, n)
     pts = a[:, None, :] + s[None, :, None] * (b - a)[:, None, :]
-    return st.distance(pts).min(axis=1)
+    d = st.distance(pts)
+    best = s[d.argmin(axis=1)]
+    fine = np.clip(best[:, None] + np.linspace(-2.0, 2.0, 2001)[None, :] / (n - 1), 0.0, 1.0)
+    pts = a[:, None, :] + fine[..., None] * (b - a)[:, None, :]
+    return np.minimum(d.min(axis=1), st.distance(pts).min(axis=1))
 
 
 def test_the_deepest_point_of_a_segment_inside_a_box_is_found():
@@ -64,9 +70,9 @@ def test_segment_clearance_is_the_minimum_of_the_point_distance(st):
     # no sampled point of a segment is nearer (or deeper) than the exact value: a missed
     # candidate of 1e-5 m would show here
     assert np.all(exact <= dense + 1e-12)
-    # and the exact value is attained: within the sampling's resolution of the dense minimum
-    spacing = np.linalg.norm(b - a, axis=1) / 20_000
-    assert np.all(dense - exact <= spacing + 1e-12)
+    # and the exact value is attained: within 1e-7 m of the refined dense minimum (a candidate
+    # that over-reports by 1e-5 would show too)
+    assert np.all(dense - exact <= 1e-7)
     assert (exact < 0).any() and (exact > 0).any()
 
 
