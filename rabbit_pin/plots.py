@@ -61,10 +61,16 @@ def write_figures(robot: Biped, sol: Solution, directory: str | Path) -> list[Pa
     paths.append(_save(fig, out / "angles.png"))
 
     fig, ax = plt.subplots(figsize=(7, 6))
-    prof = sol.problem.stairs.profile()
+    pts = robot.points(sol.q, sol.problem.stance)
+    st = sol.problem.stairs
+    first, last = st.flight(np.concatenate([pts[n] for n in ("head", "swing_foot", "hip")]))
+    w = st.tread
+    reach = np.concatenate([pts[n][:, 0] for n in pts])
+    first = max(first, int(np.floor(reach.min() / w + 0.5)) - 1)  # the treads under the robot
+    last = min(last, int(np.ceil(reach.max() / w - 0.5)) + 1)
+    prof = st.profile(0.3, min(first, -1), max(last, 1))
     ax.fill_between(prof[:, 0], prof[:, 1], prof[:, 1].min() - 0.3, step=None, color="0.85")
     ax.plot(prof[:, 0], prof[:, 1], "k", lw=1)
-    pts = robot.points(sol.q, sol.problem.stance)
     chain_st = ("stance_foot", "stance_knee", "hip", "head")
     chain_sw = ("hip", "swing_knee", "swing_foot")
     for i in np.linspace(0, len(t) - 1, 11).astype(int):

@@ -93,15 +93,18 @@ class Stairs:
         last = int(np.ceil(np.max(p[:, 0] + r) / w - 0.5)) + 1
         return first, last
 
-    def profile(self, margin: float = 0.3) -> np.ndarray:
-        """Polyline (M, 2) of the stair surface from behind tread -1 to beyond tread 1."""
+    def profile(
+        self, margin: float = 0.3, first: int = TREADS[0], last: int = TREADS[-1]
+    ) -> np.ndarray:
+        """Polyline (M, 2) of the stair surface from behind tread ``first`` to beyond tread
+        ``last`` (default -1 .. 1; :meth:`flight` gives the treads a motion reaches)."""
         w, h = self.tread, self.rise
-        pts = [(-1.5 * w - margin, -h)]
-        for j in TREADS:
+        pts = [((first - 0.5) * w - margin, first * h)]
+        for j in range(first, last + 1):
             lo, hi = (j - 0.5) * w, (j + 0.5) * w
             pts += [(lo, j * h), (hi, j * h)]
-        pts[1] = (-1.5 * w, -h)
-        pts.append((1.5 * w + margin, h))
+        pts[1] = ((first - 0.5) * w, first * h)
+        pts.append(((last + 0.5) * w + margin, last * h))
         return np.array(pts)
 
     def box_distances(
