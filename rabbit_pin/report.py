@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 import rabbit_pin as rp
+import rabbit_pin.outputs
 
 __all__ = ["ReportError", "atlas_page", "gait_page", "write_report"]
 
@@ -596,6 +597,10 @@ def write_report(directory: str | os.PathLike[str], html=None, robot=None) -> Pa
             f"{d}: no such directory; expected a folder with solution.json or a sweep's rows.jsonl"
         )
     out = Path(html) if html is not None else d / "report.html"
+    try:  # before the pages are built
+        rp.outputs.check_output_file(out, "the report")
+    except rp.errors.OutputError as exc:
+        raise ReportError(str(exc)) from None
     robots = _Robots(robot)
     if (d / "rows.jsonl").exists() or (d / "atlas.csv").exists():
         return _write_sweep(d, out, robots)

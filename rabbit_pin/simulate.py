@@ -262,8 +262,15 @@ class Simulator:
         The run goes on through a slip, a scuff or an impact outside the friction cone (each
         is flagged in its step's report; the impact map assumes the foot sticks) and stops
         when a step does not touch down within ``MAX_STEP_FACTOR`` nominal durations."""
+        if isinstance(stairs, bool) or not isinstance(stairs, (int, np.integer)) or stairs < 1:
+            raise InvalidArgumentError(f"stairs={stairs!r}; expected an integer >= 1")
         q, dq = np.array(self.sol.q[0]), np.array(self.sol.dq[0])
         if dq_push is not None:
+            dq_push = np.asarray(dq_push, dtype=float)
+            if dq_push.shape != (5,) or not np.all(np.isfinite(dq_push)):
+                raise InvalidArgumentError(
+                    f"dq_push={dq_push.tolist()}; expected 5 finite rates [rad/s]"
+                )
             dq = dq + np.asarray(dq_push, dtype=float)
         stance = self.sol.problem.stance
         reports, samples, states = [], [], [(q.copy(), dq.copy())]

@@ -170,3 +170,24 @@ def test_the_cli_package_keeps_its_entry_points():
     assert callable(cli.main) and callable(cli.run) and callable(cli.get_argument_parser)
     text = (Path(__file__).parent.parent / "pyproject.toml").read_text()
     assert 'rabbit-pin = "rabbit_pin.cli:run"' in text
+
+
+def test_library_entry_points_refuse_nonsense(solved, tmp_path):
+    """The functions behind the commands check their inputs and outputs first, too."""
+    from rabbit_pin.errors import OutputError
+    from rabbit_pin.report import ReportError, write_report
+    from rabbit_pin.simulate import Simulator
+    from rabbit_pin.viewer import write_replay_html
+
+    sol = Solution.load(solved)
+    robot = load_rabbit()
+    sim = Simulator(robot, sol)
+    with pytest.raises(InvalidArgumentError, match="stairs=0"):
+        sim.run(0)
+    with pytest.raises(InvalidArgumentError, match="dq_push"):
+        sim.run(1, [np.nan, 0, 0, 0, 0])
+    (tmp_path / "f").write_text("a file")
+    with pytest.raises(ReportError, match="not a directory"):
+        write_report(solved, tmp_path / "f" / "report.html")
+    with pytest.raises(OutputError, match="is a directory"):
+        write_replay_html(robot, sol.t, sol.q, path=tmp_path)

@@ -193,3 +193,15 @@ def test_damaged_rows_are_solved_again_not_a_traceback(tmp_path):
     good = {"rise": 0.2, "tread": 0.4, "duration": 0.5, "mu": 0.69, "success": True}
     path.write_bytes(b"[1, 2]\n\xff\xfe garbage\n" + json.dumps(good).encode() + b"\n{}\n")
     assert list(read_rows(path).values()) == [good]
+
+
+def test_atlas_readers_and_writers_refuse_in_one_line(tmp_path):
+    from rabbit_pin.sweep import plot_atlas, read_table
+
+    with pytest.raises(SweepError, match="no such file"):
+        read_table(tmp_path / "atlas.csv")
+    (tmp_path / "atlas.csv").write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(SweepError, match="not a readable atlas.csv"):
+        read_table(tmp_path / "atlas.csv")
+    with pytest.raises(InvalidArgumentError, match="expected two of"):
+        plot_atlas(SweepSpec(), [], tmp_path / "atlas.png", ("rise", "height"))

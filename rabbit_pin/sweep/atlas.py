@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InvalidArgumentError, SweepError
 from ..outputs import replace_with
 from ..solution import write_atomically
 from .grid import AXES, SweepSpec
@@ -44,8 +45,14 @@ def write_table(rows: Iterable[dict], path: str | Path) -> Path:
 
 
 def read_table(path: str | Path) -> list[dict]:
-    with open(path, newline="") as fh:
-        return list(csv.DictReader(fh))
+    """The rows of an atlas.csv (strings)."""
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            return list(csv.DictReader(fh))
+    except FileNotFoundError:
+        raise SweepError(f"{path}: no such file; expected a sweep's atlas.csv") from None
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise SweepError(f"{path}: not a readable atlas.csv ({exc})") from None
 
 
 def plot_atlas(spec: SweepSpec, rows: list[dict], path: str | Path, axes=None) -> Path:
@@ -55,6 +62,8 @@ def plot_atlas(spec: SweepSpec, rows: list[dict], path: str | Path, axes=None) -
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    if axes is not None and (len(axes) != 2 or any(a not in AXES for a in axes)):
+        raise InvalidArgumentError(f"axes={axes!r}; expected two of {AXES}, e.g. rise,duration")
     varying = [a for a in AXES if len(spec.values(a)) > 1] or ["rise", "duration"]
     ax_x, ax_y = axes or (varying + [a for a in AXES if a not in varying])[:2]
     xs, ys = spec.values(ax_x), spec.values(ax_y)

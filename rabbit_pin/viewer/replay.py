@@ -30,7 +30,10 @@ def write_replay_html(
     Starts a private Meshcat server on 127.0.0.1 for the time it takes to build the page and
     stops it before returning. Returns the path written.
     """
+    from ..outputs import check_output_file
+
     times, frames = chain_steps(robot, t, q, stance, rise, tread, steps)  # check before starting
+    check_output_file(path, "the replay")
     with Viewer(robot) as v:
         v.set_scene(frames, rise, tread)
         v.record(times, frames, fps=fps, loop=True)
