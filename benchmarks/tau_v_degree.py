@@ -13,8 +13,8 @@ import json
 import sys
 
 import rabbit_pin as rp
-from rabbit_pin.problem import ClimbProblem, Limits
 from rabbit_pin import solve
+from rabbit_pin.problem import ClimbProblem, Limits
 
 
 def main(argv: list[str]) -> int:

@@ -22,12 +22,12 @@ body           -d_flight(p)   p on the stance leg, torso,     clearance margin
                               swing tibia (treads beyond +-1)
 =============  =============================================  ===============
 
-The body rows keep every point of :data:`BODY_ROW_POINTS` out of the whole flight of stairs the
-robot can reach (:func:`body_flight`): its distance to the nearest tread box is >= 0; and the
-swing tibia out of the treads beyond -1, 0, 1, which its clearance rows (the three treads, the
-outer ones unbounded) do not see on narrow treads. They are
+The body rows (:mod:`rabbit_pin.body`) keep points of the stance leg, the torso and the swing
+femur out of the whole flight of stairs the robot can reach (distance to the nearest tread box
+>= 0), and the swing tibia out of the treads beyond -1, 0, 1, which its clearance rows (the three
+treads, the outer ones unbounded) do not see on narrow treads. They are
 evaluated only when a formulation asks for the kind "body". The reported metric is exact
-(:func:`body_clearance`: the signed distance of every segment, :data:`BODY_SEGMENTS`).
+(:func:`rabbit_pin.body.body_clearance`: the signed distance of every segment).
 
 The required clearance c(t) ramps from 0 at lift-off and touch-down (where the foot is on a
 tread) to the margin over ``clearance_ramp * T`` (:func:`required_clearance`). The speed and
@@ -42,66 +42,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .body import TIBIA_POINTS, body_rows, body_scale
 from .model import Biped, other_leg
 from .motion import Dynamics, Samples, chain_position
 from .problem import ClimbProblem
-
-#: Points along the swing tibia (0 = foot, 1 = knee) kept clear of the stairs.
-TIBIA_POINTS = (0.0, 0.25, 0.5, 0.75, 1.0)
-#: The body segments as (name, lower end, upper end) in :meth:`Biped.points` names.
-BODY_SEGMENTS = (
-    ("stance tibia", "stance_foot", "stance_knee"),
-    ("stance femur", "stance_knee", "stance_hip"),
-    ("torso", "hip", "head"),
-    ("swing femur", "swing_hip", "swing_knee"),
-    ("swing tibia", "swing_foot", "swing_knee"),
-)
-#: Points of the body rows as fractions along each segment (0 = lower end): the stance foot,
-#: which stands on its tread, is left out, and so is the swing tibia (the clearance rows).
-BODY_ROW_POINTS = {
-    "stance tibia": (0.25, 0.5, 0.75, 1.0),
-    "stance femur": (0.25, 0.5, 0.75, 1.0),
-    "torso": (0.25, 0.5, 0.75, 1.0),
-    "swing femur": (0.0, 0.25, 0.5, 0.75),
-}
-
-
-def body_clearance(
-    robot: Biped, problem: ClimbProblem, q: np.ndarray, t=None, stance: str | None = None
-) -> dict:
-    """Exact signed distance [m] of every body segment to the whole flight of stairs, (N,) per
-    segment name (:data:`BODY_SEGMENTS`), at configurations q (N, 5); negative = inside.
-
-    The feet stand on their treads, so the stance tibia's distance is 0 and the swing tibia's
-    is 0 at lift-off and touch-down: with the times t (N,) given, the swing tibia counts only
-    strictly between 0 and T (NaN at the ends). ``stance`` defaults to the problem's.
-    """
-    pts = robot.points(q, problem.stance if stance is None else stance)
-    n = len(pts["hip"])
-    a = np.concatenate([pts[lo] for _, lo, _ in BODY_SEGMENTS])
-    b = np.concatenate([pts[hi] for _, _, hi in BODY_SEGMENTS])
-    d = problem.stairs.segment_clearance(a, b).reshape(len(BODY_SEGMENTS), n)
-    out = {name: d[i] for i, (name, _, _) in enumerate(BODY_SEGMENTS)}
-    if t is not None:
-        t = np.asarray(t, float)
-        ends = (t <= 0.0) | (t >= problem.duration)
-        out["swing tibia"] = np.where(ends, np.nan, out["swing tibia"])
-    return out
-
-
-def body_flight(robot: Biped, problem: ClimbProblem) -> np.ndarray:
-    """The tread boxes the robot can reach from its stance foot (the body rows' stairs): treads
-    -n .. n with n w beyond the longest leg plus the torso, the outer ones unbounded."""
-    reach = robot.torso_length + max(
-        leg.tibia_length + leg.femur_length for leg in robot.legs.values()
-    )
-    n = int(np.ceil(reach / problem.stairs.tread)) + 1
-    return problem.stairs.boxes(-n, n)
-
-
-def body_scale(problem: ClimbProblem) -> float:
-    """The normalization of the body rows and metric [m]: the clearance margin, >= 1 mm."""
-    return max(problem.limits.clearance, 1e-3)
 
 
 @dataclass(frozen=True)
@@ -162,7 +106,7 @@ def joint_ranges(
 ) -> list[tuple[np.ndarray, float, float, float, str]]:
     """Joint ranges as (row over q, offset, lower, upper, name): lower <= row.q + offset <= upper.
 
-    The URDF range of every hip and knee (theta = A q + theta0), plus ``limits.knee`` on the
+    The URDF range of every hip and knee (angles = A q + angles0), plus ``limits.knee`` on the
     paper's knee flexions q2 and q5 when given.
     """
     m = robot.stance_map(problem.stance)
@@ -171,7 +115,7 @@ def joint_ranges(
     for leg in (st, sw):
         for joint, index in ((leg.hip_joint, leg.hip_index), (leg.knee_joint, leg.knee_index)):
             lim = robot.joint_limits[joint]
-            out.append((m.A[index - 2], m.theta0[index - 2], lim.lower, lim.upper, joint))
+            out.append((m.A[index - 2], m.angles0[index - 2], lim.lower, lim.upper, joint))
     if problem.limits.knee is not None:
         lo, hi = problem.limits.knee
         for k in (1, 4):
@@ -253,7 +197,7 @@ def path_rows(
             add("clearance", value, lim.clearance, d)
     if "body" in kinds:
         scale = body_scale(problem)
-        for value, d in _body_rows(robot, problem, s, jac, scale):
+        for value, d in body_rows(robot, problem, s, jac, scale):
             add("body", value, scale, d)
     if not vals:
         return empty_rows(len(s.jq[0, 0]) if jac else 0)
@@ -315,67 +259,6 @@ def _clearance_rows(robot: Biped, problem: ClimbProblem, s: Samples, jac: bool):
     return out
 
 
-def flight_beyond(robot: Biped, problem: ClimbProblem) -> tuple[np.ndarray, np.ndarray]:
-    """The tread boxes of :func:`body_flight` other than -1, 0, 1, and the nosings of the
-    flight other than those of :meth:`Stairs.nosings`: what the swing tibia's rows add to the
-    three treads (together they cover the whole flight the robot can reach)."""
-    stairs = problem.stairs
-    box = body_flight(robot, problem)
-    n = (len(box) - 1) // 2
-    far = np.concatenate((box[: n - 1], box[n + 2 :]))
-    corners = stairs.nosings(box)[0]
-    near = stairs.nosings()[0]
-    keep = [not np.any(np.all(np.isclose(c, near), axis=1)) for c in corners]
-    return far, corners[np.array(keep, dtype=bool)].reshape(-1, 2)
-
-
-def _body_rows(robot: Biped, problem: ClimbProblem, s: Samples, jac: bool, scale: float):
-    """(values (N, P), Jacobian (N, P, nx)) of the points of :data:`BODY_ROW_POINTS` against
-    the nearest box of :func:`body_flight`, and of the swing tibia's :data:`TIBIA_POINTS`
-    against the nearest tread beyond -1, 0, 1 (:func:`flight_beyond`): -d / scale <= 0."""
-    box = body_flight(robot, problem)
-    ends = {name: (lo, hi) for name, lo, hi in BODY_SEGMENTS}
-    kin = {}
-    out = []
-    for name, fractions in BODY_ROW_POINTS.items():
-        for end in ends[name]:
-            if end not in kin:
-                kin[end] = robot.point_kinematics(end, s.q, None, problem.stance)
-        lo, hi = kin[ends[name][0]], kin[ends[name][1]]
-        f = np.array(fractions)
-        pos = lo.position[:, None] + f[None, :, None] * (hi.position - lo.position)[:, None]
-        d, g = problem.stairs.box_distances(pos, box)  # (n, P, K), (n, P, K, 2)
-        k = np.argmin(d, axis=-1)[..., None]
-        dmin = np.take_along_axis(d, k, axis=-1)[..., 0]
-        gmin = np.take_along_axis(g, k[..., None], axis=-2)[..., 0, :]  # (n, P, 2)
-        dd = None
-        if jac:
-            jp = (
-                lo.jacobian[:, None] + f[None, :, None, None] * (hi.jacobian - lo.jacobian)[:, None]
-            )  # (n, P, 2, 5)
-            dd = chain_position(-np.einsum("npi,npik->npk", gmin, jp) / scale, s)
-        out.append((-dmin / scale, dd))
-    # the swing tibia against the treads beyond -1, 0, 1 (its clearance rows see those three)
-    far, _ = flight_beyond(robot, problem)
-    foot = robot.point_kinematics("swing_foot", s.q, None, problem.stance)
-    knee = robot.point_kinematics("swing_knee", s.q, None, problem.stance)
-    f = np.array(TIBIA_POINTS)
-    pos = foot.position[:, None] + f[None, :, None] * (knee.position - foot.position)[:, None]
-    d, g = problem.stairs.box_distances(pos, far)
-    k = np.argmin(d, axis=-1)[..., None]
-    dmin = np.take_along_axis(d, k, axis=-1)[..., 0]
-    gmin = np.take_along_axis(g, k[..., None], axis=-2)[..., 0, :]
-    dd = None
-    if jac:
-        jp = (
-            foot.jacobian[:, None]
-            + f[None, :, None, None] * (knee.jacobian - foot.jacobian)[:, None]
-        )
-        dd = chain_position(-np.einsum("npi,npik->npk", gmin, jp) / scale, s)
-    out.append((-dmin / scale, dd))
-    return out
-
-
 def affine_rows(
     problem: ClimbProblem,
     ranges: list,
@@ -390,13 +273,13 @@ def affine_rows(
     lim = problem.limits
     n = len(points)
     G, h, kinds, scales, pts = [], [], [], [], []
-    V = lim.speed
+    speed = lim.speed
     for k in range(5):
         for sign in (1.0, -1.0):
-            G.append(sign * jdq[:, k, :] / V)
-            h.append(1.0 - sign * dq0[:, k] / V)
+            G.append(sign * jdq[:, k, :] / speed)
+            h.append(1.0 - sign * dq0[:, k] / speed)
             kinds.append(["speed"] * n)
-            scales.append([V] * n)
+            scales.append([speed] * n)
             pts.append(points)
     for row_q, off, lo, hi, _name in ranges:
         width = hi - lo

@@ -218,7 +218,7 @@ class ClimbProblem:
         InvalidArgumentError
             Naming the posture, the foot position or the segment and its depth.
         """
-        from .limits import body_clearance
+        from .body import body_clearance
 
         for name, q, target in (
             ("q_start", self.q_start, self.stairs.start_foot),

@@ -16,8 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .body import body_clearance, body_scale
 from .errors import RabbitPinError, SolutionFileError
-from .limits import body_clearance, body_scale, joint_ranges, required_clearance
+from .limits import joint_ranges, required_clearance
 from .model import Biped
 from .problem import ClimbProblem
 from .trajectory import Polynomial
@@ -27,6 +28,8 @@ from .transition import MIN_IMPULSE, MIN_LIFTOFF_SPEED, impact_metrics
 EXACT_TAU_V_TOL = 1e-6
 #: A solution is feasible when no limit is violated by more than this (normalized).
 FEASIBILITY_TOL = 1e-6
+#: ``Solution.status`` of a solve whose optimizer never ran (e.g. its seed failed).
+NOT_STARTED = -1
 #: How ``Solution.coefficients`` parametrize q: Bernstein polynomials in normalized time.
 TIME_BASIS = "bernstein in s = t/T, shape (5, degree+1)"
 
@@ -48,14 +51,11 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
     ``max_abs_dq`` [rad/s], ``max_friction`` (max |F_x|/F_z), ``min_fz`` [N], ``max_abs_tau_v``
     [N m], ``min_clearance`` [m] (exact swing-tibia distance to the stairs where the full margin
     applies), ``min_clearance_slack`` [m] (clearance minus the ramped requirement, over the whole
-    swing), ``min_body_clearance`` [m] (the exact signed distance of every body segment to the
-    whole flight, :func:`~rabbit_pin.limits.body_clearance`; negative = a segment inside the
-    stairs; 0 when fine, since the stance foot stands on its tread), the segment where it is
-    least (``min_body_clearance_segment``) and each segment's (``body_clearance``),
-    ``joint_range_slack`` [rad], ``boundary_error`` [rad], ``cost_trapezoid`` and
-    ``violations`` (per limit, physical units, 0 when met) and ``max_violation`` (normalized by
-    each limit). ``extra`` (a formulation's own equality errors, e.g. ``duration_error`` [s])
-    is added to the metrics and its absolute value to the violations.
+    swing), the body's (:func:`_body_metrics`), ``joint_range_slack`` [rad], ``boundary_error``
+    [rad], ``cost_trapezoid``, ``violations`` (per limit, physical units, 0 when met) and
+    ``max_violation`` (normalized by each limit). ``extra`` (a formulation's own equality
+    errors, e.g. ``duration_error`` [s]) is added to the metrics and its absolute value to the
+    violations.
     """
     lim, T = problem.limits, problem.duration
     idd = robot.inverse_dynamics(q, dq, ddq, problem.stance)
@@ -67,15 +67,8 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
     need = required_clearance(problem, t, T)
     interior = (t > 0.0) & (t < T)
     full = (t >= ramp) & (t <= T - ramp)
-    body = body_clearance(robot, problem, q, t)
-    body_min = {k: float(np.nanmin(v)) if np.isfinite(v).any() else 0.0 for k, v in body.items()}
-    worst_segment = min(body_min, key=body_min.get)
-    range_slack = np.inf
-    range_violation = 0.0
-    for row, off, lo, hi, _ in joint_ranges(robot, problem):
-        val = q @ row + off
-        range_slack = min(range_slack, float(np.min(np.minimum(val - lo, hi - val))))
-        range_violation = max(range_violation, float(np.max(np.maximum(lo - val, val - hi))))
+    body = _body_metrics(robot, problem, q, t)
+    range_slack, range_violation = _joint_range_margins(robot, problem, q)
     violations = {
         "torque": max(0.0, float(np.abs(u).max() - lim.torque)),
         "speed": max(0.0, float(np.abs(dq).max() - lim.speed)),
@@ -83,7 +76,7 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
         "normal": max(0.0, float(lim.normal_force - fz.min())),
         "clearance": max(0.0, float(np.max((need - clear)[interior]))) if interior.any() else 0.0,
         "joint_range": max(0.0, range_violation),
-        "body": max(0.0, -body_min[worst_segment]),
+        "body": max(0.0, -body["min_body_clearance"]),
     }
     scales = {
         "torque": lim.torque,
@@ -121,9 +114,7 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
         "max_abs_tau_v": float(np.abs(tau_v).max()),
         "min_clearance": float(clear[full].min()) if full.any() else float("nan"),
         "min_clearance_slack": float((clear - need)[interior].min()) if interior.any() else 0.0,
-        "min_body_clearance": body_min[worst_segment],
-        "min_body_clearance_segment": worst_segment,
-        "body_clearance": body_min,
+        **body,
         "joint_range_slack": float(range_slack),
         "boundary_error": boundary,
         "cost_trapezoid": float(np.trapezoid(np.sum(u**2, axis=1), t)),
@@ -131,6 +122,31 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
         **(extra or {}),
         "violations": violations,
         "max_violation": float(max(violations[k] / scales[k] for k in violations)),
+    }
+
+
+def _joint_range_margins(robot: Biped, problem: ClimbProblem, q) -> tuple[float, float]:
+    """The least slack [rad] of every joint range and the largest violation (0 when met)."""
+    range_slack, range_violation = np.inf, 0.0
+    for row, off, lo, hi, _ in joint_ranges(robot, problem):
+        val = q @ row + off
+        range_slack = min(range_slack, float(np.min(np.minimum(val - lo, hi - val))))
+        range_violation = max(range_violation, float(np.max(np.maximum(lo - val, val - hi))))
+    return range_slack, range_violation
+
+
+def _body_metrics(robot: Biped, problem: ClimbProblem, q, t) -> dict:
+    """``min_body_clearance`` [m]: the least exact signed distance of the body segments to the
+    whole flight of stairs (:func:`~rabbit_pin.body.body_clearance`; negative = a segment inside
+    the stairs, 0 when fine: the stance foot stands on its tread), the segment where it is least
+    (``min_body_clearance_segment``) and each segment's least (``body_clearance``)."""
+    body = body_clearance(robot, problem, q, t)
+    least = {k: float(np.nanmin(v)) if np.isfinite(v).any() else 0.0 for k, v in body.items()}
+    worst = min(least, key=least.get)
+    return {
+        "min_body_clearance": least[worst],
+        "min_body_clearance_segment": worst,
+        "body_clearance": least,
     }
 
 
@@ -337,9 +353,13 @@ def verdict(converged: bool, feasible: bool, status: int, message: str, met: dic
     violating a limit on the dense grid (which, by how much)."""
     if converged and feasible:
         return f"converged: {message}"
-    if not converged:
-        return f"optimizer did not converge (status {status}): {message}"
+    if status == NOT_STARTED:
+        return f"not solved: {message}"
     worst = max(met["violations"], key=lambda k: met["violations"][k])
+    if not converged:
+        last = "" if feasible else f"; at its last point {worst} is violated by "
+        last += "" if feasible else f"{met['violations'][worst]:.3g}"
+        return f"optimizer did not converge (status {status}): {message}{last}"
     return (
         f"converged at the samples but a limit is violated on the dense grid{where}: {worst} by "
         f"{met['violations'][worst]:.3g}"

@@ -10,9 +10,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from rabbit_pin.body import BODY_SEGMENTS, body_clearance
 from rabbit_pin.errors import InvalidArgumentError
 from rabbit_pin.formulations import formulation_for
-from rabbit_pin.limits import BODY_SEGMENTS, body_clearance, path_rows
+from rabbit_pin.limits import path_rows
 from rabbit_pin.model import load_rabbit
 from rabbit_pin.motion import Dynamics
 from rabbit_pin.problem import ClimbProblem, stair_problem
@@ -168,7 +169,7 @@ def test_the_swing_tibia_rows_cover_the_whole_reachable_flight(robot, st):
     """The optimizer's boxes (treads -1, 0, 1 and the rest of the flight, flight_beyond) hold
     every point of the real stairs within the robot's reach: a point inside the stairs is
     inside one of them (the old three treads missed tread 2 and beyond)."""
-    from rabbit_pin.limits import flight_beyond
+    from rabbit_pin.body import flight_beyond
 
     problem = ClimbProblem(stairs=st)
     far, corners = flight_beyond(robot, problem)

@@ -174,8 +174,8 @@ def test_the_cli_package_keeps_its_entry_points():
 
 def test_library_entry_points_refuse_nonsense(solved, tmp_path):
     """The functions behind the commands check their inputs and outputs first, too."""
-    from rabbit_pin.errors import OutputError
-    from rabbit_pin.report import ReportError, write_report
+    from rabbit_pin.errors import OutputError, ReportError
+    from rabbit_pin.report import write_report
     from rabbit_pin.simulate import Simulator
     from rabbit_pin.viewer import write_replay_html
 

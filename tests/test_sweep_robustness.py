@@ -18,13 +18,13 @@ from rabbit_pin.errors import InvalidArgumentError, SweepError
 from rabbit_pin.sweep import (
     MAX_POINTS,
     SweepSpec,
-    _save_point,
     check_grid,
     locked,
     parse_range,
     point_dir,
     run_sweep,
 )
+from rabbit_pin.sweep.driver import _save_point
 
 REPO = Path(__file__).resolve().parent.parent
 

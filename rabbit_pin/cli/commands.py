@@ -91,6 +91,7 @@ def _step(args: argparse.Namespace) -> int:
             progress=progress,
             starts=args.starts,
             seed=args.seed,
+            workers=args.workers,
         )
         for rec in sol.solver.get("starts", []):
             print(
@@ -166,6 +167,10 @@ def _simulate(args: argparse.Namespace) -> int:
         check_output_file(out, "simulation.json", (".json",))
     else:
         check_output_dir(out, "simulation.json")
+    if args.engine == "mujoco":
+        from ..mujoco import run_cli
+
+        return run_cli(args, robot, sol)
     sim = Simulator(robot, sol, omega=args.omega)
     push = np.array([args.perturb, 0, 0, 0, 0], dtype=float)
     print(
@@ -175,6 +180,12 @@ def _simulate(args: argparse.Namespace) -> int:
     )
     reports, samples, states = sim.run(args.stairs, push)
     _print_steps(reports)
+    last = reports[-1]
+    if last.ending != "touchdown":
+        print(
+            f"step {last.step} ended in {last.ending} at t = {last.end_time:.4f} s, grf = "
+            f"({last.end_grf[0]:.1f}, {last.end_grf[1]:.1f}) N: the run stops there"
+        )
     climbed = sum(r.touchdown for r in reports)
     clean = all(r.ok for r in reports) and len(reports) == args.stairs
     dist = [float(np.abs(np.concatenate(s) - np.concatenate(states[-1])).max()) for s in states]
@@ -186,7 +197,7 @@ def _simulate(args: argparse.Namespace) -> int:
         "clean": clean,
         "distance_to_last_state": dist,
     }
-    if not args.no_poincare and climbed == len(reports) and len(states) >= 2:
+    if not args.no_poincare and all(r.ok for r in reports) and len(states) >= 2:
         stance = sol.problem.stance if len(states) % 2 == 1 else other_leg(sol.problem.stance)
         try:
             extra["poincare"] = st = stability(sim, states, stance)

@@ -116,26 +116,7 @@ def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
             help=f"{text} (default {_default(ClimbProblem, name)})",
         )
     _limit_arguments(p)
-    p.add_argument(
-        "--torso-lean",
-        type=finite,
-        default=None,
-        help="boundary posture: torso lean from vertical [rad] (default 0.1745)",
-    )
-    p.add_argument(
-        "--hip-back",
-        type=finite,
-        default=None,
-        help="boundary posture: hip behind the stance foot at lift-off, fraction of the tread "
-        "(default 0.61 climbing, 0.5 otherwise)",
-    )
-    p.add_argument(
-        "--knee-bend",
-        type=finite,
-        default=None,
-        help="boundary posture: knee bend of the more stretched leg [rad], >= 0 (default 0; the "
-        "direction of the bend is the robot's)",
-    )
+    _posture_arguments(p)
     for name, text in (
         ("dense_factor", "metrics grid = this many times finer than the samples"),
         ("samples", "constraint samples"),
@@ -176,14 +157,48 @@ def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
     p.add_argument(
         "--starts",
         type=positive_int,
-        default=1,
+        default=None,
         metavar="N",
-        help="multi-start: the best of N local solves (the usual guess, then seeded random "
-        "starts around the straight line) starts the rounds (default 1: the usual guess only)",
+        help="multi-start: the best of N local solves (deterministic bent straight lines, then "
+        "seeded random starts), run in parallel (default 2; 1: a single start from the "
+        "least-squares initial guess)",
+    )
+    p.add_argument(
+        "--workers",
+        type=positive_int,
+        default=None,
+        help="processes for the starts (default: cores)",
     )
     p.add_argument(
         "--seed", type=nonnegative_int, default=0, help="seed of the random starts (default 0)"
     )
+    _output_arguments(p)
+
+
+def _posture_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--torso-lean",
+        type=finite,
+        default=None,
+        help="boundary posture: torso lean from vertical [rad] (default 0.1745)",
+    )
+    p.add_argument(
+        "--hip-back",
+        type=finite,
+        default=None,
+        help="boundary posture: hip behind the stance foot at lift-off, fraction of the tread "
+        "(default 0.61 climbing, 0.5 otherwise)",
+    )
+    p.add_argument(
+        "--knee-bend",
+        type=finite,
+        default=None,
+        help="boundary posture: knee bend of the more stretched leg [rad], >= 0 (default 0; the "
+        "direction of the bend is the robot's)",
+    )
+
+
+def _output_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--output",
         "-o",
@@ -307,6 +322,12 @@ def get_argument_parser() -> argparse.ArgumentParser:
         "--omega", type=finite, default=20.0, help="output-dynamics bandwidth [rad/s] (default 20)"
     )
     sim.add_argument("--no-poincare", action="store_true", help="skip the return-map analysis")
+    sim.add_argument(
+        "--engine",
+        choices=("rigid", "mujoco"),
+        default="rigid",
+        help="rigid: this package's hybrid model (default); mujoco: MuJoCo's soft contacts",
+    )
     _robot_arguments(sim)
     sim.add_argument(
         "--output", "-o", default=None, help="where to write simulation.json (default DIR)"

@@ -35,7 +35,7 @@ saved as ``DIR/points/<key>/solution.json`` (:func:`point_dir`), for ``rabbit-pi
 """
 
 from .atlas import plot_atlas, read_table, table_columns, text_progress, write_table
-from .driver import _save_point, check_grid, executor_for, locked, read_rows, run_sweep
+from .driver import check_grid, executor_for, locked, read_rows, run_sweep
 from .grid import AXES, DEFAULTS, MAX_POINTS, SweepSpec, parse_range, point_dir, point_key
 from .point import METRIC_COLUMNS, RUN_COLUMNS, U_COLUMNS, die_with_parent, solve_point
 
@@ -47,7 +47,6 @@ __all__ = [
     "RUN_COLUMNS",
     "U_COLUMNS",
     "SweepSpec",
-    "_save_point",
     "check_grid",
     "die_with_parent",
     "executor_for",

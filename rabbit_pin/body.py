@@ -1,0 +1,137 @@
+"""The body against the stairs: every segment's exact distance to the whole flight (the metric
+and the boundary check), and the optimizer's body rows.
+
+The five segments (:data:`BODY_SEGMENTS`: stance tibia, stance femur, torso hip -> head, swing
+femur, swing tibia) are measured against the flight of stairs with
+:meth:`~rabbit_pin.stairs.Stairs.segment_clearance` (exact, penetration included). The body rows
+(kind "body" of :func:`rabbit_pin.limits.path_rows`) keep points of the stance leg, the torso and
+the swing femur out of every tread the robot can reach, and the swing tibia out of the treads
+beyond -1, 0, 1 (its clearance rows see those three).
+
+A ``problem`` here is anything with ``stairs``, ``stance``, ``duration`` and ``limits`` (a
+:class:`~rabbit_pin.problem.ClimbProblem`); this module does not import the problem module, which
+uses it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .model import Biped
+from .motion import Samples, chain_position
+
+#: Points along the swing tibia (0 = foot, 1 = knee) kept clear of the stairs.
+TIBIA_POINTS = (0.0, 0.25, 0.5, 0.75, 1.0)
+#: The body segments as (name, lower end, upper end) in :meth:`Biped.points` names.
+BODY_SEGMENTS = (
+    ("stance tibia", "stance_foot", "stance_knee"),
+    ("stance femur", "stance_knee", "stance_hip"),
+    ("torso", "hip", "head"),
+    ("swing femur", "swing_hip", "swing_knee"),
+    ("swing tibia", "swing_foot", "swing_knee"),
+)
+#: Points of the body rows as fractions along each segment (0 = lower end): the stance foot,
+#: which stands on its tread, is left out, and so is the swing tibia (the clearance rows).
+BODY_ROW_POINTS = {
+    "stance tibia": (0.25, 0.5, 0.75, 1.0),
+    "stance femur": (0.25, 0.5, 0.75, 1.0),
+    "torso": (0.25, 0.5, 0.75, 1.0),
+    "swing femur": (0.0, 0.25, 0.5, 0.75),
+}
+
+
+def body_clearance(robot: Biped, problem, q: np.ndarray, t=None, stance: str | None = None) -> dict:
+    """Exact signed distance [m] of every body segment to the whole flight of stairs, (N,) per
+    segment name (:data:`BODY_SEGMENTS`), at configurations q (N, 5); negative = inside.
+
+    The feet stand on their treads, so the stance tibia's distance is 0 and the swing tibia's
+    is 0 at lift-off and touch-down: with the times t (N,) given, the swing tibia counts only
+    strictly between 0 and T (NaN at the ends). ``stance`` defaults to the problem's.
+    """
+    pts = robot.points(q, problem.stance if stance is None else stance)
+    n = len(pts["hip"])
+    a = np.concatenate([pts[lo] for _, lo, _ in BODY_SEGMENTS])
+    b = np.concatenate([pts[hi] for _, _, hi in BODY_SEGMENTS])
+    d = problem.stairs.segment_clearance(a, b).reshape(len(BODY_SEGMENTS), n)
+    out = {name: d[i] for i, (name, _, _) in enumerate(BODY_SEGMENTS)}
+    if t is not None:
+        t = np.asarray(t, float)
+        ends = (t <= 0.0) | (t >= problem.duration)
+        out["swing tibia"] = np.where(ends, np.nan, out["swing tibia"])
+    return out
+
+
+def body_flight(robot: Biped, problem) -> np.ndarray:
+    """The tread boxes the robot can reach from its stance foot (the body rows' stairs): treads
+    -n .. n with n w beyond the longest leg plus the torso, the outer ones unbounded."""
+    reach = robot.torso_length + max(
+        leg.tibia_length + leg.femur_length for leg in robot.legs.values()
+    )
+    n = int(np.ceil(reach / problem.stairs.tread)) + 1
+    return problem.stairs.boxes(-n, n)
+
+
+def body_scale(problem) -> float:
+    """The normalization of the body rows and metric [m]: the clearance margin, >= 1 mm."""
+    return max(problem.limits.clearance, 1e-3)
+
+
+def flight_beyond(robot: Biped, problem) -> tuple[np.ndarray, np.ndarray]:
+    """The tread boxes of :func:`body_flight` other than -1, 0, 1, and the nosings of the
+    flight other than those of :meth:`Stairs.nosings`: what the swing tibia's rows add to the
+    three treads (together they cover the whole flight the robot can reach)."""
+    stairs = problem.stairs
+    box = body_flight(robot, problem)
+    n = (len(box) - 1) // 2
+    far = np.concatenate((box[: n - 1], box[n + 2 :]))
+    corners = stairs.nosings(box)[0]
+    near = stairs.nosings()[0]
+    keep = [not np.any(np.all(np.isclose(c, near), axis=1)) for c in corners]
+    return far, corners[np.array(keep, dtype=bool)].reshape(-1, 2)
+
+
+def body_rows(robot: Biped, problem, s: Samples, jac: bool, scale: float):
+    """(values (N, P), Jacobian (N, P, nx)) of the points of :data:`BODY_ROW_POINTS` against
+    the nearest box of :func:`body_flight`, and of the swing tibia's :data:`TIBIA_POINTS`
+    against the nearest tread beyond -1, 0, 1 (:func:`flight_beyond`): -d / scale <= 0."""
+    box = body_flight(robot, problem)
+    ends = {name: (lo, hi) for name, lo, hi in BODY_SEGMENTS}
+    kin = {}
+    out = []
+    for name, fractions in BODY_ROW_POINTS.items():
+        for end in ends[name]:
+            if end not in kin:
+                kin[end] = robot.point_kinematics(end, s.q, None, problem.stance)
+        lo, hi = kin[ends[name][0]], kin[ends[name][1]]
+        f = np.array(fractions)
+        pos = lo.position[:, None] + f[None, :, None] * (hi.position - lo.position)[:, None]
+        d, g = problem.stairs.box_distances(pos, box)  # (n, P, K), (n, P, K, 2)
+        k = np.argmin(d, axis=-1)[..., None]
+        dmin = np.take_along_axis(d, k, axis=-1)[..., 0]
+        gmin = np.take_along_axis(g, k[..., None], axis=-2)[..., 0, :]  # (n, P, 2)
+        dd = None
+        if jac:
+            jp = (
+                lo.jacobian[:, None] + f[None, :, None, None] * (hi.jacobian - lo.jacobian)[:, None]
+            )  # (n, P, 2, 5)
+            dd = chain_position(-np.einsum("npi,npik->npk", gmin, jp) / scale, s)
+        out.append((-dmin / scale, dd))
+    # the swing tibia against the treads beyond -1, 0, 1 (its clearance rows see those three)
+    far, _ = flight_beyond(robot, problem)
+    foot = robot.point_kinematics("swing_foot", s.q, None, problem.stance)
+    knee = robot.point_kinematics("swing_knee", s.q, None, problem.stance)
+    f = np.array(TIBIA_POINTS)
+    pos = foot.position[:, None] + f[None, :, None] * (knee.position - foot.position)[:, None]
+    d, g = problem.stairs.box_distances(pos, far)
+    k = np.argmin(d, axis=-1)[..., None]
+    dmin = np.take_along_axis(d, k, axis=-1)[..., 0]
+    gmin = np.take_along_axis(g, k[..., None], axis=-2)[..., 0, :]
+    dd = None
+    if jac:
+        jp = (
+            foot.jacobian[:, None]
+            + f[None, :, None, None] * (knee.jacobian - foot.jacobian)[:, None]
+        )
+        dd = chain_position(-np.einsum("npi,npik->npk", gmin, jp) / scale, s)
+    out.append((-dmin / scale, dd))
+    return out
