@@ -13,6 +13,21 @@ from .page import CSS, esc, figure_divs, plotly_script, pretty_json, summarize
 REPLAY_STEPS = 5
 
 
+def body_rows(sol: rp.Solution) -> list[tuple[str, str, str]]:
+    """The body clearance's row of :meth:`Solution.table` (none in a solution.json from before
+    the body metric)."""
+    m = sol.metrics
+    if "min_body_clearance" not in m:
+        return []
+    return [
+        (
+            "min body clearance [m] (segment)",
+            f"{m['min_body_clearance']:.4f} ({m['min_body_clearance_segment']})",
+            ">= 0 (no segment inside the stairs)",
+        )
+    ]
+
+
 def impact_rows(sol: rp.Solution) -> list[tuple[str, str, str]]:
     """The impact's rows of :meth:`Solution.table` (none in a solution.json from before the
     impact metrics)."""
@@ -59,6 +74,7 @@ def metrics_rows(sol: rp.Solution) -> list[tuple[str, str, str]]:
         ("min Fz [N]", f"{m['min_fz']:.2f}", f">= {lim.normal_force:g}"),
         ("max |tau_v| [N m]", f"{m['max_abs_tau_v']:.4g}", "~0"),
         ("min clearance [m]", f"{m['min_clearance']:.4f}", f">= {lim.clearance:g}"),
+        *body_rows(sol),
         ("boundary error [rad]", f"{m['boundary_error']:.2e}", "0"),
         *impact_rows(sol),
         ("max violation (normalized)", f"{m['max_violation']:.2e}", "0"),
