@@ -57,6 +57,7 @@ def solved(tmp_path_factory):
         (["climb", "--seed", "-1", "--starts", "2"], ("--seed", ">= 0")),
         (["climb", "--starts", "0"], ("--starts", ">= 1")),
         (["sweep", "--workers", "0"], ("--workers", ">= 1")),
+        (["climb", "--workers", "0"], ("--workers 0", ">= 1")),
         (["climb", "--periodic", "--no-periodic"], ("--no-periodic", "not allowed")),
         (["climb", "--exact", "--zero-dynamics", "collocation"], ("--exact", "not allowed")),
         (["climb", "--knee-bend", "-1"], ("knee_bend=-1.0", "expected 0 <= knee_bend")),
