@@ -51,6 +51,19 @@ def _is_worker(pid: int) -> bool:
     return b"resource_tracker" not in cmd
 
 
+def _session(sid: int) -> list[int]:
+    """Processes of the session ``sid`` (the driver was started as its leader)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == sid:
+            out.append(int(stat.parent.name))
+    return out
+
+
 def _alive(pid: int) -> bool:
     try:
         state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
@@ -102,10 +115,14 @@ def test_workers_die_with_a_killed_driver(tmp_path):
         while time.monotonic() < deadline and any(_alive(w) for w in workers):
             time.sleep(0.2)
         assert not [w for w in workers if _alive(w)], "workers outlived their driver"
+        # nor any process they started (a pool of starts inside a worker would be orphaned)
+        time.sleep(1.0)
+        orphans = [p for p in _session(driver.pid) if _alive(p)]
+        assert not orphans, f"processes of the sweep outlived it: {orphans}"
     finally:
         if driver.poll() is None:
             driver.kill()
-        for w in workers:  # only the processes this test started
+        for w in {*workers, *_session(driver.pid)}:  # only the processes this test started
             if _alive(w):
                 os.kill(w, signal.SIGKILL)
 
@@ -205,3 +222,34 @@ def test_atlas_readers_and_writers_refuse_in_one_line(tmp_path):
         read_table(tmp_path / "atlas.csv")
     with pytest.raises(InvalidArgumentError, match="expected two of"):
         plot_atlas(SweepSpec(), [], tmp_path / "atlas.png", ("rise", "height"))
+
+
+def test_two_sweep_processes_into_one_directory(tmp_path):
+    """The second of two real sweeps into the same directory is refused while the first runs."""
+    argv = [sys.executable, "-m", "rabbit_pin.cli", "sweep", "--duration", "0.5:0.6:2"]
+    argv += ["--workers", "1", "-o", "s", "--quiet"]
+    first = subprocess.Popen(
+        argv,
+        cwd=tmp_path,
+        env=_env(),
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        lock = tmp_path / "s" / ".lock"
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            if lock.exists() and f"pid {first.pid}" in lock.read_text():
+                break
+            assert first.poll() is None, "the first sweep ended before it took the lock"
+            time.sleep(0.2)
+        second = subprocess.run(
+            argv, cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=120
+        )
+        assert second.returncode == EXIT_BAD_INPUT
+        _one_line(second.stderr, "another sweep", f"pid {first.pid}")
+    finally:
+        if first.poll() is None:
+            os.kill(first.pid, signal.SIGKILL)  # its workers die with it
+        first.wait(timeout=30)

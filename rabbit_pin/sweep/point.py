@@ -84,6 +84,9 @@ def solve_point(point: dict, settings: dict, initial: list | None = None) -> dic
             initial=None if init is None else np.asarray(init),
             maxiter=settings["maxiter"],
             progress=watchdog,
+            # the sweep's processes are the parallelism: no pool of starts inside a worker
+            # (its processes would not die with the driver, and would oversubscribe the cores)
+            workers=1,
         )
 
     try:
