@@ -34,10 +34,11 @@ status, message, cost, every scalar metric, iterations, wall time, the start use
 saved as ``DIR/points/<key>/solution.json`` (:func:`point_dir`), for ``rabbit-pin report DIR``.
 """
 
+from ..processes import die_with_parent
 from .atlas import plot_atlas, read_table, table_columns, text_progress, write_table
 from .driver import check_grid, executor_for, locked, read_rows, run_sweep
 from .grid import AXES, DEFAULTS, MAX_POINTS, SweepSpec, parse_range, point_dir, point_key
-from .point import METRIC_COLUMNS, RUN_COLUMNS, U_COLUMNS, die_with_parent, solve_point
+from .point import METRIC_COLUMNS, RUN_COLUMNS, U_COLUMNS, solve_point
 
 __all__ = [
     "AXES",

@@ -14,10 +14,11 @@ from pathlib import Path
 
 from ..errors import InvalidArgumentError, SweepError
 from ..outputs import check_output_dir
+from ..processes import die_with_parent
 from ..solution import write_atomically
 from .atlas import write_table
 from .grid import AXES, SweepSpec, point_dir, point_key
-from .point import die_with_parent, solve_point
+from .point import solve_point
 
 LOCK_NAME = ".lock"
 

@@ -1,12 +1,7 @@
-"""One point of a sweep, solved on a worker process; and the worker's tie to its parent."""
+"""One point of a sweep, solved on a worker process."""
 
 from __future__ import annotations
 
-import ctypes
-import os
-import signal
-import sys
-import threading
 import time
 from functools import lru_cache
 
@@ -128,32 +123,3 @@ def _failed(reason: str) -> dict:
         **{k: float("nan") for k in (*METRIC_COLUMNS, *U_COLUMNS)},
         "coefficients": None,
     }
-
-
-# ------------------------------------------------------------------------------ workers
-#: Seconds between the watchdog's checks that the parent process is alive.
-WATCHDOG_PERIOD = 1.0
-#: prctl option: the signal the kernel sends this process when its parent dies (Linux).
-PR_SET_PDEATHSIG = 1
-
-
-def die_with_parent() -> None:
-    """Make this (worker) process end when its parent does: PR_SET_PDEATHSIG on Linux, and a
-    daemon thread polling os.getppid() (other systems, and a parent that dies while this
-    runs). The ``initializer`` of the sweep's ``ProcessPoolExecutor``.
-    """
-    parent = os.getppid()
-    if sys.platform.startswith("linux"):
-        try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-        except (OSError, AttributeError):  # no prctl: the watchdog alone
-            pass
-
-    def watch() -> None:
-        while True:
-            time.sleep(WATCHDOG_PERIOD)
-            if os.getppid() != parent:
-                os._exit(1)
-
-    threading.Thread(target=watch, name="rabbit-pin-parent-watchdog", daemon=True).start()
