@@ -17,7 +17,17 @@ clearance      c(t) - d_box(p)      p on the swing tibia      clearance margin
 clearance      c(t) - d_nosing      signed, tibia segment     clearance margin
 speed          +-dq_i - V           (affine in q, dq)         V
 joint_range    theta_j - upper, lower - theta_j (affine)      joint range
+body           -d_flight(p)   p on the stance leg, torso,     clearance margin
+                              swing femur (BODY_ROW_POINTS),  (at least 1 mm)
+                              swing tibia (treads beyond +-1)
 =============  =============================================  ===============
+
+The body rows (:mod:`rabbit_pin.body`) keep points of the stance leg, the torso and the swing
+femur out of the whole flight of stairs the robot can reach (distance to the nearest tread box
+>= 0), and the swing tibia out of the treads beyond -1, 0, 1, which its clearance rows (the three
+treads, the outer ones unbounded) do not see on narrow treads. They are
+evaluated only when a formulation asks for the kind "body". The reported metric is exact
+(:func:`rabbit_pin.body.body_clearance`: the signed distance of every segment).
 
 The required clearance c(t) ramps from 0 at lift-off and touch-down (where the foot is on a
 tread) to the margin over ``clearance_ramp * T`` (:func:`required_clearance`). The speed and
@@ -32,12 +42,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .body import TIBIA_POINTS, body_rows, body_scale
 from .model import Biped, other_leg
 from .motion import Dynamics, Samples, chain_position
 from .problem import ClimbProblem
-
-#: Points along the swing tibia (0 = foot, 1 = knee) kept clear of the stairs.
-TIBIA_POINTS = (0.0, 0.25, 0.5, 0.75, 1.0)
 
 
 @dataclass(frozen=True)
@@ -145,8 +153,8 @@ def path_rows(
     kinds: tuple[str, ...],
     jac: bool,
 ) -> Rows:
-    """The nonlinear rows of ``kinds`` (of torque, friction, normal, tau_v, clearance) at the
-    samples, laid out sample by sample."""
+    """The nonlinear rows of ``kinds`` (of torque, friction, normal, tau_v, clearance, body) at
+    the samples, laid out sample by sample."""
     lim = problem.limits
     n = len(s.t)
     vals, jacs, kind_list, scales = [], [], [], []
@@ -187,6 +195,10 @@ def path_rows(
     if "clearance" in kinds and lim.clearance > 0.0 and np.any(s.interior):
         for value, d in _clearance_rows(robot, problem, s, jac):
             add("clearance", value, lim.clearance, d)
+    if "body" in kinds:
+        scale = body_scale(problem)
+        for value, d in body_rows(robot, problem, s, jac, scale):
+            add("body", value, scale, d)
     if not vals:
         return empty_rows(len(s.jq[0, 0]) if jac else 0)
     values = np.concatenate(vals, axis=1).ravel()

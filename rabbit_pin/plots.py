@@ -22,10 +22,12 @@ def _pyplot():
 
 
 def write_figures(robot: Biped, sol: Solution, directory: str | Path) -> list[Path]:
-    """Write torques.png, friction.png, angles.png and stick.png; return their paths."""
+    """Write torques.png, friction.png, angles.png and stick.png (each atomically); return their
+    paths."""
+    from .outputs import check_output_dir
+
     plt = _pyplot()
-    out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_output_dir(directory, "the figures")
     lim = sol.problem.limits
     t = sol.t
     paths = []
@@ -59,10 +61,16 @@ def write_figures(robot: Biped, sol: Solution, directory: str | Path) -> list[Pa
     paths.append(_save(fig, out / "angles.png"))
 
     fig, ax = plt.subplots(figsize=(7, 6))
-    prof = sol.problem.stairs.profile()
+    pts = robot.points(sol.q, sol.problem.stance)
+    st = sol.problem.stairs
+    first, last = st.flight(np.concatenate([pts[n] for n in ("head", "swing_foot", "hip")]))
+    w = st.tread
+    reach = np.concatenate([pts[n][:, 0] for n in pts])
+    first = max(first, int(np.floor(reach.min() / w + 0.5)) - 1)  # the treads under the robot
+    last = min(last, int(np.ceil(reach.max() / w - 0.5)) + 1)
+    prof = st.profile(0.3, min(first, -1), max(last, 1))
     ax.fill_between(prof[:, 0], prof[:, 1], prof[:, 1].min() - 0.3, step=None, color="0.85")
     ax.plot(prof[:, 0], prof[:, 1], "k", lw=1)
-    pts = robot.points(sol.q, sol.problem.stance)
     chain_st = ("stance_foot", "stance_knee", "hip", "head")
     chain_sw = ("hip", "swing_knee", "swing_foot")
     for i in np.linspace(0, len(t) - 1, 11).astype(int):
@@ -77,8 +85,11 @@ def write_figures(robot: Biped, sol: Solution, directory: str | Path) -> list[Pa
 
 
 def _save(fig, path: Path) -> Path:
+    """Save a figure atomically (temporary name, then rename) and close it."""
+    from .outputs import replace_with
+
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    replace_with(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     import matplotlib.pyplot as plt
 
     plt.close(fig)

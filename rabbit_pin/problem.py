@@ -210,7 +210,16 @@ class ClimbProblem:
         return cls(**d)
 
     def check_boundary(self, robot: Biped, tol: float = 2e-3) -> None:
-        """The boundary configurations put the swing foot where the stairs say."""
+        """The boundary configurations put the swing foot where the stairs say, and no body
+        segment inside the stairs (stairs too steep or too narrow for the robot to stand on).
+
+        Raises
+        ------
+        InvalidArgumentError
+            Naming the posture, the foot position or the segment and its depth.
+        """
+        from .body import body_clearance
+
         for name, q, target in (
             ("q_start", self.q_start, self.stairs.start_foot),
             ("q_end", self.q_end, self.stairs.end_foot),
@@ -221,6 +230,15 @@ class ClimbProblem:
                     f"{name}={q} puts the swing foot at ({foot[0]:.4f}, {foot[1]:.4f}) m; the "
                     f"stairs (tread {self.stairs.tread}, rise {self.stairs.rise}) need "
                     f"({target[0]:.4f}, {target[1]:.4f}) m (tolerance {tol} m)"
+                )
+        for name, q in (("lift-off (q_start)", self.q_start), ("touch-down (q_end)", self.q_end)):
+            depth = {k: float(v[0]) for k, v in body_clearance(robot, self, np.array([q])).items()}
+            worst = min(depth, key=depth.get)
+            if depth[worst] < -tol:
+                raise InvalidArgumentError(
+                    f"stairs with tread {self.stairs.tread} m and rise {self.stairs.rise} m "
+                    f"cannot be stood on: at {name} the {worst} is {-depth[worst]:.3f} m inside "
+                    f"the stairs; expected every body segment outside them (tolerance {tol} m)"
                 )
 
 
@@ -260,7 +278,8 @@ def boundary_configurations(
     At lift-off the stance (leading) foot is in the middle of its tread at the origin and the
     trailing foot in the middle of the tread behind, (-w, -h). The hip is ``hip_back * w``
     behind the stance foot, as high as the more stretched leg allows with its knee bent by
-    ``knee_bend`` (0: straight); the other leg reaches it with its knee bent forward (backward
+    ``knee_bend`` (0: straight; a negative bend is refused, it would give the posture of the
+    positive one); the other leg reaches it with its knee bent forward (backward
     if ``robot.knee_direction`` is -1, from the robot spec's ``knee = "backward"``). The torso
     leans forward by ``torso_lean`` (absolute, from vertical). The final configuration is the
     initial one relabeled, so the step repeats on alternating legs. With the defaults
@@ -276,6 +295,13 @@ def boundary_configurations(
     hip_back = default_hip_back(stairs.rise) if hip_back is None else hip_back
     for name, v in (("torso_lean", torso_lean), ("hip_back", hip_back), ("knee_bend", knee_bend)):
         _finite(name, v)
+    if not 0.0 <= knee_bend < math.pi:
+        # the reach depends on cos(knee_bend): -b would silently give the posture of +b
+        raise InvalidArgumentError(
+            f"knee_bend={knee_bend} rad; expected 0 <= knee_bend < pi (how far the more "
+            "stretched leg's knee is bent; the direction of the bend comes from the robot, "
+            "knee = 'backward' in its spec)"
+        )
     st, sw = robot.legs[stance], robot.legs[other_leg(stance)]
     feet = {"stance": (np.zeros(2), st), "trailing": (stairs.start_foot, sw)}
     x_hip = -hip_back * stairs.tread
@@ -333,6 +359,12 @@ def stair_problem(
     stairs. ``periodic`` defaults to True for the exact zero dynamics (virtual constraints are
     designed for a repeating gait) and False otherwise. Other keyword arguments are
     :class:`ClimbProblem` fields.
+
+    Raises
+    ------
+    InvalidArgumentError
+        If the legs cannot reach the treads, or a boundary posture puts a body segment inside
+        the stairs (:meth:`ClimbProblem.check_boundary`).
     """
     stairs = Stairs(tread=tread, rise=rise)
     stance = kwargs.get("stance", "left")
@@ -351,4 +383,6 @@ def stair_problem(
             0.0 if knee_bend is None else knee_bend,
             stance,
         )
-    return ClimbProblem(stairs=stairs, q_start=q0, q_end=q1, periodic=periodic, **kwargs)
+    problem = ClimbProblem(stairs=stairs, q_start=q0, q_end=q1, periodic=periodic, **kwargs)
+    problem.check_boundary(robot)  # stairs the robot cannot stand on are refused here
+    return problem

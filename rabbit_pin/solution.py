@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .body import body_clearance, body_scale
 from .errors import RabbitPinError, SolutionFileError
 from .limits import joint_ranges, required_clearance
 from .model import Biped
@@ -50,10 +51,11 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
     ``max_abs_dq`` [rad/s], ``max_friction`` (max |F_x|/F_z), ``min_fz`` [N], ``max_abs_tau_v``
     [N m], ``min_clearance`` [m] (exact swing-tibia distance to the stairs where the full margin
     applies), ``min_clearance_slack`` [m] (clearance minus the ramped requirement, over the whole
-    swing), ``joint_range_slack`` [rad], ``boundary_error`` [rad], ``cost_trapezoid`` and
-    ``violations`` (per limit, physical units, 0 when met) and ``max_violation`` (normalized by
-    each limit). ``extra`` (a formulation's own equality errors, e.g. ``duration_error`` [s])
-    is added to the metrics and its absolute value to the violations.
+    swing), the body's (:func:`_body_metrics`), ``joint_range_slack`` [rad], ``boundary_error``
+    [rad], ``cost_trapezoid``, ``violations`` (per limit, physical units, 0 when met) and
+    ``max_violation`` (normalized by each limit). ``extra`` (a formulation's own equality
+    errors, e.g. ``duration_error`` [s]) is added to the metrics and its absolute value to the
+    violations.
     """
     lim, T = problem.limits, problem.duration
     idd = robot.inverse_dynamics(q, dq, ddq, problem.stance)
@@ -65,12 +67,8 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
     need = required_clearance(problem, t, T)
     interior = (t > 0.0) & (t < T)
     full = (t >= ramp) & (t <= T - ramp)
-    range_slack = np.inf
-    range_violation = 0.0
-    for row, off, lo, hi, _ in joint_ranges(robot, problem):
-        val = q @ row + off
-        range_slack = min(range_slack, float(np.min(np.minimum(val - lo, hi - val))))
-        range_violation = max(range_violation, float(np.max(np.maximum(lo - val, val - hi))))
+    body = _body_metrics(robot, problem, q, t)
+    range_slack, range_violation = _joint_range_margins(robot, problem, q)
     violations = {
         "torque": max(0.0, float(np.abs(u).max() - lim.torque)),
         "speed": max(0.0, float(np.abs(dq).max() - lim.speed)),
@@ -78,6 +76,7 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
         "normal": max(0.0, float(lim.normal_force - fz.min())),
         "clearance": max(0.0, float(np.max((need - clear)[interior]))) if interior.any() else 0.0,
         "joint_range": max(0.0, range_violation),
+        "body": max(0.0, -body["min_body_clearance"]),
     }
     scales = {
         "torque": lim.torque,
@@ -86,6 +85,7 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
         "normal": robot.total_mass * 9.81,
         "clearance": max(lim.clearance, 1e-3),
         "joint_range": 1.0,
+        "body": body_scale(problem),
     }
     if problem.zero_dynamics in ("bound", "exact"):
         bound = lim.tau_v if problem.zero_dynamics == "bound" else EXACT_TAU_V_TOL
@@ -114,6 +114,7 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
         "max_abs_tau_v": float(np.abs(tau_v).max()),
         "min_clearance": float(clear[full].min()) if full.any() else float("nan"),
         "min_clearance_slack": float((clear - need)[interior].min()) if interior.any() else 0.0,
+        **body,
         "joint_range_slack": float(range_slack),
         "boundary_error": boundary,
         "cost_trapezoid": float(np.trapezoid(np.sum(u**2, axis=1), t)),
@@ -121,6 +122,31 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
         **(extra or {}),
         "violations": violations,
         "max_violation": float(max(violations[k] / scales[k] for k in violations)),
+    }
+
+
+def _joint_range_margins(robot: Biped, problem: ClimbProblem, q) -> tuple[float, float]:
+    """The least slack [rad] of every joint range and the largest violation (0 when met)."""
+    range_slack, range_violation = np.inf, 0.0
+    for row, off, lo, hi, _ in joint_ranges(robot, problem):
+        val = q @ row + off
+        range_slack = min(range_slack, float(np.min(np.minimum(val - lo, hi - val))))
+        range_violation = max(range_violation, float(np.max(np.maximum(lo - val, val - hi))))
+    return range_slack, range_violation
+
+
+def _body_metrics(robot: Biped, problem: ClimbProblem, q, t) -> dict:
+    """``min_body_clearance`` [m]: the least exact signed distance of the body segments to the
+    whole flight of stairs (:func:`~rabbit_pin.body.body_clearance`; negative = a segment inside
+    the stairs, 0 when fine: the stance foot stands on its tread), the segment where it is least
+    (``min_body_clearance_segment``) and each segment's least (``body_clearance``)."""
+    body = body_clearance(robot, problem, q, t)
+    least = {k: float(np.nanmin(v)) if np.isfinite(v).any() else 0.0 for k, v in body.items()}
+    worst = min(least, key=least.get)
+    return {
+        "min_body_clearance": least[worst],
+        "min_body_clearance_segment": worst,
+        "body_clearance": least,
     }
 
 
@@ -198,11 +224,15 @@ class Solution:
         }
 
     def save(self, path: str | Path) -> Path:
-        """Write ``solution.json`` (``path`` may be a directory)."""
+        """Write ``solution.json`` atomically (``path`` may be a directory); an unusable path
+        raises :class:`~rabbit_pin.errors.OutputError`."""
+        from .outputs import check_output_dir, check_output_file
+
         path = Path(path)
-        if path.is_dir() or path.suffix != ".json":
-            path.mkdir(parents=True, exist_ok=True)
-            path = path / "solution.json"
+        if path.suffix == ".json" and not path.is_dir():
+            check_output_file(path, "the solution", (".json",))
+        else:
+            path = check_output_dir(path, "the solution") / "solution.json"
         return write_atomically(path, json.dumps(self.to_dict(), indent=1))
 
     @classmethod
@@ -277,6 +307,18 @@ class Solution:
             ),
         ]
 
+    def _body_rows(self) -> list[tuple[str, str, str]]:
+        m = self.metrics
+        if "min_body_clearance" not in m:  # a solution.json from before the body metric
+            return []
+        return [
+            (
+                "min body clearance [m] (segment)",
+                f"{m['min_body_clearance']:.4f} ({m['min_body_clearance_segment']})",
+                ">= 0 (no segment inside the stairs)",
+            )
+        ]
+
     def table(self) -> str:
         """Metrics beside the paper's figures, as aligned text."""
         m, lim = self.metrics, self.problem.limits
@@ -292,6 +334,7 @@ class Solution:
             ("min Fz [N]", f"{m['min_fz']:.2f}", f">= {lim.normal_force:g}"),
             ("max |tau_v| [N m]", f"{m['max_abs_tau_v']:.4g}", "~0"),
             ("min clearance [m]", f"{m['min_clearance']:.4f}", f">= {lim.clearance:g}"),
+            *self._body_rows(),
             ("boundary error [rad]", f"{m['boundary_error']:.2e}", "0"),
             *self._impact_rows(),
             ("max violation (normalized)", f"{m['max_violation']:.2e}", "0"),

@@ -8,7 +8,8 @@ import os
 from pathlib import Path
 
 import rabbit_pin as rp
-from rabbit_pin.errors import ReportError, SolutionFileError
+from rabbit_pin.errors import OutputError, ReportError, SolutionFileError
+from rabbit_pin.outputs import check_output_file
 from rabbit_pin.sweep import point_dir
 
 from .atlas import atlas_page, sweep_rows
@@ -63,6 +64,10 @@ def write_report(directory: str | os.PathLike[str], html=None, robot=None) -> Pa
             f"{d}: no such directory; expected a folder with solution.json or a sweep's rows.jsonl"
         )
     out = Path(html) if html is not None else d / "report.html"
+    try:  # before the pages are built
+        check_output_file(out, "the report")
+    except OutputError as exc:
+        raise ReportError(str(exc)) from None
     robots = Robots(robot)
     if (d / "rows.jsonl").exists() or (d / "atlas.csv").exists():
         return write_sweep(d, out, robots)

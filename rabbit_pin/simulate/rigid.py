@@ -26,7 +26,8 @@ step's first instant), so a step ends in one of (``StepReport.ending``)
 
 with its time (``end_time``), state (``end_state``) and contact force (``end_grf``). Only a
 touch-down gives a next step: :meth:`Simulator.run` stops at the first step that is not clean
-(also a scuff: the swing tibia inside the stairs, or a landing off the next tread).
+(also a scuff: the swing tibia inside the stairs, any other body segment inside the flight
+at any time, or a landing off the next tread).
 
 The Poincare return map P takes the post-impact state of one step to that of the next; its
 linearization is taken by central differences about the fixed point reached by iterating P.
@@ -39,6 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from ..body import body_clearance
 from ..errors import InvalidArgumentError
 from ..model.pinned import PinnedStance
 from .reference import Reference
@@ -65,6 +67,7 @@ class StepReport:
     max_friction: float = float("nan")
     min_fz: float = float("nan")
     min_clearance: float = float("nan")
+    min_body_clearance: float = float("nan")
     scuffed: bool = False
     slipped: bool = False
     impact_friction: float = float("nan")
@@ -268,7 +271,10 @@ class Simulator:
             min_fz=float(fz.min()),
             min_clearance=float(clear[inner].min()) if inner.any() else float("nan"),
         )
-        rep.scuffed = bool(inner.any() and clear[inner].min() < -1e-3)
+        body = body_clearance(self.robot, self.sol.problem, q, stance=stance)
+        others = min(float(v.min()) for k, v in body.items() if k != "swing tibia")
+        rep.min_body_clearance = min(others, rep.min_clearance) if inner.any() else others
+        rep.scuffed = bool(inner.any() and clear[inner].min() < -1e-3) or others < -1e-3
         # the contact events end the step where the contact fails: up to their tolerance
         tol = 1e-6 * max(1.0, float(np.abs(fz).max()))
         rep.slipped = bool(fz.min() < -tol or np.any(np.abs(fx) > self.mu * fz + tol))
@@ -284,8 +290,15 @@ class Simulator:
         The run stops at the first step that is not clean (``not report.ok``: it ended in a
         slip, a flight, no touch-down or an inadmissible impact, or it scuffed); that step's
         report says how and where (``ending``, ``end_time``, ``end_state``)."""
+        if isinstance(stairs, bool) or not isinstance(stairs, (int, np.integer)) or stairs < 1:
+            raise InvalidArgumentError(f"stairs={stairs!r}; expected an integer >= 1")
         q, dq = np.array(self.sol.q[0]), np.array(self.sol.dq[0])
         if dq_push is not None:
+            dq_push = np.asarray(dq_push, dtype=float)
+            if dq_push.shape != (5,) or not np.all(np.isfinite(dq_push)):
+                raise InvalidArgumentError(
+                    f"dq_push={dq_push.tolist()}; expected 5 finite rates [rad/s]"
+                )
             dq = dq + np.asarray(dq_push, dtype=float)
         stance = self.sol.problem.stance
         reports, samples, states = [], [], [(q.copy(), dq.copy())]
