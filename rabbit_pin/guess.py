@@ -26,6 +26,7 @@ from .formulations import TimePolynomial
 from .formulations.base import Formulation, RowCache
 from .limits import dense_check
 from .motion import Dynamics
+from .processes import die_with_parent
 from .solution import FEASIBILITY_TOL
 
 #: Weights of the initial guess's least squares: the penalty on violated rows and the torque
@@ -251,7 +252,10 @@ def multistart(tr: TimePolynomial, points: list, workers: int = 1) -> tuple[dict
     jobs = [(tr.robot, tr.problem, k, z) for k, z in enumerate(points)]
     # a daemonic process (a pool's or a Dask worker) may not start processes of its own
     if workers > 1 and len(jobs) > 1 and not current_process().daemon:
-        with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=get_context("fork")) as ex:
+        pool = ProcessPoolExecutor(
+            min(workers, len(jobs)), mp_context=get_context("fork"), initializer=die_with_parent
+        )
+        with pool as ex:
             results = list(ex.map(_run_start, jobs))
     else:
         results = [_run_start(j) for j in jobs]

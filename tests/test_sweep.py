@@ -13,7 +13,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-import rabbit_pin.sweep
+import rabbit_pin.sweep.driver
 from rabbit_pin.cli import main
 from rabbit_pin.errors import InvalidArgumentError
 from rabbit_pin.sweep import (
@@ -114,7 +114,7 @@ def _fake_solve_point(point, settings, initial=None):
 def test_resume_cuts_a_half_written_last_line(tmp_path, monkeypatch):
     """A driver killed mid-write leaves a last line without its newline: the resumed sweep
     cuts it, so no finished row is lost or repeated and every line of rows.jsonl is a row."""
-    monkeypatch.setattr(rabbit_pin.sweep, "solve_point", _fake_solve_point)
+    monkeypatch.setattr(rabbit_pin.sweep.driver, "solve_point", _fake_solve_point)
     spec = SweepSpec(axes={"rise": [0.0, 0.1, 0.2], "duration": [0.5, 0.6]})
     out = tmp_path / "sweep"
     with ThreadPoolExecutor(1) as pool:
