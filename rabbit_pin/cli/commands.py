@@ -178,7 +178,11 @@ def _simulate(args: argparse.Namespace) -> int:
         f"{args.perturb:g} rad/s, bandwidth {args.omega:g} rad/s",
         flush=True,
     )
-    reports, samples, states = sim.run(args.stairs, push)
+    from ..progress import ProgressBar
+
+    bar = ProgressBar(args.stairs, "  stairs", enabled=not args.quiet)
+    reports, samples, states = sim.run(args.stairs, push, progress=lambda done, _: bar.update(done))
+    bar.close()
     _print_steps(reports)
     last = reports[-1]
     if last.ending != "touchdown":

@@ -322,6 +322,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
         "--omega", type=finite, default=20.0, help="output-dynamics bandwidth [rad/s] (default 20)"
     )
     sim.add_argument("--no-poincare", action="store_true", help="skip the return-map analysis")
+    sim.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     sim.add_argument(
         "--engine",
         choices=("rigid", "mujoco"),
