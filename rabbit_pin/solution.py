@@ -9,8 +9,6 @@ every limit is met on the dense grid (``metrics["max_violation"] <= FEASIBILITY_
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +18,7 @@ from .body import body_clearance, body_scale
 from .errors import RabbitPinError, SolutionFileError
 from .limits import joint_ranges, required_clearance
 from .model import Biped
+from .outputs import replace_with
 from .problem import ClimbProblem
 from .trajectory import Polynomial
 from .transition import MIN_IMPULSE, MIN_LIFTOFF_SPEED, impact_metrics
@@ -319,10 +318,10 @@ class Solution:
             )
         ]
 
-    def table(self) -> str:
-        """Metrics beside the paper's figures, as aligned text."""
+    def table_rows(self) -> list[tuple[str, str, str]]:
+        """The rows of :meth:`table`: (metric, this solution's value, the limit), as text."""
         m, lim = self.metrics, self.problem.limits
-        rows = [
+        return [
             ("cost J [N^2 m^2 s]", f"{self.cost:.6g}", "-"),
             (
                 "max |u| per joint [N m]",
@@ -340,6 +339,10 @@ class Solution:
             ("max violation (normalized)", f"{m['max_violation']:.2e}", "0"),
             ("iterations / wall time", f"{self.iterations} / {self.wall_time:.2f} s", "-"),
         ]
+
+    def table(self) -> str:
+        """Metrics beside the paper's figures, as aligned text."""
+        rows = self.table_rows()
         w0 = max(len(r[0]) for r in rows)
         w1 = max(len(r[1]) for r in rows)
         head = f"{'metric':<{w0}}  {'this solution':<{w1}}  paper / limit"
@@ -369,14 +372,4 @@ def verdict(converged: bool, feasible: bool, status: int, message: str, met: dic
 def write_atomically(path: Path, text: str) -> Path:
     """Write ``text`` to ``path`` through a temporary file in the same folder and a rename, so
     that a reader (or a crash) never sees a half-written file."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return replace_with(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))

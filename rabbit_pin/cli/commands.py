@@ -378,13 +378,3 @@ COMMANDS = {
 }
 
 
-COMMANDS = {
-    "info": _info,
-    "climb": _step,
-    "descend": _step,
-    "walk": _step,
-    "view": _view,
-    "sweep": _sweep,
-    "simulate": _simulate,
-    "report": _report,
-}

@@ -13,73 +13,11 @@ from .page import CSS, esc, figure_divs, plotly_script, pretty_json, summarize
 REPLAY_STEPS = 5
 
 
-def body_rows(sol: rp.Solution) -> list[tuple[str, str, str]]:
-    """The body clearance's row of :meth:`Solution.table` (none in a solution.json from before
-    the body metric)."""
-    m = sol.metrics
-    if "min_body_clearance" not in m:
-        return []
-    return [
-        (
-            "min body clearance [m] (segment)",
-            f"{m['min_body_clearance']:.4f} ({m['min_body_clearance_segment']})",
-            ">= 0 (no segment inside the stairs)",
-        )
-    ]
-
-
-def impact_rows(sol: rp.Solution) -> list[tuple[str, str, str]]:
-    """The impact's rows of :meth:`Solution.table` (none in a solution.json from before the
-    impact metrics)."""
-    m, per = sol.metrics, sol.problem.periodic
-    if "periodicity_residual" not in m:
-        return []
-    F = m["impact_impulse"]
-    return [
-        (
-            "periodicity |dq(0) - dq+| [rad/s]",
-            f"{m['periodicity_residual']:.2e}",
-            "0 (periodic)" if per else "not required",
-        ),
-        (
-            "impact impulse Fx, Fz [N s]; |Fx|/Fz",
-            f"{F[0]:.2f}, {F[1]:.2f}; {m['impact_friction']:.3f}",
-            f"Fz > 0, <= {sol.problem.limits.mu:g}" if per else "not required",
-        ),
-        (
-            "old stance foot lift-off speed [m/s]",
-            f"{m['liftoff_speed']:.3f}",
-            "> 0" if per else "not required",
-        ),
-    ]
-
-
 def metrics_rows(sol: rp.Solution) -> list[tuple[str, str, str]]:
-    """(metric, this solution, paper / limit) rows of :meth:`Solution.table`, as it reports them.
-
-    Built from ``sol.metrics`` and ``sol.problem.limits`` with the table's own formats, so the
-    page shows the very values and limits the command line prints (``tests/test_report.py``
-    checks that these rows, aligned, are that table).
-    """
-    m, lim = sol.metrics, sol.problem.limits
-    return [
-        ("cost J [N^2 m^2 s]", f"{sol.cost:.6g}", "-"),
-        (
-            "max |u| per joint [N m]",
-            " ".join(f"{v:.1f}" for v in m["max_abs_u"]),
-            f"<= {lim.torque:g}",
-        ),
-        ("max |dq| [rad/s]", f"{m['max_abs_dq']:.3f}", f"<= {lim.speed:g}"),
-        ("max friction |Fx|/Fz", f"{m['max_friction']:.4f}", f"<= {lim.mu:g}"),
-        ("min Fz [N]", f"{m['min_fz']:.2f}", f">= {lim.normal_force:g}"),
-        ("max |tau_v| [N m]", f"{m['max_abs_tau_v']:.4g}", "~0"),
-        ("min clearance [m]", f"{m['min_clearance']:.4f}", f">= {lim.clearance:g}"),
-        *body_rows(sol),
-        ("boundary error [rad]", f"{m['boundary_error']:.2e}", "0"),
-        *impact_rows(sol),
-        ("max violation (normalized)", f"{m['max_violation']:.2e}", "0"),
-        ("iterations / wall time", f"{sol.iterations} / {sol.wall_time:.2f} s", "-"),
-    ]
+    """(metric, this solution, paper / limit) rows of :meth:`Solution.table`, as it reports them
+    (:meth:`Solution.table_rows`): the page shows the very values and limits the command line
+    prints (``tests/test_report.py`` checks that these rows, aligned, are that table)."""
+    return sol.table_rows()
 
 
 def replay_html(sol: rp.Solution, robot, viewer=None, steps: int = REPLAY_STEPS) -> str:
