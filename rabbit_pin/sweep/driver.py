@@ -37,6 +37,22 @@ def _save_point(out: Path, row: dict, solution: dict) -> None:
         )
 
 
+#: How long a sweep waits for the lock of a driver that is gone (its workers are dying) [s].
+LOCK_GRACE = 10.0
+
+
+def _holder_alive(holder: str) -> bool:
+    """Whether the process named in the lock file ('pid N') still runs."""
+    try:
+        pid = int(holder.split()[-1])
+        os.kill(pid, 0)
+    except (ValueError, IndexError, ProcessLookupError):
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
 @contextlib.contextmanager
 def locked(out: Path):
     """Hold DIR/.lock (fcntl.flock) for the sweep's run: a second sweep into the same
@@ -48,15 +64,21 @@ def locked(out: Path):
         return
     fh = open(out / LOCK_NAME, "a+")
     try:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            fh.seek(0)
-            holder = fh.read().strip() or "another process"
-            raise SweepError(
-                f"{out}: another sweep ({holder}) is running into this directory; wait for it "
-                "or choose another -o"
-            ) from None
+        deadline = time.monotonic() + LOCK_GRACE
+        while True:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                fh.seek(0)
+                holder = fh.read().strip() or "another process"
+                # a killed driver's workers hold the lock until they have died with it
+                if _holder_alive(holder) or time.monotonic() > deadline:
+                    raise SweepError(
+                        f"{out}: another sweep ({holder}) is running into this directory; wait "
+                        "for it or choose another -o"
+                    ) from None
+                time.sleep(0.1)
         fh.seek(0)
         fh.truncate()
         fh.write(f"pid {os.getpid()}\n")
