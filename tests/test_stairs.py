@@ -191,3 +191,22 @@ def test_segment_clearance_sees_a_cut_through_a_tread(rng):
     assert np.all(got < 0.0)
     assert np.all(got <= np.minimum(st.distance(a[cut]), st.distance(b[cut])) + 1e-15)
     assert np.all(got - sampled[cut] <= 3e-3)
+
+
+@pytest.mark.parametrize("rise", [0.2, -0.2])
+def test_boxes_and_distances_of_a_climb_and_a_descent(rise):
+    """The three tread boxes (the outer ones unbounded), and distances that only the right
+    box bounds give: beside a riser, diagonally off a nosing (the corner's Euclidean
+    distance), above the far treads."""
+    st = rp.Stairs(0.4, rise)
+    np.testing.assert_array_equal(
+        st.boxes(), [[-np.inf, -0.2, -rise], [-0.2, 0.2, 0.0], [0.2, np.inf, rise]]
+    )
+    h = abs(rise)
+    if rise > 0:  # the nosing ahead is (0.2, h), the one of the stance tread (-0.2, 0)
+        pts = [[0.1, h + 0.1], [-0.3, 0.1], [0.15, 0.1], [2.0, h + 0.05], [-2.0, -h + 0.05]]
+        want = [np.hypot(0.1, 0.1), np.hypot(0.1, 0.1), 0.05, 0.05, 0.05]
+    else:  # the nosings are (-0.2, h) behind and (0.2, 0)
+        pts = [[-0.1, h + 0.1], [0.3, 0.1], [-0.15, 0.1], [-2.0, h + 0.05], [2.0, -h + 0.05]]
+        want = [np.hypot(0.1, 0.1), np.hypot(0.1, 0.1), 0.05, 0.05, 0.05]
+    np.testing.assert_allclose(st.distance(np.array(pts)), want, rtol=0, atol=1e-12)
