@@ -288,3 +288,37 @@ def test_joint_range_metrics_against_the_urdf_angles(robot, rng):
     inside = rp.ClimbProblem()
     ok = metrics(robot, inside, t[:2], np.array([inside.q_start, inside.q_end]), zero[:2], zero[:2])
     assert ok["violations"]["joint_range"] == 0.0 and ok["joint_range_slack"] >= 0.0
+
+
+def test_tau_v_periodic_and_extra_violations_and_their_scales(robot, ref, paper):
+    """The tau_v violation against the mode's bound ("bound": limits.tau_v, "exact": 1e-6 N m,
+    "collocation": none), the periodic violations and a formulation's extra equality, each
+    normalized by its scale in max_violation."""
+    t, q, dq, ddq = paper.t, paper.q, paper.dq, paper.ddq
+    tv = np.abs(ref.inverse_dynamics_batch(q, dq, ddq)[0][:, 0]).max()
+    base = paper.problem.with_(limits=rp.Limits(tau_v=0.5))
+    for mode, bound in (("bound", 0.5), ("exact", 1e-6)):
+        m = metrics(robot, base.with_(zero_dynamics=mode), t, q, dq, ddq)
+        assert m["violations"]["tau_v"] == pytest.approx(max(0.0, tv - bound), rel=1e-6)
+    m = metrics(robot, base.with_(zero_dynamics="collocation"), t, q, dq, ddq)
+    assert "tau_v" not in m["violations"]
+    per = base.with_(periodic=True)
+    m = metrics(robot, per, t, q, dq, ddq, {"duration_error": -0.01})
+    assert m["duration_error"] == -0.01 and m["violations"]["duration_error"] == 0.01
+    v, lim, M = m["violations"], per.limits, robot.total_mass
+    scales = {
+        "torque": lim.torque, "speed": lim.speed, "friction": M * 9.81, "normal": M * 9.81,
+        "clearance": max(lim.clearance, 1e-3), "joint_range": 1.0, "tau_v": 1.0,
+        "periodicity": 1.0, "impact": M, "liftoff": 1.0, "duration_error": 1.0,
+    }  # fmt: skip
+    assert set(v) == set(scales)
+    assert m["max_violation"] == pytest.approx(max(v[k] / scales[k] for k in v), rel=1e-12)
+    assert v["periodicity"] > 1.0  # the paper's step does not repeat
+    assert m["max_violation"] == pytest.approx(v["periodicity"], rel=1e-12)
+    # the impact violation alone, normalized by the robot's mass
+    strike = rp.Limits(mu=1e-3, tau_v=0.5)
+    m = metrics(robot, per.with_(limits=strike), t, q, dq, ddq)
+    F = m["impact_impulse"]
+    assert m["violations"]["impact"] == pytest.approx(
+        max(0.0, 1e-3 - F[1], abs(F[0]) - 1e-3 * F[1]), rel=1e-9
+    )
