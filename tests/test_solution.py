@@ -255,6 +255,11 @@ def test_clearance_metric_windows(robot, ref, rng):
     need = lim.clearance * np.clip(np.minimum(t, T - t) / ramp, 0.0, 1.0)
     assert m["min_clearance"] == pytest.approx(dd[full].min(), abs=1e-6)
     assert m["min_clearance"] == pytest.approx(d[order[2]], abs=1e-6)  # the one at t = ramp
+    at_ramp, at_end = int(np.argmin(np.abs(t - ramp))), int(np.argmin(np.abs(t - (T - ramp))))
+    q2 = q.copy()
+    q2[[at_ramp, at_end]] = q[[at_end, at_ramp]]  # now the closer one is at T - ramp
+    m2 = metrics(robot, problem, t, q2, zero, zero)
+    assert m2["min_clearance"] == pytest.approx(d[order[2]], abs=1e-6)
     assert m["min_clearance_slack"] == pytest.approx((dd - need)[inner].min(), abs=1e-6)
     assert m["violations"]["clearance"] == pytest.approx(
         max(0.0, (need - dd)[inner].max()), abs=1e-6
@@ -286,8 +291,11 @@ def test_joint_range_metrics_against_the_urdf_angles(robot, rng):
     assert m["joint_range_slack"] == pytest.approx(slack, abs=1e-12)
     assert m["violations"]["joint_range"] == pytest.approx(worst, abs=1e-12)
     inside = rp.ClimbProblem()
-    ok = metrics(robot, inside, t[:2], np.array([inside.q_start, inside.q_end]), zero[:2], zero[:2])
+    ends = np.array([0.0, inside.duration])
+    ok = metrics(robot, inside, ends, np.array([inside.q_start, inside.q_end]), zero[:2], zero[:2])
     assert ok["violations"]["joint_range"] == 0.0 and ok["joint_range_slack"] >= 0.0
+    # only the two ends: no interior sample, so no clearance requirement at all
+    assert ok["violations"]["clearance"] == 0.0 and ok["min_clearance_slack"] == 0.0
 
 
 def test_tau_v_periodic_and_extra_violations_and_their_scales(robot, ref, paper):
@@ -315,6 +323,9 @@ def test_tau_v_periodic_and_extra_violations_and_their_scales(robot, ref, paper)
     assert m["max_violation"] == pytest.approx(max(v[k] / scales[k] for k in v), rel=1e-12)
     assert v["periodicity"] > 1.0  # the paper's step does not repeat
     assert m["max_violation"] == pytest.approx(v["periodicity"], rel=1e-12)
+    # an admissible strike (a wide cone): no impact violation
+    wide = metrics(robot, per.with_(limits=rp.Limits(mu=10.0, tau_v=0.5)), t, q, dq, ddq)
+    assert wide["impact_impulse"][1] > 1e-3 and wide["violations"]["impact"] == 0.0
     # the impact violation alone, normalized by the robot's mass
     strike = rp.Limits(mu=1e-3, tau_v=0.5)
     m = metrics(robot, per.with_(limits=strike), t, q, dq, ddq)
@@ -322,3 +333,26 @@ def test_tau_v_periodic_and_extra_violations_and_their_scales(robot, ref, paper)
     assert m["violations"]["impact"] == pytest.approx(
         max(0.0, 1e-3 - F[1], abs(F[0]) - 1e-3 * F[1]), rel=1e-9
     )
+
+
+@pytest.mark.parametrize(
+    ("limits", "key", "scale"),
+    [
+        ({"mu": 0.05}, "friction", 40.0 * 9.81),
+        ({"normal_force": 2000.0}, "normal", 40.0 * 9.81),
+        ({"clearance": 0.3}, "clearance", 0.3),
+        ({"knee": (0.8, 1.0)}, "joint_range", 1.0),
+        ({"tau_v": 0.01}, "tau_v", 1.0),
+        ({"torque": 20.0}, "torque", 20.0),
+        ({"speed": 2.0}, "speed", 2.0),
+    ],
+)
+def test_max_violation_normalizes_each_limit(robot, paper, limits, key, scale):
+    """One limit of the paper's step made violated at a time: max_violation is its violation
+    over its scale (torque and speed by their limit, forces by the weight, clearance by the
+    margin, tau_v by 1 N m, joint ranges by 1 rad)."""
+    p = paper.problem.with_(limits=rp.Limits(**limits))
+    m = metrics(robot, p, paper.t, paper.q, paper.dq, paper.ddq)
+    v = m["violations"]
+    assert v[key] > 0.0
+    assert m["max_violation"] == pytest.approx(v[key] / scale, rel=1e-12)
