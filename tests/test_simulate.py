@@ -129,3 +129,41 @@ def test_stability_judges_the_eigenvalue_magnitude(robot, modulus, angle, stable
         A @ np.r_[np.zeros(5), np.full(5, 0.01)] - np.r_[np.zeros(5), np.full(5, 0.01)]
     )
     assert res["fixed_point_residual"] == pytest.approx(expected_res.max(), rel=1e-9)
+
+
+class _Checked(_LinearReturnMap):
+    """Asserts the stance it is asked about; no touch-down from the fixed point itself."""
+
+    def return_map(self, x, stance):
+        assert stance == "right"
+        if np.array_equal(x, self.x_star):
+            return None
+        return super().return_map(x, stance)
+
+
+def test_stability_asks_about_the_given_stance_and_reports_a_missing_return(robot):
+    x_star = np.linspace(-1.0, 1.0, 10)
+    sim = _Checked(_rotation_block(0.5, 1.0, 0.2), x_star)
+    st = rp.simulate.stability(sim, [(x_star[:5], x_star[5:])], "right")
+    assert st["fixed_point_residual"] is None  # the state itself did not return
+    assert st["max_abs_eigenvalue"] == pytest.approx(0.5, rel=1e-6) and st["stable"] is True
+
+
+class _Eigenvalues:
+    def __init__(self, eig):
+        self.eig = np.asarray(eig)
+
+    def return_map(self, x, stance):
+        return x
+
+    def poincare(self, x, stance):
+        return np.diag(self.eig), self.eig
+
+
+def test_an_eigenvalue_on_the_unit_circle_is_not_stable():
+    x = (np.zeros(5), np.zeros(5))
+    st = rp.simulate.stability(_Eigenvalues([1.0, 0.5, 0.1j]), [x], "left")
+    assert st["max_abs_eigenvalue"] == 1.0 and st["stable"] is False
+    st = rp.simulate.stability(_Eigenvalues([0.6 + 0.8j, 0.6 - 0.8j]), [x], "left")
+    assert st["max_abs_eigenvalue"] == pytest.approx(1.0, abs=1e-15)
+    assert st["stable"] is (st["max_abs_eigenvalue"] < 1.0)
