@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -356,3 +357,26 @@ def test_max_violation_normalizes_each_limit(robot, paper, limits, key, scale):
     v = m["violations"]
     assert v[key] > 0.0
     assert m["max_violation"] == pytest.approx(v[key] / scale, rel=1e-12)
+
+
+def test_joint_range_metrics_of_bolt(bolt, rng):
+    """Bolt's joint angles are offset from the paper's (theta = A q + theta0, theta0 != 0):
+    the joint-range slack and violation against Pinocchio's angles of its configurations."""
+    problem = rp.stair_problem(bolt, rise=0.05, tread=0.10, limits=rp.limits_for(bolt))
+    problem = problem.with_(limits=dataclasses.replace(problem.limits, knee=None))  # URDF only
+    n = 40
+    q = rng.uniform(-1.0, 1.0, (n, 5))
+    q[:, [1, 4]] = rng.uniform(-0.3, 0.0, (n, 2))  # the hips, offset, are the widest angles
+    t = np.linspace(0.0, problem.duration, n)
+    zero = np.zeros_like(q)
+    m = metrics(bolt, problem, t, q, zero, zero)
+    slack, worst = np.inf, -np.inf
+    for i in range(n):
+        x = bolt.configuration(q[i], problem.stance)
+        for leg in bolt.legs.values():
+            for joint, index in ((leg.hip_joint, leg.hip_index), (leg.knee_joint, leg.knee_index)):
+                lim = bolt.joint_limits[joint]
+                slack = min(slack, x[index] - lim.lower, lim.upper - x[index])
+                worst = max(worst, lim.lower - x[index], x[index] - lim.upper)
+    assert m["joint_range_slack"] == pytest.approx(slack, abs=1e-12)
+    assert m["violations"]["joint_range"] == pytest.approx(max(worst, 0.0), abs=1e-12)
