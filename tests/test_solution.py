@@ -186,6 +186,7 @@ def test_verdict_of_each_case():
     assert verdict(False, False, 9, "limit", met).startswith("optimizer did not converge")
     text = verdict(True, False, 0, "ok", met, " after 2 rounds")
     assert "dense grid after 2 rounds: friction by 2.5" in text
+    assert verdict(True, False, 0, "ok", met).endswith("on the dense grid: friction by 2.5")
 
 
 # ---------------------------------------------------------------------- the saved file
@@ -380,3 +381,19 @@ def test_joint_range_metrics_of_bolt(bolt, rng):
                 worst = max(worst, lim.lower - x[index], x[index] - lim.upper)
     assert m["joint_range_slack"] == pytest.approx(slack, abs=1e-12)
     assert m["violations"]["joint_range"] == pytest.approx(max(worst, 0.0), abs=1e-12)
+
+
+@pytest.mark.parametrize("fmt", ["rabbit_pin.solution/2", None])
+def test_load_rejects_another_format(paper, tmp_path, fmt):
+    d = paper.to_dict()
+    if fmt is None:
+        del d["format"]
+    else:
+        d["format"] = fmt
+    bad = tmp_path / "solution.json"
+    bad.write_text(json.dumps(d))
+    with pytest.raises(SolutionFileError, match="bad or missing field: 'format'"):
+        rp.Solution.load(bad)
+    bad.write_text(json.dumps([d]))  # not an object at all
+    with pytest.raises(SolutionFileError, match="not a rabbit_pin solution"):
+        rp.Solution.load(bad)
