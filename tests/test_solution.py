@@ -397,3 +397,33 @@ def test_load_rejects_another_format(paper, tmp_path, fmt):
     bad.write_text(json.dumps([d]))  # not an object at all
     with pytest.raises(SolutionFileError, match="not a rabbit_pin solution"):
         rp.Solution.load(bad)
+
+
+def test_load_of_an_older_file_without_robot_history_or_basis(paper, tmp_path):
+    """A solution.json written before the robot, the history and the basis were recorded
+    loads with their defaults: RABBIT, no history, polynomials in time."""
+    d = paper.to_dict()
+    for key in ("robot", "history"):
+        del d[key]
+    del d["coefficients"]["basis"]
+    path = tmp_path / "solution.json"
+    path.write_text(json.dumps(d))
+    back = rp.Solution.load(path)
+    assert back.robot == "rabbit" and back.history == []
+    assert back.basis == "bernstein in s = t/T, shape (5, degree+1)"
+    np.testing.assert_array_equal(back.polynomial.evaluate(back.t)[0], paper.q)
+
+
+@pytest.mark.parametrize("field", ["q", "tau_v", "coefficients"])
+def test_load_rejects_non_finite_values(paper, tmp_path, field):
+    d = paper.to_dict()
+    if field == "coefficients":
+        d["coefficients"]["bernstein"][0][1] = float("nan")
+    elif field == "tau_v":
+        d["tau_v"][3] = float("inf")
+    else:
+        d["q"][2][1] = float("nan")
+    bad = tmp_path / "solution.json"
+    bad.write_text(json.dumps(d))  # Python's json writes NaN and Infinity
+    with pytest.raises(SolutionFileError, match=f"'{field}' holds NaN or infinite values"):
+        rp.Solution.load(bad)
