@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -185,6 +186,7 @@ def test_verdict_of_each_case():
     assert verdict(False, False, 9, "limit", met).startswith("optimizer did not converge")
     text = verdict(True, False, 0, "ok", met, " after 2 rounds")
     assert "dense grid after 2 rounds: friction by 2.5" in text
+    assert verdict(True, False, 0, "ok", met).endswith("on the dense grid: friction by 2.5")
 
 
 # ---------------------------------------------------------------------- the saved file
@@ -255,6 +257,11 @@ def test_clearance_metric_windows(robot, ref, rng):
     need = lim.clearance * np.clip(np.minimum(t, T - t) / ramp, 0.0, 1.0)
     assert m["min_clearance"] == pytest.approx(dd[full].min(), abs=1e-6)
     assert m["min_clearance"] == pytest.approx(d[order[2]], abs=1e-6)  # the one at t = ramp
+    at_ramp, at_end = int(np.argmin(np.abs(t - ramp))), int(np.argmin(np.abs(t - (T - ramp))))
+    q2 = q.copy()
+    q2[[at_ramp, at_end]] = q[[at_end, at_ramp]]  # now the closer one is at T - ramp
+    m2 = metrics(robot, problem, t, q2, zero, zero)
+    assert m2["min_clearance"] == pytest.approx(d[order[2]], abs=1e-6)
     assert m["min_clearance_slack"] == pytest.approx((dd - need)[inner].min(), abs=1e-6)
     assert m["violations"]["clearance"] == pytest.approx(
         max(0.0, (need - dd)[inner].max()), abs=1e-6
@@ -286,5 +293,137 @@ def test_joint_range_metrics_against_the_urdf_angles(robot, rng):
     assert m["joint_range_slack"] == pytest.approx(slack, abs=1e-12)
     assert m["violations"]["joint_range"] == pytest.approx(worst, abs=1e-12)
     inside = rp.ClimbProblem()
-    ok = metrics(robot, inside, t[:2], np.array([inside.q_start, inside.q_end]), zero[:2], zero[:2])
+    ends = np.array([0.0, inside.duration])
+    ok = metrics(robot, inside, ends, np.array([inside.q_start, inside.q_end]), zero[:2], zero[:2])
     assert ok["violations"]["joint_range"] == 0.0 and ok["joint_range_slack"] >= 0.0
+    # only the two ends: no interior sample, so no clearance requirement at all
+    assert ok["violations"]["clearance"] == 0.0 and ok["min_clearance_slack"] == 0.0
+
+
+def test_tau_v_periodic_and_extra_violations_and_their_scales(robot, ref, paper):
+    """The tau_v violation against the mode's bound ("bound": limits.tau_v, "exact": 1e-6 N m,
+    "collocation": none), the periodic violations and a formulation's extra equality, each
+    normalized by its scale in max_violation."""
+    t, q, dq, ddq = paper.t, paper.q, paper.dq, paper.ddq
+    tv = np.abs(ref.inverse_dynamics_batch(q, dq, ddq)[0][:, 0]).max()
+    base = paper.problem.with_(limits=rp.Limits(tau_v=0.5))
+    for mode, bound in (("bound", 0.5), ("exact", 1e-6)):
+        m = metrics(robot, base.with_(zero_dynamics=mode), t, q, dq, ddq)
+        assert m["violations"]["tau_v"] == pytest.approx(max(0.0, tv - bound), rel=1e-6)
+    m = metrics(robot, base.with_(zero_dynamics="collocation"), t, q, dq, ddq)
+    assert "tau_v" not in m["violations"]
+    per = base.with_(periodic=True)
+    m = metrics(robot, per, t, q, dq, ddq, {"duration_error": -0.01})
+    assert m["duration_error"] == -0.01 and m["violations"]["duration_error"] == 0.01
+    v, lim, M = m["violations"], per.limits, robot.total_mass
+    scales = {
+        "torque": lim.torque, "speed": lim.speed, "friction": M * 9.81, "normal": M * 9.81,
+        "clearance": max(lim.clearance, 1e-3), "joint_range": 1.0, "tau_v": 1.0,
+        "periodicity": 1.0, "impact": M, "liftoff": 1.0, "duration_error": 1.0,
+    }  # fmt: skip
+    assert set(v) == set(scales)
+    assert m["max_violation"] == pytest.approx(max(v[k] / scales[k] for k in v), rel=1e-12)
+    assert v["periodicity"] > 1.0  # the paper's step does not repeat
+    assert m["max_violation"] == pytest.approx(v["periodicity"], rel=1e-12)
+    # an admissible strike (a wide cone): no impact violation
+    wide = metrics(robot, per.with_(limits=rp.Limits(mu=10.0, tau_v=0.5)), t, q, dq, ddq)
+    assert wide["impact_impulse"][1] > 1e-3 and wide["violations"]["impact"] == 0.0
+    # the impact violation alone, normalized by the robot's mass
+    strike = rp.Limits(mu=1e-3, tau_v=0.5)
+    m = metrics(robot, per.with_(limits=strike), t, q, dq, ddq)
+    F = m["impact_impulse"]
+    assert m["violations"]["impact"] == pytest.approx(
+        max(0.0, 1e-3 - F[1], abs(F[0]) - 1e-3 * F[1]), rel=1e-9
+    )
+
+
+@pytest.mark.parametrize(
+    ("limits", "key", "scale"),
+    [
+        ({"mu": 0.05}, "friction", 40.0 * 9.81),
+        ({"normal_force": 2000.0}, "normal", 40.0 * 9.81),
+        ({"clearance": 0.3}, "clearance", 0.3),
+        ({"knee": (0.8, 1.0)}, "joint_range", 1.0),
+        ({"tau_v": 0.01}, "tau_v", 1.0),
+        ({"torque": 20.0}, "torque", 20.0),
+        ({"speed": 2.0}, "speed", 2.0),
+    ],
+)
+def test_max_violation_normalizes_each_limit(robot, paper, limits, key, scale):
+    """One limit of the paper's step made violated at a time: max_violation is its violation
+    over its scale (torque and speed by their limit, forces by the weight, clearance by the
+    margin, tau_v by 1 N m, joint ranges by 1 rad)."""
+    p = paper.problem.with_(limits=rp.Limits(**limits))
+    m = metrics(robot, p, paper.t, paper.q, paper.dq, paper.ddq)
+    v = m["violations"]
+    assert v[key] > 0.0
+    assert m["max_violation"] == pytest.approx(v[key] / scale, rel=1e-12)
+
+
+def test_joint_range_metrics_of_bolt(bolt, rng):
+    """Bolt's joint angles are offset from the paper's (theta = A q + theta0, theta0 != 0):
+    the joint-range slack and violation against Pinocchio's angles of its configurations."""
+    problem = rp.stair_problem(bolt, rise=0.05, tread=0.10, limits=rp.limits_for(bolt))
+    problem = problem.with_(limits=dataclasses.replace(problem.limits, knee=None))  # URDF only
+    n = 40
+    q = rng.uniform(-1.0, 1.0, (n, 5))
+    q[:, [1, 4]] = rng.uniform(-0.3, 0.0, (n, 2))  # the hips, offset, are the widest angles
+    t = np.linspace(0.0, problem.duration, n)
+    zero = np.zeros_like(q)
+    m = metrics(bolt, problem, t, q, zero, zero)
+    slack, worst = np.inf, -np.inf
+    for i in range(n):
+        x = bolt.configuration(q[i], problem.stance)
+        for leg in bolt.legs.values():
+            for joint, index in ((leg.hip_joint, leg.hip_index), (leg.knee_joint, leg.knee_index)):
+                lim = bolt.joint_limits[joint]
+                slack = min(slack, x[index] - lim.lower, lim.upper - x[index])
+                worst = max(worst, lim.lower - x[index], x[index] - lim.upper)
+    assert m["joint_range_slack"] == pytest.approx(slack, abs=1e-12)
+    assert m["violations"]["joint_range"] == pytest.approx(max(worst, 0.0), abs=1e-12)
+
+
+@pytest.mark.parametrize("fmt", ["rabbit_pin.solution/2", None])
+def test_load_rejects_another_format(paper, tmp_path, fmt):
+    d = paper.to_dict()
+    if fmt is None:
+        del d["format"]
+    else:
+        d["format"] = fmt
+    bad = tmp_path / "solution.json"
+    bad.write_text(json.dumps(d))
+    with pytest.raises(SolutionFileError, match="bad or missing field: 'format'"):
+        rp.Solution.load(bad)
+    bad.write_text(json.dumps([d]))  # not an object at all
+    with pytest.raises(SolutionFileError, match="not a rabbit_pin solution"):
+        rp.Solution.load(bad)
+
+
+def test_load_of_an_older_file_without_robot_history_or_basis(paper, tmp_path):
+    """A solution.json written before the robot, the history and the basis were recorded
+    loads with their defaults: RABBIT, no history, polynomials in time."""
+    d = paper.to_dict()
+    for key in ("robot", "history"):
+        del d[key]
+    del d["coefficients"]["basis"]
+    path = tmp_path / "solution.json"
+    path.write_text(json.dumps(d))
+    back = rp.Solution.load(path)
+    assert back.robot == "rabbit" and back.history == []
+    assert back.basis == "bernstein in s = t/T, shape (5, degree+1)"
+    np.testing.assert_array_equal(back.polynomial.evaluate(back.t)[0], paper.q)
+
+
+@pytest.mark.parametrize("field", ["q", "tau_v", "coefficients"])
+def test_load_rejects_non_finite_values(paper, tmp_path, field):
+    d = paper.to_dict()
+    if field == "coefficients":
+        d["coefficients"]["bernstein"][0][1] = float("nan")
+    elif field == "tau_v":
+        d["tau_v"][3] = float("inf")
+    else:
+        d["q"][2][1] = float("nan")
+    bad = tmp_path / "solution.json"
+    bad.write_text(json.dumps(d))  # Python's json writes NaN and Infinity
+    with pytest.raises(SolutionFileError, match=f"'{field}' holds NaN or infinite values"):
+        rp.Solution.load(bad)
