@@ -10,6 +10,7 @@ import pytest
 from reference_model import reference_biped
 
 import rabbit_pin as rp
+from rabbit_pin.body import body_scale
 from rabbit_pin.errors import SolutionFileError
 from rabbit_pin.formulations import TimePolynomial
 from rabbit_pin.solution import metrics, verdict
@@ -320,6 +321,7 @@ def test_tau_v_periodic_and_extra_violations_and_their_scales(robot, ref, paper)
         "torque": lim.torque, "speed": lim.speed, "friction": M * 9.81, "normal": M * 9.81,
         "clearance": max(lim.clearance, 1e-3), "joint_range": 1.0, "tau_v": 1.0,
         "periodicity": 1.0, "impact": M, "liftoff": 1.0, "duration_error": 1.0,
+        "body": body_scale(per),
     }  # fmt: skip
     assert set(v) == set(scales)
     assert m["max_violation"] == pytest.approx(max(v[k] / scales[k] for k in v), rel=1e-12)

@@ -107,20 +107,20 @@ def test_segment_clearance_of_segments_outside_the_stairs(rng):
     np.testing.assert_allclose(got, sampled[out], rtol=0, atol=1e-6)
 
 
-@pytest.mark.xfail(
-    reason="inside a box the signed distance max(dx, dz) has its minimum along a segment where "
-    "dx = dz (the box's diagonal), which is not a candidate: a tibia cut through a tread is "
-    "reported up to 2.4e-3 m less deep than it is (the 65-point backstop catches most of it)",
-    strict=False,
-)
 def test_segment_clearance_of_segments_through_the_stairs(rng):
+    """Segments cutting into the stairs: the exact depth is never shallower than any sample
+    and within the sampling's own error of the deepest of 4001 samples (the signed distance
+    is 1-Lipschitz, so a sample is at most half a spacing from the minimum, in m). Before the
+    candidates where two air columns' distances are equal were added, a cut was reported up
+    to 2.4e-3 m too shallow, which this catches."""
     st = rp.Stairs(0.4, 0.2)
     a, b = _random_segments(rng)
     sampled = _sampled_clearance(st, a, b)
     cut = sampled <= 0.0
     got = st.segment_clearance(a[cut], b[cut])
     assert np.all(got <= sampled[cut] + 1e-12)
-    np.testing.assert_allclose(got, sampled[cut], rtol=0, atol=1e-6)
+    half_spacing = 0.5 * np.linalg.norm(b[cut] - a[cut], axis=1) / 4000
+    assert np.all(sampled[cut] - got <= half_spacing + 1e-12)
 
 
 def test_stairs_reject_bad_sizes():
@@ -209,4 +209,8 @@ def test_boxes_and_distances_of_a_climb_and_a_descent(rise):
     else:  # the nosings are (-0.2, h) behind and (0.2, 0)
         pts = [[-0.1, h + 0.1], [0.3, 0.1], [-0.15, 0.1], [-2.0, h + 0.05], [2.0, -h + 0.05]]
         want = [np.hypot(0.1, 0.1), np.hypot(0.1, 0.1), 0.05, 0.05, 0.05]
-    np.testing.assert_allclose(st.distance(np.array(pts)), want, rtol=0, atol=1e-12)
+    # the optimizer's three boxes (outer ones unbounded) give every distance ...
+    got = st.box_distances(np.array(pts))[0].min(axis=-1)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    # ... and the whole flight the same near the stance tread (far away, its other treads)
+    np.testing.assert_allclose(st.distance(np.array(pts[:3])), want[:3], rtol=0, atol=1e-12)
