@@ -84,12 +84,12 @@ class Rounds:
         self.records, self.history = list(other.records), list(other.history)
         self.status, self.message, self.converged = other.status, other.message, other.converged
 
-    def certify(self, x: np.ndarray) -> np.ndarray:
+    def certify(self, x: np.ndarray, max_rounds: int = 6) -> np.ndarray:
         """trust-constr from x, an SLSQP optimum feasible on the dense grid, on its grid: the
         reported optimum is the one trust-constr converged to (and feasible on the dense grid).
         Tries :data:`~rabbit_pin.scipy_adapters.CERTIFY` options, then the more forgiving
-        ``CERTIFY_FALLBACK``; if neither converges the solve fails, saying so, and the SLSQP
-        optimum is what is saved."""
+        ``CERTIFY_FALLBACK``; if neither converges, trust-constr's usual rounds start from x
+        (slower, but they converged from far worse starts), and the verdict is theirs."""
         found = f"SLSQP's optimum J = {self.form.cost(x):.6g} ({self.message})"
         tried = []
         start_grid = self.form.grid
@@ -116,8 +116,13 @@ class Rounds:
                 f"{result.message} after {result.nit} iterations"
                 + ("" if not converged else f", violated on the dense grid by {check.worst:.2g}")
             )
-        self.converged, self.status = False, int(result.status)
-        self.message = f"trust-constr did not certify {found}: " + "; ".join(tried)
+        self.form.set_grid(start_grid)
+        x = self.rounds(x, max_rounds)
+        self.message = (
+            f"trust-constr's rounds from {found}, after its certificate failed ("
+            + "; ".join(tried)
+            + f"): {self.message}"
+        )
         return x
 
     def _certify_once(self, x: np.ndarray, options: dict):

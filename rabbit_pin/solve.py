@@ -214,13 +214,13 @@ def _optimize(run: Rounds, x, best, records, seed_info: dict, max_rounds: int) -
             "feasible on the dense grid"
         )
         if solver == "trust-constr":
-            x = run.certify(x)
+            x = run.certify(x, max_rounds)
     elif solver == "trust-constr" and seed_info:  # the phase formulation: find, then certify
         finder = Rounds(form, "SLSQP", run.derivatives, run.maxiter, run.progress)
         x = finder.rounds(x, max_rounds)
         run.adopt(finder)
         if finder.converged and dense_check(form, x, FEASIBILITY_TOL).worst <= FEASIBILITY_TOL:
-            x = run.certify(x)
+            x = run.certify(x, max_rounds)
     else:  # one start through the rounds
         x = run.rounds(x, max_rounds)
     return x
