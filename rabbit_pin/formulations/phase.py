@@ -75,6 +75,23 @@ def cheb_nodes(degree: int = CHEBYSHEV_DEGREE) -> np.ndarray:
     return 0.5 * (np.polynomial.chebyshev.chebpts1(degree + 1) + 1.0)
 
 
+def _zeta(zeta0, f, W, span, dzeta0=None, df=None):
+    """zeta = sigma^2 / 2 at the points of the integral matrix W, and d/dx (with dzeta0)."""
+    zeta = zeta0 - span * (W @ f)
+    return zeta, (None if dzeta0 is None else dzeta0[None, :] - span * (W @ df))
+
+
+def _sigma(sign, zeta0, zeta, dzeta0=None, dzeta=None):
+    """sigma = sign sqrt(2 zeta), zeta floored at ``ZETA_FLOOR * zeta0``, and d/dx."""
+    floor = ZETA_FLOOR * max(zeta0, 1e-12)
+    live = zeta > floor
+    sigma = sign * np.sqrt(2.0 * np.where(live, zeta, floor))
+    if dzeta is None:
+        return sigma, None
+    dfloor = (ZETA_FLOOR * dzeta0 if zeta0 > 1e-12 else 0.0 * dzeta0)[None, :]
+    return sigma, np.where(live[:, None], dzeta, dfloor) / sigma[:, None]
+
+
 class PhaseFormulation(Formulation):
     """Cost and constraints of a step with virtual constraints and exact zero dynamics."""
 
@@ -184,19 +201,17 @@ class PhaseFormulation(Formulation):
         zeta0 = 0.5 * sigma0**2
         sign = 1.0 if sigma0 >= 0.0 else -1.0
         Wn = self._integral(self.nodes)
-        zeta = zeta0 - self.span * (Wn @ (g1 * inertia))
-        floor = ZETA_FLOOR * max(zeta0, 1e-12)
-        live = zeta > floor
-        sigma = sign * np.sqrt(2.0 * np.where(live, zeta, floor))
-        out = {"zeta0": zeta0, "sign": sign, "f": g1 * inertia, "rate": inertia / sigma}
+        f = g1 * inertia
+        dzeta0 = df = None
         if jac:
             e = np.zeros(self.size)
             e[-1] = 1.0
             dzeta0 = sigma0 * (dI[-1] * float(x[-1]) + i0 * e)
             df = dg1[:-1] * inertia[:, None] + g1[:, None] * dI[:-1]
-            dzeta = dzeta0[None, :] - self.span * (Wn @ df)
-            dfloor = (ZETA_FLOOR * dzeta0 if zeta0 > 1e-12 else 0.0 * dzeta0)[None, :]
-            dsigma = np.where(live[:, None], dzeta, dfloor) / sigma[:, None]
+        zeta, dzeta = _zeta(zeta0, f, Wn, self.span, dzeta0, df)
+        sigma, dsigma = _sigma(sign, zeta0, zeta, dzeta0, dzeta)
+        out = {"zeta0": zeta0, "sign": sign, "f": f, "rate": inertia / sigma}
+        if jac:
             drate = dI[:-1] / sigma[:, None] - (inertia / sigma**2)[:, None] * dsigma
             out.update(dzeta0=dzeta0, df=df, drate=drate)
         self._zd_cache = (np.array(x, dtype=float, copy=True), jac, out)
@@ -210,10 +225,10 @@ class PhaseFormulation(Formulation):
         t_all = self.span * (W @ zd["rate"])
         (q, qp, qpp), (jq, jqp, jqpp) = self.geometry(x, s)
         inertia, _, dI, _ = self._inertia(q, qp, jq, jqp, jac)
-        zeta = zd["zeta0"] - self.span * (W[:-1] @ zd["f"])
-        floor = ZETA_FLOOR * max(zd["zeta0"], 1e-12)
-        live = zeta > floor
-        sigma = zd["sign"] * np.sqrt(2.0 * np.where(live, zeta, floor))
+        zeta, dzeta = _zeta(
+            zd["zeta0"], zd["f"], W[:-1], self.span, *((zd["dzeta0"], zd["df"]) if jac else ())
+        )
+        sigma, dsigma = _sigma(zd["sign"], zd["zeta0"], zeta, zd.get("dzeta0"), dzeta)
         rate = sigma / inertia
         dq = qp * rate[:, None]
         a0 = qpp * rate[:, None] ** 2
@@ -225,9 +240,6 @@ class PhaseFormulation(Formulation):
         T = float(t_all[-1])
         if not jac:
             return Samples(s, t_all[:-1], q, dq, ddq, T, interior)
-        dzeta = zd["dzeta0"][None, :] - self.span * (W[:-1] @ zd["df"])
-        dfloor = (ZETA_FLOOR * zd["dzeta0"] if zd["zeta0"] > 1e-12 else 0 * zd["dzeta0"])[None]
-        dsigma = np.where(live[:, None], dzeta, dfloor) / sigma[:, None]
         drate = dsigma / inertia[:, None] - (sigma / inertia**2)[:, None] * dI
         jdq = jqp * rate[:, None, None] + qp[:, :, None] * drate[:, None, :]
         ja0 = (
@@ -261,12 +273,13 @@ class PhaseFormulation(Formulation):
         """zeta >= MIN_ZETA_FRACTION zeta0 at the grid points ("momentum")."""
         zd = self.zero_dynamics(x, jac)
         W = self._integral(np.concatenate((s.points, [1.0])))[:-1]
-        zeta = zd["zeta0"] - self.span * (W @ zd["f"])
+        zeta, dzeta = _zeta(
+            zd["zeta0"], zd["f"], W, self.span, *((zd["dzeta0"], zd["df"]) if jac else ())
+        )
         z0 = max(zd["zeta0"], 1e-9)
         val = (MIN_ZETA_FRACTION * zd["zeta0"] - zeta) / z0
         J = None
         if jac:
-            dzeta = zd["dzeta0"][None, :] - self.span * (W @ zd["df"])
             J = (MIN_ZETA_FRACTION * zd["dzeta0"][None, :] - dzeta) / z0
             if zd["zeta0"] > 1e-9:
                 J = J - (val / z0)[:, None] * zd["dzeta0"][None, :]
