@@ -150,8 +150,12 @@ def _trust_constr(s: RoundSetup, f: _Functions):
         constraints.append(LinearConstraint(eq[0], eq[1], eq[1]))
     if (ineq := form.linear_inequalities()) is not None:
         constraints.append(LinearConstraint(K * ineq[0], -np.inf, K * ineq[1]))
-    for step, lo, k in ((form.equalities, 0.0, 1.0), (form.inequalities, -np.inf, K)):
-        if step(s.x, jac=False) is not None:
+    steps = (
+        (form.has_equalities(), form.equalities, 0.0, 1.0),
+        (form.has_inequalities(), form.inequalities, -np.inf, K),
+    )
+    for present, step, lo, k in steps:
+        if present:
             constraints.append(
                 NonlinearConstraint(
                     lambda x, step=step, k=k: k * step(x, jac=False)[0],
@@ -207,7 +211,7 @@ def _slsqp(s: RoundSetup, f: _Functions):
     if (ineq := form.linear_inequalities()) is not None:
         Gp, hp = ineq
         constraints.append({"type": "ineq", "fun": lambda x: hp - Gp @ x, "jac": lambda x: -Gp})
-    if form.equalities(s.x, jac=False) is not None:
+    if form.has_equalities():
         constraints.append(
             {
                 "type": "eq",
@@ -215,7 +219,7 @@ def _slsqp(s: RoundSetup, f: _Functions):
                 **({} if fd else {"jac": lambda x: form.equalities(x)[1]}),
             }
         )
-    if form.inequalities(s.x, jac=False) is not None:
+    if form.has_inequalities():
         constraints.append(
             {
                 "type": "ineq",

@@ -102,7 +102,7 @@ def _start(form, problem, robot, initial, starts, seed, maxiter, workers):
             x = form.straight_line(float(seed_sol.dq[0] @ form.c))
             return x, records, None, seed_info
         return form.fit(seed_sol.t, seed_sol.q, seed_sol.dq), records, None, seed_info
-    if starts == 1 or form.equalities(form.straight_line(), jac=False) is not None:
+    if starts == 1 or form.has_equalities():
         # one start (or nonlinear equalities, which the multi-start does not carry)
         x = initial_guess(form) if x is None else x
         return _project(form, x), records, None, seed_info

@@ -376,5 +376,3 @@ COMMANDS = {
     "simulate": _simulate,
     "report": _report,
 }
-
-

@@ -102,6 +102,14 @@ class Formulation(ABC):
         """(G, h) with G x <= h (normalized), or None."""
         return None
 
+    def has_equalities(self) -> bool:
+        """Whether :meth:`equalities` has rows (known without evaluating them)."""
+        return False
+
+    def has_inequalities(self) -> bool:
+        """Whether :meth:`inequalities` has rows."""
+        return False
+
     def equalities(self, x: np.ndarray, jac: bool = True) -> tuple | None:
         """Nonlinear equalities c(x) = 0 as (values, Jacobian or None), or None."""
         return None

@@ -295,6 +295,12 @@ class PhaseFormulation(Formulation):
             self._ends_cache = hit
         return hit[1]
 
+    def has_equalities(self) -> bool:
+        return True  # the duration (and the periodicity)
+
+    def has_inequalities(self) -> bool:
+        return self.impact is not None
+
     def equalities(self, x, jac=True):
         """T - duration [s], and (periodic) dq(0) - impact(q(T), dq(T)).dq [rad/s]."""
         e = self._ends(x, jac)

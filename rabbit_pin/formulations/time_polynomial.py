@@ -147,6 +147,9 @@ class TimePolynomial(Formulation):
         tr = self._transition()
         return tr.jacobian, -tr.values
 
+    def has_equalities(self) -> bool:
+        return self.problem.zero_dynamics == "collocation"
+
     def equalities(self, x, jac=True):
         """tau_v at the collocation points (mode "collocation")."""
         if self.problem.zero_dynamics != "collocation":
