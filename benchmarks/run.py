@@ -170,8 +170,13 @@ def solve_cases(robot) -> list[tuple]:
     return [
         ("climb (default: 2 starts, trust-constr certifies)", ClimbProblem(), {}),
         ("climb --solver SLSQP", ClimbProblem(), {"solver": "SLSQP"}),
-        ("climb --starts 1 (one trust-constr solve)", ClimbProblem(), {"starts": 1}),
+        ("climb --starts 1 (one start, trust-constr certifies)", ClimbProblem(), {"starts": 1}),
         ("climb --starts 1 --solver SLSQP", ClimbProblem(), {"starts": 1, "solver": "SLSQP"}),
+        (
+            "climb --starts 1 --no-sqp-first (trust-constr alone)",
+            ClimbProblem(),
+            {"starts": 1, "sqp_first": False},
+        ),
         ("calibration, 41 samples", ClimbProblem(dense_factor=1, **cal), {}),
         ("calibration, dense grid", ClimbProblem(**cal), {}),
         (
@@ -316,10 +321,11 @@ def main(argv=None) -> int:
         )
     by = {r["case"]: r for r in solves}
     ratio = None
-    fd, one = "climb --starts 1, finite differences", "climb --starts 1 (one trust-constr solve)"
+    fd = "climb --starts 1, finite differences"
+    one = "climb --starts 1 --no-sqp-first (trust-constr alone)"
     if fd in by and one in by:
         ratio = by[fd]["wall_median_s"] / by[one]["wall_median_s"]
-        print(f"finite differences / analytic (one trust-constr solve): {ratio:.2f}x wall time")
+        print(f"finite differences / analytic (trust-constr's rounds alone): {ratio:.2f}x wall")
     atlas = None
     if args.atlas:
         atlas = atlas_row(2)

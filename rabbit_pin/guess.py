@@ -7,9 +7,10 @@ amount, from a fixed small grid, that gives the largest clearance, then (2) a le
 drives tau_v toward 0 at the samples, penalizing lost clearance and (weakly) torque, and (3) a
 second fit from there penalizes every violated limit (torque, friction, F_z, speed) as well.
 
-Multi-start (:func:`multistart`): that guess and seeded random starts around the straight line,
-each made near-feasible by least squares and solved by SLSQP on every row at the samples (cheap
-for 5 (n - 1) coefficients); the best is refined by SLSQP with dense-grid exchange.
+Multi-start (:func:`multistart`): deterministic bent straight lines, then seeded random starts
+around the straight line (the least-squares guess above only if none converges), each solved by
+SLSQP in scaled variables on the rows near their limit at the samples, re-solved with more rows
+while one it left out is violated, then with dense-grid exchange (:func:`local_solve`).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from threadpoolctl import threadpool_limits
 
 from .formulations import TimePolynomial
 from .formulations.base import Formulation, RowCache
-from .limits import dense_check
+from .limits import dense_check, near_rows
 from .motion import Dynamics
 from .processes import die_with_parent
 from .solution import FEASIBILITY_TOL
@@ -157,8 +158,9 @@ def start_points(tr: TimePolynomial, starts: int, seed: int, first=None) -> list
     return out
 
 
-def _slsqp_all_rows(tr: TimePolynomial, z: np.ndarray, maxiter: int = 200):
-    """SLSQP with every row at the optimizer's samples (no pruning), in scaled variables.
+def _slsqp_rows(tr: TimePolynomial, z: np.ndarray, mask=None, lmask=None, maxiter: int = 200):
+    """SLSQP on the path rows ``mask`` (default all) and linear path rows ``lmask`` at the
+    optimizer's samples, in scaled variables.
 
     SLSQP works in y = L^T z, L L^T the Gauss-Newton Hessian of the cost (divided by its
     value at the start) at z: its BFGS model then starts from the right curvature, and a
@@ -166,7 +168,9 @@ def _slsqp_all_rows(tr: TimePolynomial, z: np.ndarray, maxiter: int = 200):
     formulation's linear equalities and inequalities (a periodic step) are included.
     """
     G, h, _ = tr.linear_path_rows()
-    cache = RowCache(tr)
+    if lmask is not None:
+        G, h = G[lmask], h[lmask]
+    cache = RowCache(tr, mask)
     scale = max(tr.cost(z), 1.0)
     H = tr.cost_gauss_newton(z) / scale
     T = np.linalg.inv(np.linalg.cholesky(H + 1e-8 * np.eye(len(z))).T)  # z = T y
@@ -197,12 +201,39 @@ def _slsqp_all_rows(tr: TimePolynomial, z: np.ndarray, maxiter: int = 200):
     return res
 
 
+#: Re-solves of one start when a row it did not carry ends up violated at the samples.
+ROW_EXCHANGES = 6
+
+
+def _pruned_solve(tr: TimePolynomial, z: np.ndarray, kept: set):
+    """SLSQP on the rows near their limit (:func:`~rabbit_pin.limits.near_rows`), re-solved
+    warm with more rows while a row it left out is violated at the samples: SLSQP's work
+    grows with its rows, and most of the ~2000 rows of a step are far from their limits."""
+    G, h, lin_info = tr.linear_path_rows()
+    res, nit = None, 0
+    for _ in range(ROW_EXCHANGES):
+        rows = tr.path_rows(z, jac=False)
+        mask, lmask = near_rows(tr, rows, G @ z - h, lin_info, kept)
+        if res is not None:
+            left_out = np.concatenate((rows.values[~mask], (G @ z - h)[~lmask]))
+            if left_out.max(initial=-np.inf) <= FEASIBILITY_TOL:
+                return res, nit
+        res = _slsqp_rows(tr, z, mask, lmask)
+        nit += int(res.nit)
+        if res.status != 0 or not np.all(np.isfinite(res.x)):
+            return res, nit
+        z = res.x
+    res.status = -1  # still violating rows it left out
+    return res, nit
+
+
 def local_solve(tr: TimePolynomial, z: np.ndarray) -> tuple[np.ndarray, bool, int]:
-    """One start: SLSQP on every row at the samples, then the dense-grid exchange (the
-    violated dense points join ``tr``'s grid and SLSQP re-solves warm, no margins). Returns
-    z, converged (SLSQP status 0 and feasible on the dense grid) and the iterations."""
-    res = _slsqp_all_rows(tr, z)
-    nit = int(res.nit)
+    """One start: SLSQP on the rows near their limit at the samples (re-solved with more
+    while one it left out is violated), then the dense-grid exchange (the violated dense
+    points join ``tr``'s grid and SLSQP re-solves warm, no margins). Returns z, converged
+    (SLSQP status 0 and feasible on the dense grid) and the iterations."""
+    kept: set = set()
+    res, nit = _pruned_solve(tr, z, kept)
     if res.status != 0 or not np.all(np.isfinite(res.x)):
         return res.x, False, nit
     z = res.x
@@ -211,8 +242,8 @@ def local_solve(tr: TimePolynomial, z: np.ndarray) -> tuple[np.ndarray, bool, in
         if check.worst <= FEASIBILITY_TOL:
             return z, True, nit
         tr.set_grid(np.concatenate((tr.grid, check.bad_points)))
-        res = _slsqp_all_rows(tr, z)
-        nit += int(res.nit)
+        res, more = _pruned_solve(tr, z, kept)
+        nit += more
         if res.status != 0 or not np.isfinite(tr.cost(res.x)):
             return z, False, nit
         z = res.x

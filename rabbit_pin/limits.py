@@ -145,6 +145,40 @@ def _clearance_rate(problem: ClimbProblem, t: np.ndarray, T: float):
     return d_dt, d_dT
 
 
+#: A path row joins a round when its normalized value exceeds -threshold (kind -> threshold;
+#: a kind not listed, e.g. tau_v, is always in).
+ROW_THRESHOLDS = {
+    "torque": 0.3,
+    "friction": 0.25,
+    "normal": 0.3,
+    "clearance": 3.0,
+    "speed": 0.3,
+    "joint_range": 0.1,
+}
+
+
+def near_rows(form, rows: Rows, lin_values: np.ndarray, lin_info: Rows, kept: set):
+    """Masks of the nonlinear and linear path rows an optimizer run carries: those within
+    :data:`ROW_THRESHOLDS` of their limit (every tau_v row), and those in ``kept`` (keys
+    (linear, point, slot), which this adds them to). Clearance rows at lift-off and
+    touch-down are left out (the boundary posture fixes them)."""
+    thr = np.array([ROW_THRESHOLDS.get(k, np.inf) for k in rows.kind])
+    endpoint = (rows.kind == "clearance") & ((rows.point <= 0.0) | (rows.point >= form.end))
+    keys = _keys(rows, False)
+    was_in = np.array([k in kept for k in keys], dtype=bool)
+    mask = ((rows.values > -thr) | was_in) & ~endpoint  # tau_v: threshold inf, always in
+    lin_thr = np.array([ROW_THRESHOLDS[k] for k in lin_info.kind])
+    lkeys = _keys(lin_info, True)
+    lmask = (lin_values > -lin_thr) | np.array([k in kept for k in lkeys], dtype=bool)
+    kept.update(k for k, m in zip(keys, mask, strict=True) if m)
+    kept.update(k for k, m in zip(lkeys, lmask, strict=True) if m)
+    return mask, lmask
+
+
+def _keys(rows: Rows, linear: bool) -> list[tuple]:
+    return [(linear, float(p), int(k)) for p, k in zip(rows.point, rows.slot, strict=True)]
+
+
 def path_rows(
     robot: Biped,
     problem: ClimbProblem,
@@ -224,20 +258,22 @@ def _clearance_rows(robot: Biped, problem: ClimbProblem, s: Samples, jac: bool):
     if timed:  # the phase formulation: t and T depend on x
         d_dt, d_dT = _clearance_rate(problem, s.t, T)
         dneed = (d_dt[:, None] * s.dt_dx + d_dT[:, None] * s.dT_dx[None, :]) / m
-    out = []
-    for f in TIBIA_POINTS:
-        pos = foot.position + f * (knee.position - foot.position)
-        d, g = stairs.box_distances(pos)  # (n, 3), (n, 3, 2)
-        val = (need[:, None] - d) / m
-        val[~s.interior] = -1.0  # inactive at lift-off and touch-down
-        dd = None
-        if jac:
-            jp = foot.jacobian + f * (knee.jacobian - foot.jacobian)  # (n, 2, 5)
-            dd = chain_position(-np.einsum("nbi,nik->nbk", g, jp) / m, s)
-            if timed:
-                dd = dd + dneed[:, None, :]
-            dd[~s.interior] = 0.0
-        out.append((val, dd))
+    # the tibia points against the treads, all points at once: columns (point, box)
+    f = np.asarray(TIBIA_POINTS)[:, None, None]
+    n, nf = len(q), len(TIBIA_POINTS)
+    pos = foot.position[None] + f * (knee.position - foot.position)[None]  # (P, n, 2)
+    d, g = stairs.box_distances(pos)  # (P, n, B), (P, n, B, 2)
+    val = ((need[None, :, None] - d) / m).transpose(1, 0, 2).reshape(n, -1)
+    val[~s.interior] = -1.0  # inactive at lift-off and touch-down
+    dd = None
+    if jac:
+        jp = foot.jacobian[None] + f[..., None] * (knee.jacobian - foot.jacobian)[None]
+        dp = -np.einsum("pnbi,pnik->npbk", g, jp).reshape(n, nf * d.shape[-1], -1) / m
+        dd = chain_position(dp, s)
+        if timed:
+            dd = dd + dneed[:, None, :]
+        dd[~s.interior] = 0.0
+    out = [(val, dd)]
     if len(stairs.nosings()[0]):
         d, da, db = stairs.nosing_distances(foot.position, knee.position)
         val = (need[:, None] - d) / m

@@ -9,20 +9,10 @@ import numpy as np
 
 from .formulations import Formulation
 from .guess import torque_unit
-from .limits import DenseCheck, Rows, dense_check
+from .limits import DenseCheck, Rows, dense_check, near_rows
 from .scipy_adapters import CERTIFY_ATTEMPTS, RoundSetup, run_round
 from .solution import FEASIBILITY_TOL
 
-#: A path row joins a round when its normalized value exceeds -threshold (kind -> threshold;
-#: a kind not listed, e.g. tau_v, is always in).
-ROW_THRESHOLDS = {
-    "torque": 0.3,
-    "friction": 0.25,
-    "normal": 0.3,
-    "clearance": 3.0,
-    "speed": 0.3,
-    "joint_range": 0.1,
-}
 #: After a round that left a kind of limit violated on the dense grid by v (normalized), the
 #: sampled rows of that kind are enforced ROUND_MARGIN + v inside their limit, so the smooth
 #: overshoot between samples stays inside it.
@@ -162,23 +152,11 @@ class Rounds:
         fade = np.clip(np.minimum(rows.point, end - rows.point) / ramp, 0.0, 1.0)
         return m * np.where(np.isin(rows.kind, BOUNDARY_KINDS), fade, 1.0)
 
-    def _keys(self, rows: Rows, linear: bool) -> list[tuple]:
-        return [(linear, float(p), int(k)) for p, k in zip(rows.point, rows.slot, strict=True)]
-
     def _setup(self, x: np.ndarray, rnd: int) -> RoundSetup:
         form = self.form
         rows = form.path_rows(x, jac=False)
-        thr = np.array([ROW_THRESHOLDS.get(k, np.inf) for k in rows.kind])
-        endpoint = (rows.kind == "clearance") & ((rows.point <= 0.0) | (rows.point >= form.end))
-        keys = self._keys(rows, False)
-        was_in = np.array([k in self.kept for k in keys], dtype=bool)
-        mask = ((rows.values > -thr) | was_in) & ~endpoint  # tau_v: threshold inf, always in
         G, h, lin_info = form.linear_path_rows()
-        lin_thr = np.array([ROW_THRESHOLDS[k] for k in lin_info.kind])
-        lkeys = self._keys(lin_info, True)
-        lmask = ((G @ x - h) > -lin_thr) | np.array([k in self.kept for k in lkeys], dtype=bool)
-        self.kept.update(k for k, m in zip(keys, mask, strict=True) if m)
-        self.kept.update(k for k, m in zip(lkeys, lmask, strict=True) if m)
+        mask, lmask = near_rows(form, rows, G @ x - h, lin_info, self.kept)
         return RoundSetup(
             form=form,
             x=x,

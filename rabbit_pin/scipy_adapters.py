@@ -26,17 +26,23 @@ GTOL, XTOL, BARRIER_TOL = 1e-3, 1e-7, 1e-7
 #: SLSQP's stopping tolerance on the change of the scaled cost J / J(start).
 SLSQP_FTOL = 1e-8
 #: trust-constr as a certifier, from a point already feasible on the dense grid (the
-#: multi-start's best): scipy starts every slack at max(-1.5 c, 1), a whole normalized unit
-#: away from an active row, and a barrier parameter of 0.1, which walk the iterate away from
-#: the optimum (from the default climb's optimum to J = 495-511 in 971-3000 iterations). Rows
-#: multiplied by ``row_scale`` start that much closer, and a tiny barrier and trust radius keep
-#: it there: it then certifies in 37-73 iterations (issue #13's solver research).
+#: multi-start's best). Left to itself, scipy starts every slack at max(-1.5 c, 1), a whole
+#: normalized unit from an active row, which walks the iterate away from the optimum it was
+#: given (the default climb: to J = 495-511 in 971-3000 iterations; with the rows x 1000 and
+#: a tiny barrier and radius, 37-73 iterations, and no certificate at all for many sweep
+#: points). With ``interior`` every inequality row is kept strictly feasible (scipy's
+#: ``keep_feasible``: each slack is the row's true distance to its bound, Nocedal & Wright's
+#: technique), its bound raised to the start's value where the start is on or over it, plus
+#: ``interior`` (normalized): the start is interior, and no row can end more violated than
+#: it started. trust-constr then converges where it starts: the default climb in 10
+#: iterations, the periodic step, which failed before, in 10 (measured 2026-12-17).
 CERTIFY = {
     "row_scale": 1000.0,
     "gtol": 1e-6,
     "initial_barrier_parameter": 1e-6,
     "initial_tr_radius": 1e-3,
     "maxiter": 300,
+    "interior": 1e-10,
 }
 #: The second attempt: a larger barrier and radius, which certify the periodic step where the
 #: first stalls (measured: 458 iterations to J = 6126.40 from SLSQP's 6123.72).
@@ -126,45 +132,87 @@ class _Functions:
         return self.cache.get(x).jacobian
 
 
-def _trust_constr(s: RoundSetup, f: _Functions):
+def _upper(bound, start: Callable, slack: float | None):
+    """A row block's upper bound; with ``slack`` (trust-constr kept strictly feasible, see
+    :data:`CERTIFY`) raised to the start's value where the start is on or over it, plus slack,
+    so that the start is interior and no row ends up more violated than it started."""
+    if slack is None:
+        return bound
+    return np.maximum(bound, start()) + slack
+
+
+def _trust_constr_rows(s: RoundSetup, f: _Functions, K: float, slack: float | None) -> list:
+    """trust-constr's constraint objects: the inequality rows multiplied by K, and, with
+    ``slack``, kept strictly feasible (see :data:`CERTIFY`)."""
     form, fd = s.form, s.fd
-    options = {"gtol": GTOL, "xtol": XTOL, "barrier_tol": BARRIER_TOL, **(s.options or {})}
-    K = options.pop("row_scale", 1.0)
-    options.pop("maxiter", None)
     constraints = []
     if s.mask.any():
         constraints.append(
             NonlinearConstraint(
                 (lambda x: K * f.cons(x)) if K != 1.0 else f.cons,
                 -np.inf,
-                -K * s.margin,
+                K * _upper(-s.margin, lambda: f.cons(s.x), slack),
                 jac="2-point"
                 if fd
                 else ((lambda x: K * f.cons_jac(x)) if K != 1.0 else f.cons_jac),
                 hess=BFGS() if fd else _zero_hessian,
+                keep_feasible=slack is not None,
             )
         )
     if len(s.G):
-        constraints.append(LinearConstraint(K * s.G, -np.inf, K * s.h))
+        constraints.append(
+            LinearConstraint(
+                K * s.G,
+                -np.inf,
+                K * _upper(s.h, lambda: s.G @ s.x, slack),
+                keep_feasible=slack is not None,
+            )
+        )
     if (eq := form.linear_equalities()) is not None:
         constraints.append(LinearConstraint(eq[0], eq[1], eq[1]))
     if (ineq := form.linear_inequalities()) is not None:
-        constraints.append(LinearConstraint(K * ineq[0], -np.inf, K * ineq[1]))
-    steps = (
-        (form.has_equalities(), form.equalities, 0.0, 1.0),
-        (form.has_inequalities(), form.inequalities, -np.inf, K),
-    )
-    for present, step, lo, k in steps:
-        if present:
-            constraints.append(
-                NonlinearConstraint(
-                    lambda x, step=step, k=k: k * step(x, jac=False)[0],
-                    lo,
-                    0.0,
-                    jac="2-point" if fd else (lambda x, step=step, k=k: k * step(x)[1]),
-                    hess=BFGS(),
-                )
+        Gp, hp = ineq
+        constraints.append(
+            LinearConstraint(
+                K * Gp,
+                -np.inf,
+                K * _upper(hp, lambda: Gp @ s.x, slack),
+                keep_feasible=slack is not None,
             )
+        )
+    if form.has_equalities():
+        constraints.append(
+            NonlinearConstraint(
+                lambda x: form.equalities(x, jac=False)[0],
+                0.0,
+                0.0,
+                jac="2-point" if fd else (lambda x: form.equalities(x)[1]),
+                hess=BFGS(),
+            )
+        )
+    if form.has_inequalities():
+        ub = _upper(0.0, lambda: form.inequalities(s.x, jac=False)[0], slack)
+        constraints.append(
+            NonlinearConstraint(
+                lambda x: K * form.inequalities(x, jac=False)[0],
+                -np.inf,
+                K * ub,
+                jac="2-point" if fd else (lambda x: K * form.inequalities(x)[1]),
+                hess=BFGS(),
+                keep_feasible=slack is not None,
+            )
+        )
+
+    return constraints
+
+
+def _trust_constr(s: RoundSetup, f: _Functions):
+    options = {"gtol": GTOL, "xtol": XTOL, "barrier_tol": BARRIER_TOL, **(s.options or {})}
+    K = options.pop("row_scale", 1.0)
+    slack = options.pop("interior", None)
+    options.pop("maxiter", None)
+    fd = s.fd
+    constraints = _trust_constr_rows(s, f, K, slack)
 
     def callback(intermediate_result):
         r = intermediate_result

@@ -16,9 +16,14 @@ so the overshoot stays inside it (faded to 0 at lift-off and touch-down for clea
 ranges). A solution is a success only if the optimizer converged *and* no limit is violated on
 the dense grid.
 
-Starts: the time polynomial starts from :func:`~rabbit_pin.guess.initial_guess` (or the best of
-:func:`~rabbit_pin.guess.multistart`); a formulation with a ``seed_problem`` (the phase
-formulation) starts from the solution of that problem, fitted.
+Strategy (default). The time polynomial's starts (deterministic bent straight lines,
+:func:`~rabbit_pin.guess.start_points`) are each solved by SLSQP on the rows near their limit
+with row and dense-grid exchange (:func:`~rabbit_pin.guess.local_solve`), in parallel; the
+cheapest feasible one is certified by trust-constr kept strictly feasible from it
+(:meth:`~rabbit_pin.rounds.Rounds.certify`); the rounds above run only if no start converges
+(from the least-squares guess :func:`~rabbit_pin.guess.initial_guess`) or the certificate
+fails. ``sqp_first=False`` runs the rounds from one start instead. A formulation with a
+``seed_problem`` (the phase formulation) starts from the solution of that problem, fitted.
 """
 
 from __future__ import annotations
@@ -43,7 +48,16 @@ from .solution import FEASIBILITY_TOL, Solution, metrics, verdict
 DERIVATIVES = ("analytic", "fd")
 
 
-def _check_arguments(solver, derivatives, starts, seed, max_rounds, maxiter, workers) -> None:
+def _check_arguments(
+    solver, derivatives, starts, seed, max_rounds, maxiter, workers, sqp_first=True
+) -> None:
+    if not isinstance(sqp_first, bool):
+        raise InvalidArgumentError(f"sqp_first={sqp_first!r}; expected True or False")
+    if not sqp_first and starts != 1:
+        raise InvalidArgumentError(
+            f"sqp_first=False runs the solver's rounds from one start; got starts={starts!r} "
+            "(expected starts=1)"
+        )
     if solver not in SOLVERS:
         raise InvalidArgumentError(f"solver={solver!r}; expected one of {tuple(SOLVERS)}")
     if derivatives not in DERIVATIVES:
@@ -70,7 +84,7 @@ def _project(form: Formulation, x: np.ndarray) -> np.ndarray:
     return x - np.linalg.lstsq(A, A @ x - b, rcond=None)[0]
 
 
-def _start(form, problem, robot, initial, starts, seed, maxiter, workers):
+def _start(form, problem, robot, initial, starts, seed, maxiter, workers, sqp_first=True):
     """The first x, the multi-start's records and its best start (None: none converged, or
     a single start), and what the seed solve of a seeded formulation reported."""
     records: list[dict] = []
@@ -94,6 +108,7 @@ def _start(form, problem, robot, initial, starts, seed, maxiter, workers):
             seed=seed,
             maxiter=maxiter,
             workers=workers,
+            sqp_first=sqp_first,
         )
         seed_info = {"seed_cost": seed_sol.cost, "seed_success": seed_sol.success}
         records = seed_sol.solver.get("starts", [])
@@ -102,13 +117,16 @@ def _start(form, problem, robot, initial, starts, seed, maxiter, workers):
             x = form.straight_line(float(seed_sol.dq[0] @ form.c))
             return x, records, None, seed_info
         return form.fit(seed_sol.t, seed_sol.q, seed_sol.dq), records, None, seed_info
-    if starts == 1 or form.has_equalities():
-        # one start (or nonlinear equalities, which the multi-start does not carry)
+    if not sqp_first or form.has_equalities():
+        # the solver's own rounds from one start (nonlinear equalities: the multi-start's
+        # local solve does not carry them)
         x = initial_guess(form) if x is None else x
         return _project(form, x), records, None, seed_info
-    count = DEFAULT_STARTS if starts is None else starts
-    points = [_project(form, z) for z in start_points(form, count, seed, x)]
-    best, records = multistart(form, points, workers)
+    if starts == 1 and x is not None:  # the given start alone
+        points = [x]
+    else:
+        points = start_points(form, DEFAULT_STARTS if starts is None else starts, seed, x)
+    best, records = multistart(form, [_project(form, z) for z in points], workers)
     if best is None:  # no start converged: the least-squares guess as one more start
         guess = _project(form, initial_guess(form) if x is None else x)
         best, more = multistart(form, [guess], 1)
@@ -136,6 +154,7 @@ def solve(
     starts: int | None = None,
     seed: int = 0,
     workers: int | None = None,
+    sqp_first: bool = True,
 ) -> Solution:
     """Optimize one step.
 
@@ -156,14 +175,21 @@ def solve(
         Called every iteration with ``round``, ``iteration``, ``cost``, ``violation``.
     starts : int, optional
         None (default): :data:`~rabbit_pin.guess.DEFAULT_STARTS` deterministic starts (and
-        ``initial``, if given) of :func:`~rabbit_pin.guess.multistart`; N: N starts; 1: a
-        single start (``initial`` or :func:`~rabbit_pin.guess.initial_guess`) through the
-        rounds. The phase formulation passes them to its seed solve.
+        ``initial``, if given) of :func:`~rabbit_pin.guess.multistart`; N: N starts (1: the
+        first deterministic start, or ``initial`` alone). If none converges, the
+        least-squares guess :func:`~rabbit_pin.guess.initial_guess` is one more. The phase
+        formulation passes them to its seed solve.
     seed : int
         Seed of the random starts (those beyond the deterministic ones).
     workers : int, optional
         Processes for the starts (default: one per start, at most the machine's cores). The
         result does not depend on it.
+    sqp_first : bool
+        True (default): each start is solved by the multi-start's local solve (SLSQP with
+        row and dense-grid exchange), and trust-constr certifies the best from there (its
+        rounds run only if no start converges). False (``starts=1`` only): the solver's own
+        rounds from the single start, e.g. trust-constr's interior point from the
+        least-squares guess (slower; the path before the multi-start).
 
     Returns
     -------
@@ -171,18 +197,18 @@ def solve(
     """
     problem = ClimbProblem() if problem is None else problem
     robot = load_rabbit() if robot is None else robot
-    _check_arguments(solver, derivatives, starts, seed, max_rounds, maxiter, workers)
+    _check_arguments(solver, derivatives, starts, seed, max_rounds, maxiter, workers, sqp_first)
     if derivatives == "fd":  # finite differences are for comparison: one start, the rounds
-        starts = 1
+        starts, sqp_first = 1, False
     start = time.perf_counter()
     form = formulation_for(robot, problem)
     workers = workers or os.cpu_count() or 1
     x, records, best, seed_info = _start(
-        form, problem, robot, initial, starts, seed, maxiter, workers
+        form, problem, robot, initial, starts, seed, maxiter, workers, sqp_first
     )
     guess_time = time.perf_counter() - start
     run = Rounds(form, solver, derivatives, maxiter, progress)
-    x = _optimize(run, x, best, records, seed_info, max_rounds)
+    x = _optimize(run, x, best, records, seed_info, max_rounds, sqp_first)
     return _make_solution(
         form,
         x,
@@ -197,7 +223,9 @@ def solve(
     )
 
 
-def _optimize(run: Rounds, x, best, records, seed_info: dict, max_rounds: int) -> np.ndarray:
+def _optimize(
+    run: Rounds, x, best, records, seed_info: dict, max_rounds: int, sqp_first: bool = True
+) -> np.ndarray:
     """From the start to the reported x: the multi-start's best (certified by trust-constr),
     the phase formulation's SLSQP rounds (then certified), or the rounds from one start."""
     form, solver, problem = run.form, run.solver, run.form.problem
@@ -215,7 +243,7 @@ def _optimize(run: Rounds, x, best, records, seed_info: dict, max_rounds: int) -
         )
         if solver == "trust-constr":
             x = run.certify(x, max_rounds)
-    elif solver == "trust-constr" and seed_info:  # the phase formulation: find, then certify
+    elif solver == "trust-constr" and seed_info and sqp_first:  # phase: find, then certify
         finder = Rounds(form, "SLSQP", run.derivatives, run.maxiter, run.progress)
         x = finder.rounds(x, max_rounds)
         run.adopt(finder)

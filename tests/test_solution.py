@@ -169,7 +169,9 @@ def test_clearance_metric_is_the_swing_tibia_segment(robot, ref, rng):
 def test_a_converged_solve_violated_on_the_dense_grid_is_not_a_success(robot, tmp_path):
     """SLSQP from one start converges on 21 samples, and one round (no dense-grid exchange)
     leaves tau_v violated between them: not a success, and the message names the limit."""
-    sol = rp.solve(rp.ClimbProblem(samples=21), robot, solver="SLSQP", max_rounds=1, starts=1)
+    sol = rp.solve(
+        rp.ClimbProblem(samples=21), robot, solver="SLSQP", max_rounds=1, starts=1, sqp_first=False
+    )
     m = sol.metrics
     assert m["max_violation"] > 1e-3
     assert sol.success is False

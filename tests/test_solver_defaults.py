@@ -108,3 +108,63 @@ def test_the_default_command_reaches_the_best_known_optimum(tmp_path, args, best
     assert sol.cost <= best
     assert sol.solver["method"] == "trust-constr"
     assert any(r.get("certify") for r in sol.solver["rounds"])
+
+
+def test_a_start_leaves_out_far_rows_but_ends_feasible_on_all_of_them(robot):
+    """The multi-start's SLSQP carries only the rows near their limit; the point it returns
+    meets every row at its samples, and its grid's rows are feasible on the dense grid."""
+    from rabbit_pin.guess import local_solve
+    from rabbit_pin.limits import dense_check
+
+    form = formulation_for(robot, rp.ClimbProblem())
+    z, ok, nit = local_solve(form, start_points(form, 1, 0)[0])
+    assert ok and nit > 0
+    rows = form.path_rows(z, jac=False)
+    G, h, _ = form.linear_path_rows()
+    assert rows.values.max() <= 1e-6 and (G @ z - h).max() <= 1e-6
+    assert dense_check(form, z, 1e-6).worst <= 1e-6
+
+
+def test_the_certificate_stays_feasible_and_converges_where_it_starts(robot):
+    """trust-constr kept strictly feasible from the multi-start's optimum: it converges (its
+    own gtol test) in a few iterations, at the same cost, with no row more violated."""
+    from rabbit_pin.limits import dense_check
+    from rabbit_pin.rounds import Rounds
+
+    form = formulation_for(robot, rp.ClimbProblem())
+    best, _ = multistart(form, start_points(form, 1, 0), 1)
+    form.set_grid(best["grid"])
+    run = Rounds(form, "trust-constr", "analytic", 2000, None)
+    x = run.certify(best["z"])
+    assert run.converged and "certified" in run.message
+    assert run.iterations <= 40  # 10 measured; the rows x 1000 start took 56-63
+    assert abs(form.cost(x) - best["cost"]) <= 1e-6 * best["cost"]
+    start = form.path_rows(best["z"], jac=False).values
+    end = form.path_rows(x, jac=False).values
+    assert np.all(end <= np.maximum(start, 0.0) + 1e-9)
+    assert dense_check(form, x, 1e-6).worst <= 1e-6
+
+
+def test_the_solvers_own_rounds_need_a_single_start(robot):
+    with pytest.raises(rp.InvalidArgumentError, match="starts=1"):
+        rp.solve(rp.ClimbProblem(), robot, sqp_first=False)
+    with pytest.raises(rp.InvalidArgumentError, match="sqp_first"):
+        rp.solve(rp.ClimbProblem(), robot, starts=1, sqp_first="no")
+
+
+def test_no_sqp_first_without_one_start_is_one_line_and_exit_1(tmp_path, capfd):
+    code = main(["climb", "--no-sqp-first", "-o", str(tmp_path), "-q", "--no-figures"])
+    err = capfd.readouterr().err
+    assert code == 1 and "starts=1" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_trust_constr_certifies_the_periodic_step(tmp_path):
+    """The periodic step's SLSQP optimum, which the rows x 1000 certificate could not
+    certify (it fell back to its rounds), is certified."""
+    args = ["climb", "--periodic", "--hip-back", "0.4", "--degree", "6"]
+    assert main([*args, "-o", str(tmp_path), "-q", "--no-figures"]) == 0
+    sol = rp.Solution.load(tmp_path)
+    assert sol.success and "certified" in sol.message
+    assert sol.cost == pytest.approx(6123.72, rel=2e-3)

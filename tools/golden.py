@@ -29,6 +29,7 @@ COMMANDS = {
     "calibration": ["climb", "--clearance-ramp", "0.025", "--dense-factor", "1"],
     "calibration_dense": ["climb", "--clearance-ramp", "0.025"],
     "single_start": ["climb", "--starts", "1"],
+    "rounds": ["climb", "--starts", "1", "--no-sqp-first"],
 }
 
 #: Keys whose values are timings (differ from run to run).

@@ -92,6 +92,7 @@ def _step(args: argparse.Namespace) -> int:
             starts=args.starts,
             seed=args.seed,
             workers=args.workers,
+            sqp_first=args.sqp_first,
         )
         for rec in sol.solver.get("starts", []):
             print(

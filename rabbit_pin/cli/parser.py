@@ -160,8 +160,16 @@ def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
         default=None,
         metavar="N",
         help="multi-start: the best of N local solves (deterministic bent straight lines, then "
-        "seeded random starts), run in parallel (default 2; 1: a single start from the "
-        "least-squares initial guess)",
+        "seeded random starts), run in parallel (default 2; 1: the first bent line alone); "
+        "the least-squares initial guess is one more if none converges",
+    )
+    p.add_argument(
+        "--no-sqp-first",
+        action="store_false",
+        dest="sqp_first",
+        help="with --starts 1: the solver's own rounds from the start (trust-constr's interior "
+        "point from the least-squares guess, slower) instead of an SLSQP solve that "
+        "trust-constr then certifies",
     )
     p.add_argument(
         "--workers",

@@ -189,11 +189,12 @@ def _paper_derivatives(ft: _FootTerms, A: np.ndarray, grf, d_dx, d_dv, mass) -> 
     """d tau / d (q, dq, ddq) and d grf / d (q, dq, ddq) in paper coordinates, from RNEA's
     derivatives in Pinocchio's and the foot's closed-form kinematics (module docstring)."""
     J = ft.J
-    rc = np.einsum("nki,nk,kj->nij", ft.r, ft.w, ft.c)  # sum r w c^T
+    rT = np.swapaxes(ft.r, 1, 2)  # (N, 2, k)
+    rc = (rT * ft.w[:, None, :]) @ ft.c  # sum r w c^T
     dvb_dth = rc
-    dab_dth = np.einsum("nki,nk,kj->nij", ft.r, ft.b, ft.c) + np.einsum(
-        "nki,nk,kj->nij", ft.pr, ft.w**2, ft.c
-    )
+    dab_dth = (rT * ft.b[:, None, :]) @ ft.c + (
+        np.swapaxes(ft.pr, 1, 2) * (ft.w**2)[:, None, :]
+    ) @ ft.c
     dab_ddth = 2.0 * rc
     Vb, Mb = d_dv[:, :, :2], mass[:, :, :2]
     T_th = d_dx[:, :, 2:] + Vb @ dvb_dth + Mb @ dab_dth
@@ -205,7 +206,8 @@ def _paper_derivatives(ft: _FootTerms, A: np.ndarray, grf, d_dx, d_dv, mass) -> 
         return A.T @ (T[:, 2:] - JT @ T[:, :2]) @ A, T[:, :2] @ A
 
     gr = np.einsum("ni,nki->nk", grf, ft.r)  # g . r_k
-    hess = np.einsum("nk,ki,kj->nij", gr, ft.c, ft.c)
+    nk = ft.c.shape[1]
+    hess = (gr @ (ft.c[:, :, None] * ft.c[:, None, :]).reshape(len(ft.c), -1)).reshape(-1, nk, nk)
     dtau_dq, dgrf_dq = paper(T_th)
     dtau_dq = dtau_dq + A.T @ hess @ A
     dtau_dv, dgrf_dv = paper(T_dth)
