@@ -96,7 +96,7 @@ def test_a_killed_sweep_resumes_without_losing_or_repeating_rows(tmp_path):
     assert len(read_rows(rows)) == 6 and len(read_table(out / "atlas.csv")) == 6
 
 
-def _fake_solve_point(point, settings, initial=None):
+def _fake_solve_point(point, settings, initial=None, only=False):
     """A made-up row per point (no solve): the sweep's bookkeeping only."""
     return {
         **{a: point[a] for a in AXES},
@@ -135,3 +135,39 @@ def test_resume_cuts_a_half_written_last_line(tmp_path, monkeypatch):
     assert len(keys) == len(set(keys)) == 6
     assert again == full
     assert len(read_table(out / "atlas.csv")) == 6
+
+
+def _fake_with_a_bad_point(point, settings, initial=None, only=False):
+    """(0.1, 0.6) lands in a bad optimum from its own starts; warm from a neighbour (the
+    refinement's single start) it reaches the neighbour's cost + 1."""
+    row = _fake_solve_point(point, settings, initial, only)
+    if (point["rise"], point["duration"]) == (0.1, 0.6):
+        row["cost"] = 50.0 if not only else float(initial[0][0]) * 10 + 1.0
+    row["coefficients"] = [[row["cost"] / 10]]
+    return row
+
+
+def test_the_refinement_pass_replaces_a_worse_local_optimum(tmp_path, monkeypatch):
+    monkeypatch.setattr(rabbit_pin.sweep.driver, "solve_point", _fake_with_a_bad_point)
+    spec = SweepSpec(axes={"rise": [0.0, 0.1, 0.2], "duration": [0.5, 0.6]})
+    outs = []
+    for workers in (1, 2):
+        out = tmp_path / f"w{workers}"
+        with ThreadPoolExecutor(workers) as pool:
+            outs.append(run_sweep(spec, out, executor=pool))
+    one, two = outs
+    assert one == two  # the pass does not depend on the number of workers
+    bad = next(r for r in one if (r["rise"], r["duration"]) == (0.1, 0.6))
+    # neighbours: (0.0, 0.6) cost 0.6, (0.2, 0.6) 20.6, (0.1, 0.5) 10.5; cheapest warm: 0.6 + 1
+    assert bad["cost"] == pytest.approx(1.6)
+    assert bad["start"] == "refined: warm from rise 0, duration 0.6"
+    out = tmp_path / "w1"
+    refined = [json.loads(x) for x in (out / "refined.jsonl").read_text().splitlines()]
+    assert [(r["rise"], r["duration"]) for r in refined] == [(0.1, 0.6)]
+    assert len((out / "rows.jsonl").read_text().splitlines()) == 6  # the first pass kept
+    table = {(float(r["rise"]), float(r["duration"])): r for r in read_table(out / "atlas.csv")}
+    assert float(table[(0.1, 0.6)]["cost"]) == pytest.approx(1.6)
+    # a rerun finds every point and the pass done: nothing is solved again
+    monkeypatch.setattr(rabbit_pin.sweep.driver, "solve_point", None)
+    with ThreadPoolExecutor(1) as pool:
+        assert run_sweep(spec, out, executor=pool) == one

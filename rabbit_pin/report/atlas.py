@@ -7,7 +7,8 @@ import contextlib
 import math
 from pathlib import Path
 
-from rabbit_pin.sweep import AXES, read_rows, read_table
+from rabbit_pin.sweep import AXES, read_table
+from rabbit_pin.sweep import sweep_rows as recorded_rows
 
 from .page import CSS, PLOTLY_CONFIG, esc, plotly_script
 
@@ -22,7 +23,7 @@ CLICK_SCRIPT = (
 def sweep_rows(directory: Path) -> list[dict]:
     """The sweep's rows, from ``rows.jsonl`` or else ``atlas.csv`` (numbers and verdicts read)."""
     if (directory / "rows.jsonl").exists():
-        return list(read_rows(directory / "rows.jsonl").values())
+        return list(recorded_rows(directory).values())
     rows = []
     for r in read_table(directory / "atlas.csv"):
         row = dict(r)

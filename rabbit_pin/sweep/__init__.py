@@ -18,6 +18,9 @@ Execution goes through one interface, a :class:`concurrent.futures.Executor`: a
 * **Resumable.** Each finished point is appended to ``DIR/rows.jsonl`` (flushed and synced) as
   it completes; a rerun of the same command skips the recorded points and continues the chains
   from the recorded coefficients. A half-written last line (a killed driver) is ignored.
+* **Refinement.** Once every point is solved, each is re-solved from its cheaper neighbours
+  one grid step away in rise or duration (:mod:`rabbit_pin.sweep.refine`); improvements go to
+  ``DIR/refined.jsonl``, applied over ``rows.jsonl`` (:func:`sweep_rows`).
 * **Failures are rows.** A point that raises, or exceeds its wall-time limit, is recorded as
   failed with the reason, and the sweep goes on.
 
@@ -36,7 +39,7 @@ saved as ``DIR/points/<key>/solution.json`` (:func:`point_dir`), for ``rabbit-pi
 
 from ..processes import die_with_parent
 from .atlas import plot_atlas, read_table, table_columns, text_progress, write_table
-from .driver import check_grid, executor_for, locked, read_rows, run_sweep
+from .driver import check_grid, executor_for, locked, read_rows, run_sweep, sweep_rows
 from .grid import AXES, DEFAULTS, MAX_POINTS, SweepSpec, parse_range, point_dir, point_key
 from .point import METRIC_COLUMNS, RUN_COLUMNS, U_COLUMNS, solve_point
 
@@ -57,6 +60,7 @@ __all__ = [
     "point_dir",
     "point_key",
     "read_rows",
+    "sweep_rows",
     "read_table",
     "run_sweep",
     "solve_point",

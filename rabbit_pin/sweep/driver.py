@@ -19,8 +19,11 @@ from ..solution import write_atomically
 from .atlas import write_table
 from .grid import AXES, SweepSpec, point_dir, point_key
 from .point import solve_point
+from .refine import refine
 
 LOCK_NAME = ".lock"
+#: The refinement pass's rows (:mod:`rabbit_pin.sweep.refine`), applied over rows.jsonl.
+REFINED_NAME = "refined.jsonl"
 
 
 def _save_point(out: Path, row: dict, solution: dict) -> None:
@@ -110,8 +113,9 @@ def check_grid(spec: SweepSpec, out: Path) -> None:
         )
 
 
-def read_rows(path: Path) -> dict[tuple, dict]:
-    """Finished rows of ``rows.jsonl``; an unparsable (half-written) line is skipped."""
+def read_rows(path: Path, last: bool = False) -> dict[tuple, dict]:
+    """Finished rows of ``rows.jsonl`` (the first of a point's, or with ``last`` the last);
+    an unparsable (half-written) line is skipped."""
     rows: dict[tuple, dict] = {}
     if not path.exists():
         return rows
@@ -122,8 +126,20 @@ def read_rows(path: Path) -> dict[tuple, dict]:
             continue
         if not isinstance(row, dict) or not all(a in row for a in AXES):
             continue  # not a row of a sweep (a damaged line): solved again
-        rows.setdefault(point_key(row), row)
+        if last:
+            rows[point_key(row)] = row
+        else:
+            rows.setdefault(point_key(row), row)
     return rows
+
+
+def sweep_rows(directory: Path) -> dict[tuple, dict]:
+    """A sweep directory's rows: ``rows.jsonl`` with ``refined.jsonl`` (the refinement pass,
+    :mod:`rabbit_pin.sweep.refine`) applied over it."""
+    directory = Path(directory)
+    rows = read_rows(directory / "rows.jsonl")
+    refined = read_rows(directory / REFINED_NAME, last=True)
+    return {**rows, **{k: v for k, v in refined.items() if k in rows}}
 
 
 def _drop_partial_line(path: Path) -> None:
@@ -174,6 +190,26 @@ def run_sweep(
             out / "sweep.json", json.dumps({"axes": spec.axes, **spec.settings()}, indent=1) + "\n"
         )
         return _run(spec, out, executor, workers, progress)
+
+
+def _refine(spec, out: Path, done: dict, executor, settings) -> None:
+    """The refinement pass (:mod:`rabbit_pin.sweep.refine`), once: its rows replace the first
+    pass's in ``done`` and are written to DIR/refined.jsonl in one atomic write."""
+    path = out / REFINED_NAME
+    if not path.exists():
+        try:
+            rows = refine(spec, done, executor, settings, solve_point)
+        except BrokenProcessPool as exc:
+            raise SweepError(
+                f"a worker process died in the refinement pass ({exc}); every point is "
+                f"recorded in {out / 'rows.jsonl'}: rerun the same command to refine"
+            ) from None
+        for row in rows:
+            solution = row.pop("solution", None)
+            if solution is not None:
+                _save_point(out, row, solution)
+        write_atomically(path, "".join(json.dumps(r) + "\n" for r in rows))
+    done.update(read_rows(path, last=True))
 
 
 def _run(spec, out, executor, workers, progress) -> list[dict]:
@@ -235,6 +271,7 @@ def _run(spec, out, executor, workers, progress) -> list[dict]:
                     chain.pop(0)
                     next_of(chain, row)
                 report()
+        _refine(spec, out, done, executor, settings)
     finally:
         if own:
             executor.shutdown(wait=False, cancel_futures=True)

@@ -49,8 +49,13 @@ def _robot(name: str):
     return load_biped(name)
 
 
-def solve_point(point: dict, settings: dict, initial: list | None = None) -> dict:
-    """Solve one grid point; never raises (a failure is a row). Runs on the workers."""
+def solve_point(
+    point: dict, settings: dict, initial: list | None = None, only: bool = False
+) -> dict:
+    """Solve one grid point; never raises (a failure is a row). Runs on the workers.
+
+    ``initial``: coefficients of a neighbour's solution, one more start beside the default
+    ones (``only``: the single start, as the sweep's refinement pass runs it)."""
     from ..problem import limits_for, stair_problem
     from ..solve import solve
 
@@ -82,13 +87,14 @@ def solve_point(point: dict, settings: dict, initial: list | None = None) -> dic
             # the sweep's processes are the parallelism: no pool of starts inside a worker
             # (its processes would not die with the driver, and would oversubscribe the cores)
             workers=1,
+            starts=1 if only and init is not None else None,
         )
 
     try:
         sol, used = None, "default"
         if initial is not None:
             sol, used = run(initial), "warm"
-        if sol is None or not sol.success:
+        if not only and (sol is None or not sol.success):
             cold = run(None)
             if sol is None or cold.success or cold.cost < sol.cost:
                 sol, used = cold, ("default" if sol is None else "default (warm start failed)")
