@@ -84,14 +84,21 @@ def _project(form: Formulation, x: np.ndarray) -> np.ndarray:
     return x - np.linalg.lstsq(A, A @ x - b, rcond=None)[0]
 
 
-def _start(form, problem, robot, initial, starts, seed, maxiter, workers, sqp_first=True):
+def _start(
+    form, problem, robot, initial, starts, seed, maxiter, workers, sqp_first=True, fallback=True
+):
     """The first x, the multi-start's records and its best start (None: none converged, or
     a single start), and what the seed solve of a seeded formulation reported."""
     records: list[dict] = []
     seed_info: dict = {}
     x = None
     if initial is not None:
-        x = np.asarray(form.decision(np.asarray(initial, dtype=float)), dtype=float)
+        x = np.asarray(initial, dtype=float)
+        if x.shape != (form.size,):  # Bernstein coefficients (or a wrong shape, refused below)
+            try:
+                x = np.asarray(form.decision(x), dtype=float)
+            except (IndexError, ValueError):
+                x = np.zeros(0)
         if x.shape != (form.size,):
             raise InvalidArgumentError(
                 f"initial has shape {np.shape(initial)}; expected ({form.size},)"
@@ -126,9 +133,12 @@ def _start(form, problem, robot, initial, starts, seed, maxiter, workers, sqp_fi
         points = [x]
     else:
         points = start_points(form, DEFAULT_STARTS if starts is None else starts, seed, x)
-    best, records = multistart(form, [_project(form, z) for z in points], workers)
+    points = [_project(form, z) for z in points]
+    best, records = multistart(form, points, workers)
+    if best is None and not fallback:
+        return points[0], records, None, seed_info
     if best is None:  # no start converged: the least-squares guess as one more start
-        guess = _project(form, initial_guess(form) if x is None else x)
+        guess = _project(form, initial_guess(form))
         best, more = multistart(form, [guess], 1)
         records += [{**r, "start": len(records)} for r in more]
         if best is None:  # and if it fails too, the rounds from it
@@ -155,6 +165,7 @@ def solve(
     seed: int = 0,
     workers: int | None = None,
     sqp_first: bool = True,
+    fallback: bool = True,
 ) -> Solution:
     """Optimize one step.
 
@@ -190,6 +201,10 @@ def solve(
         rounds run only if no start converges). False (``starts=1`` only): the solver's own
         rounds from the single start, e.g. trust-constr's interior point from the
         least-squares guess (slower; the path before the multi-start).
+    fallback : bool
+        True (default): if no start converges, the least-squares guess is one more start, and
+        the solver's rounds run from it if it fails too. False: the solve ends there, failed
+        (a sweep's refinement tries a neighbour's solution as its only start).
 
     Returns
     -------
@@ -204,11 +219,14 @@ def solve(
     form = formulation_for(robot, problem)
     workers = workers or os.cpu_count() or 1
     x, records, best, seed_info = _start(
-        form, problem, robot, initial, starts, seed, maxiter, workers, sqp_first
+        form, problem, robot, initial, starts, seed, maxiter, workers, sqp_first, fallback
     )
     guess_time = time.perf_counter() - start
     run = Rounds(form, solver, derivatives, maxiter, progress)
-    x = _optimize(run, x, best, records, seed_info, max_rounds, sqp_first)
+    if best is None and records and not fallback:
+        run.message = f"none of the {len(records)} starts converged (no fallback asked)"
+    else:
+        x = _optimize(run, x, best, records, seed_info, max_rounds, sqp_first)
     return _make_solution(
         form,
         x,

@@ -168,3 +168,15 @@ def test_trust_constr_certifies_the_periodic_step(tmp_path):
     sol = rp.Solution.load(tmp_path)
     assert sol.success and "certified" in sol.message
     assert sol.cost == pytest.approx(6123.72, rel=2e-3)
+
+
+def test_without_fallback_a_failed_start_ends_the_solve(robot):
+    """fallback=False (the sweep's refinement): no least-squares start and no rounds after
+    the given start fails; a start given as x (not only as coefficients) is accepted."""
+    form = formulation_for(robot, rp.ClimbProblem())
+    sol = rp.solve(rp.ClimbProblem(), robot, initial=form.straight_line(), starts=1, fallback=False)
+    assert not sol.success and "none of the 1 starts converged" in sol.message
+    assert len(sol.solver["starts"]) == 1 and sol.solver["rounds"] == []
+    best, _ = multistart(form, start_points(form, 1, 0), 1)
+    again = rp.solve(rp.ClimbProblem(), robot, initial=best["z"], starts=1, fallback=False)
+    assert again.success and again.cost == pytest.approx(best["cost"], rel=1e-6)

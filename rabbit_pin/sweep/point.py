@@ -88,6 +88,7 @@ def solve_point(
             # (its processes would not die with the driver, and would oversubscribe the cores)
             workers=1,
             starts=1 if only and init is not None else None,
+            fallback=not only,
         )
 
     try:

@@ -23,7 +23,7 @@ from concurrent.futures import Executor
 from .grid import AXES, SweepSpec, point_key
 
 #: A neighbour's optimum is tried as a start when it is cheaper than the point's by this factor.
-REFINE_RATIO = 1.05
+REFINE_RATIO = 1.1
 #: The axes along which neighbours are taken.
 REFINE_AXES = ("rise", "duration")
 
