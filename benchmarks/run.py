@@ -232,6 +232,9 @@ def solve_rows(robot, quick: bool) -> list[dict]:
                 "success": bool(sol.success),
                 "message": sol.message,
                 "iterations": int(sol.iterations),
+                "certificate_iterations": int(
+                    sum(r["iterations"] for r in sol.solver.get("rounds", []) if r.get("certify"))
+                ),
                 "rounds": len(sol.solver.get("rounds", [])),
                 "evaluations": sol.evaluations,
                 "cost": float(sol.cost),
@@ -239,6 +242,12 @@ def solve_rows(robot, quick: bool) -> list[dict]:
             }
         )
     return out
+
+
+def _iterations(r: dict) -> str:
+    """'starts + certificate' iterations, or the total when there was no certificate."""
+    c = r.get("certificate_iterations", 0)
+    return f"{r['iterations'] - c}+{c}" if c else str(r["iterations"])
 
 
 def atlas_row(workers: int) -> dict:
@@ -311,13 +320,13 @@ def main(argv=None) -> int:
     print("\n4. Whole solves (median of the alternating repetitions; min-max spread)")
     print(
         f"{'case':<52} {'wall (median)':>13} {'spread':>15} {'starts+guess':>12} "
-        f"{'success':>8} {'iter':>6} {'cost J':>10}"
+        f"{'success':>8} {'iter':>9} {'cost J':>10}"
     )
     for r in solves:
         print(
             f"{r['case']:<52} {r['wall_median_s']:>11.2f} s "
             f"{r['wall_min_s']:>6.2f}-{r['wall_max_s']:<6.2f} s {r['initial_guess_s']:>10.2f} s "
-            f"{str(r['success']):>8} {r['iterations']:>6} {r['cost']:>10.2f}"
+            f"{str(r['success']):>8} {_iterations(r):>9} {r['cost']:>10.2f}"
         )
     by = {r["case"]: r for r in solves}
     ratio = None

@@ -96,7 +96,7 @@ def test_a_killed_sweep_resumes_without_losing_or_repeating_rows(tmp_path):
     assert len(read_rows(rows)) == 6 and len(read_table(out / "atlas.csv")) == 6
 
 
-def _fake_solve_point(point, settings, initial=None, only=False):
+def _fake_solve_point(point, settings, initial=None, refine=None):
     """A made-up row per point (no solve): the sweep's bookkeeping only."""
     return {
         **{a: point[a] for a in AXES},
@@ -137,12 +137,13 @@ def test_resume_cuts_a_half_written_last_line(tmp_path, monkeypatch):
     assert len(read_table(out / "atlas.csv")) == 6
 
 
-def _fake_with_a_bad_point(point, settings, initial=None, only=False):
+def _fake_with_a_bad_point(point, settings, initial=None, refine=None):
     """(0.1, 0.6) lands in a bad optimum from its own starts; warm from a neighbour (the
     refinement's single start) it reaches the neighbour's cost + 1."""
-    row = _fake_solve_point(point, settings, initial, only)
+    row = _fake_solve_point(point, settings, initial, refine)
     if (point["rise"], point["duration"]) == (0.1, 0.6):
-        row["cost"] = 50.0 if not only else float(initial[0][0]) * 10 + 1.0
+        assert refine in (None, "start")  # it has a feasible optimum: the start mode
+        row["cost"] = 50.0 if refine is None else float(initial[0][0]) * 10 + 1.0
     row["coefficients"] = [[row["cost"] / 10]]
     return row
 

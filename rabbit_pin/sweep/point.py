@@ -49,13 +49,23 @@ def _robot(name: str):
     return load_biped(name)
 
 
+#: How the refinement pass (:mod:`rabbit_pin.sweep.refine`) solves from a neighbour: its
+#: solution as the only start of the local solve (fallback off), or the solver's own rounds
+#: from it (trust-constr's interior point, which converges on level ground where SLSQP's local
+#: solve fails at every start: RABBIT's level step at T = 0.4 s, 1205.4 in 2.5 s).
+REFINE_MODES = ("start", "rounds")
+
+
 def solve_point(
-    point: dict, settings: dict, initial: list | None = None, only: bool = False
+    point: dict, settings: dict, initial: list | None = None, refine: str | None = None
 ) -> dict:
     """Solve one grid point; never raises (a failure is a row). Runs on the workers.
 
     ``initial``: coefficients of a neighbour's solution, one more start beside the default
-    ones (``only``: the single start, as the sweep's refinement pass runs it)."""
+    ones, or with ``refine`` (one of :data:`REFINE_MODES`) the refinement's single start."""
+    if refine is not None and (refine not in REFINE_MODES or initial is None):
+        raise ValueError(f"refine={refine!r} needs an initial; expected one of {REFINE_MODES}")
+    only = refine is not None
     from ..problem import limits_for, stair_problem
     from ..solve import solve
 
@@ -87,8 +97,9 @@ def solve_point(
             # the sweep's processes are the parallelism: no pool of starts inside a worker
             # (its processes would not die with the driver, and would oversubscribe the cores)
             workers=1,
-            starts=1 if only and init is not None else None,
+            starts=1 if only else None,
             fallback=not only,
+            sqp_first=refine != "rounds",
         )
 
     try:

@@ -7,7 +7,8 @@ solution leads to (measured on RABBIT's atlas: 12.5 cm, 0.4 s at J = 542.5 from 
 solved, each one is re-solved from every neighbour one grid step away in rise or duration (same
 tread and mu) whose feasible optimum is cheaper by :data:`REFINE_RATIO` or more (or from every
 feasible neighbour if the point has none), with that neighbour's coefficients as its single
-start; the cheapest feasible result replaces the point's row if it is cheaper.
+start (a point with no feasible optimum: the solver's rounds from it); the cheapest feasible
+result replaces the point's row if it is cheaper.
 
 The jobs depend only on the rows of the first pass, and the results are merged in grid order
 once all have finished (ties by neighbour order), so the outcome does not depend on the number
@@ -58,7 +59,18 @@ def refine(spec: SweepSpec, done: dict, executor: Executor, settings: dict, solv
     """Run :func:`jobs` on ``executor`` (``solve`` is :func:`~rabbit_pin.sweep.point.
     solve_point`); returns the improved rows, in grid order."""
     todo = jobs(spec, done)
-    futures = [executor.submit(solve, p, settings, nb["coefficients"], True) for p, nb in todo]
+    # a feasible point tries the neighbour's solution as its local solve's only start; one with
+    # no feasible optimum, the solver's rounds from it (see rabbit_pin.sweep.point.REFINE_MODES)
+    futures = [
+        executor.submit(
+            solve,
+            p,
+            settings,
+            nb["coefficients"],
+            "start" if done[point_key(p)]["success"] else "rounds",
+        )
+        for p, nb in todo
+    ]
     best: dict[tuple, dict] = {}
     for (p, nb), fut in zip(todo, futures, strict=True):
         new = fut.result()
