@@ -227,17 +227,9 @@ def solve(
         run.message = f"none of the {len(records)} starts converged (no fallback asked)"
     else:
         x = _optimize(run, x, best, records, seed_info, max_rounds, sqp_first)
+    wall = time.perf_counter() - start
     return _make_solution(
-        form,
-        x,
-        robot,
-        solver,
-        derivatives,
-        run,
-        time.perf_counter() - start,
-        guess_time,
-        records,
-        seed_info,
+        form, x, robot, solver, derivatives, run, wall, guess_time, records, seed_info
     )
 
 
