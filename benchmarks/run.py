@@ -7,6 +7,8 @@ Sections (each figure the median of repeated runs, with min-max spread):
 1. raw Pinocchio calls (rnea, crba, aba, computeRNEADerivatives, a frame Jacobian);
 2. the project's contact inverse dynamics per sample and over N = 1, 10, 100, 1000 samples, with
    and without derivatives, as a ratio to a bare ``pin.rnea`` call timed in the same run;
+   2b. the simulator's single-sample path (``benchmarks/single_sample.py``'s rows: contact
+   inverse dynamics and forward dynamics of one sample, targets <= 10 x rnea);
 3. one full evaluation of the default climb's cost, constraints and their Jacobians;
 4. whole solves as the CLI runs them: the default climb (multi-start, trust-constr's
    certificate), SLSQP, one start, the calibration problems, the periodic and exact steps, the
@@ -42,6 +44,7 @@ from rabbit_pin.solve import solve
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 from reference_model import ReferenceBiped  # noqa: E402  (the tests' independent model)
+from single_sample import print_rows, single_sample_rows  # noqa: E402  (this directory)
 
 
 def measure(fn, repeat: int, number: int) -> dict:
@@ -283,6 +286,9 @@ def main(argv=None) -> int:
     dyn = dynamics_rows(robot, repeat, scale)
     base = dyn["pin.rnea"]["median_s"]
     print_table("1-2. Pinocchio calls and contact inverse dynamics", dyn, base)
+    print("\n2b. Single-sample pinned dynamics (the simulator's path; benchmarks/single_sample.py)")
+    single = single_sample_rows(robot, repeat, scale)
+    print_rows(single)
     ev = evaluation_rows(robot, repeat, scale)
     print_table(
         f"3. One evaluation of the default climb ({ev['samples']} samples, {ev['path_rows']} "
@@ -342,6 +348,7 @@ def main(argv=None) -> int:
         },
         "quick": args.quick,
         "results": dyn,
+        "single_sample": single,
         "evaluation": ev,
         "reference": ref,
         "solves": solves,

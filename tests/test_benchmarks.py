@@ -26,3 +26,33 @@ def test_benchmark_quick_run(tmp_path):
     res = data["results"]
     assert res["pin.rnea"]["median_s"] > 0
     assert res["inverse_dynamics N=100 +derivatives"]["samples"] == 100
+    single = data["single_sample"]
+    assert single["PinnedStance.forward (ddq, grf)"]["target"] == 10.0
+    assert single["PinnedStance.forward (ddq, grf)"]["ratio_to_rnea"] > 0
+    assert "PinnedStance.forward (ddq, grf)" in proc.stdout
+
+
+def test_single_sample_benchmark_writes_its_table_and_json(tmp_path):
+    out = tmp_path / "single.json"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "benchmarks" / "single_sample.py"),
+            "--quick",
+            "--json",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    rows = json.loads(out.read_text())["rows"]
+    assert set(rows) >= {
+        "pin.rnea",
+        "PinnedStance.inverse (tau, grf)",
+        "PinnedStance.forward (ddq, grf)",
+    }
+    for name, r in rows.items():
+        assert name in proc.stdout and r["min_s"] <= r["median_s"] <= r["max_s"]

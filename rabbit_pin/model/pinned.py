@@ -2,20 +2,28 @@
 
 :mod:`rabbit_pin.model.dynamics` evaluates trajectories (batches of samples) and validates its
 inputs; called once per right-hand side, its fixed overhead dominates (0.1-0.2 ms for the mass
-matrix and the bias, against about 1 us for a bare ``pin.rnea``). :class:`PinnedStance`
-precomputes what does not change for one stance leg (the map angles = A q + angles0, the stance
-foot's planar terms) and evaluates, for one paper state (q, dq), with one ``pin.crba`` and one
-``pin.rnea``:
+matrix and the bias, against 2-3 us for a bare ``pin.rnea``). :class:`PinnedStance` instead
+builds, once per stance leg, two Pinocchio models of the same bodies *rooted at the stance
+foot* (:func:`pinned_models`) whose joint coordinates are the paper's q themselves:
 
-    M_q = J_phi^T M J_phi,   H = J_phi^T rnea(x, v, a0),   grf(ddq) = G ddq + g0
+* ``fixed``: a revolute joint at the foot carrying the stance tibia, then the stance knee and
+  hip (reversed), then the swing hip and knee, each joint frame parallel to the world at q = 0.
+  Its joint angles are q and its generalized forces (tau_v, u), so ``pin.aba`` on it *is* the
+  single-support forward dynamics, with no linear algebra left to Python.
+* ``rooted``: the same chain behind two world-aligned prismatic joints (x, z) at the foot. With
+  their accelerations zero, ``pin.rnea`` on (0, 0, q), (0, 0, dq), (0, 0, ddq) returns the
+  ground's force on the foot (the prismatic joints' forces, in the world frame) followed by
+  (tau_v, u): the contact inverse dynamics in one call. Its ``crba`` and ``nonLinearEffects``
+  give M_q and H (the chain's block) and G, g0 (the prismatic rows), grf = G ddq + g0.
 
-with J_phi = [-J_f A; A] (the pinned foot's base/paper Jacobian), v = J_phi dq, and a0 = (-dJ_f
-dtheta, 0) the base acceleration that keeps the foot still at ddq = 0. So the pinned robot's
-dynamics are M_q ddq + H = (tau_v, u) and the ground's force on the foot is G ddq + g0, the same
-quantities as :func:`rabbit_pin.model.dynamics.mass_matrix` and :func:`~rabbit_pin.model.dynamics.
-inverse_dynamics` (tested to 1e-12). No input checks: the caller passes float arrays of 5.
-:meth:`PinnedStance.inverse` (tau and grf for a given ddq, one ``rnea``) takes about 10 x a
-bare ``pin.rnea`` (``benchmarks/single_sample.py``); nearly all of it is numpy's per-call cost.
+Why q is the joint vector (signs from ``PHI_TO_Q``, q1 = phi1, q2 = phi1 - phi2, q3 = phi2 -
+phi3, q4 = phi3 - phi4, q5 = phi5 - phi4, phi the segment pitches): a joint turning its child by
+psi about +y adds psi to the child's pitch, about -y subtracts it; so the foot and swing-knee
+joints turn about +y and the other three about -y, and at the pose q = 0 (where the frames are
+placed) psi = q. The bodies' inertias are the original model's, moved to those frames at that
+pose. Every quantity is checked against :mod:`rabbit_pin.model.dynamics` and the tests'
+independent sympy model (``tests/test_pinned.py``). No input checks: the caller passes float
+arrays of 5 (and 4 torques). Timings: ``benchmarks/single_sample.py``.
 """
 
 from __future__ import annotations
@@ -23,75 +31,93 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ..errors import LegStructureError
+from .coordinates import BASE_JOINTS, other_leg
+
+#: Axis sign (+1: +y, -1: -y) of the rooted chain's joints: foot, stance knee, stance hip,
+#: swing hip, swing knee (module docstring).
+CHAIN_AXES = (1.0, -1.0, -1.0, -1.0, 1.0)
+
+
+def pinned_models(robot, stance: str) -> tuple[pin.Model, pin.Model]:
+    """(fixed, rooted): the robot with its ``stance`` foot as the root (module docstring)."""
+    m0 = robot.model
+    d0 = m0.createData()
+    for name in BASE_JOINTS[:2]:
+        if m0.inertias[m0.getJointId(name)].mass != 0.0:
+            raise LegStructureError(robot.urdf_path, f"the {name} joint carries a mass")
+    st, sw = robot.legs[stance], robot.legs[other_leg(stance)]
+    pin.forwardKinematics(m0, d0, robot.configuration(np.zeros(5), stance))
+    pin.updateFramePlacements(m0, d0)
+    ids = [m0.getJointId(n) for n in (st.knee_joint, st.hip_joint, "base_pitch")]
+    ids += [m0.getJointId(n) for n in (sw.hip_joint, sw.knee_joint)]
+    # the chain's joint positions: the foot, the stance knee and hip, the swing hip and knee
+    pos = [d0.oMf[m0.getFrameId(st.foot_frame)].translation] + [
+        d0.oMi[j].translation for j in (ids[0], ids[1], ids[3], ids[4])
+    ]
+    parents = (None, 0, 1, 2, 3)  # index of each joint's parent in the chain
+    out = []
+    for rooted in (False, True):
+        m = pin.Model()
+        m.gravity = m0.gravity
+        parent = 0
+        if rooted:
+            for name, joint in (("foot_x", pin.JointModelPX()), ("foot_z", pin.JointModelPZ())):
+                parent = m.addJoint(parent, joint, pin.SE3.Identity(), name)
+        chain = []
+        for k, (body, axis) in enumerate(zip(ids, CHAIN_AXES, strict=True)):
+            up = parent if parents[k] is None else chain[parents[k]]
+            origin = np.zeros(3) if parents[k] is None else pos[parents[k]]
+            joint = pin.JointModelRY() if axis > 0 else _minus_y()
+            jid = m.addJoint(up, joint, pin.SE3(np.eye(3), pos[k] - origin), f"q{k + 1}")
+            inertia = d0.oMi[body].act(m0.inertias[body])  # in the world frame at q = 0
+            m.appendBodyToJoint(jid, pin.SE3(np.eye(3), pos[k]).actInv(inertia), pin.SE3.Identity())
+            chain.append(jid)
+        out.append(m)
+    return out[0], out[1]
+
+
+def _minus_y() -> pin.JointModelRevoluteUnaligned:
+    return pin.JointModelRevoluteUnaligned(np.array([0.0, -1.0, 0.0]))
+
 
 class PinnedStance:
     """Single-sample dynamics with the ``stance`` foot pinned (see the module docstring)."""
 
     def __init__(self, robot, stance: str) -> None:
-        m = robot.stance_map(stance)
-        pp = robot.planar_points
-        f = pp.index(m.point_names["stance_foot"])
-        keep = pp.incidence[f] > 0
-        self.A, self.angles0 = m.A, m.angles0
-        c = pp.angle_rows[keep]  # (k, n): term k turns by c_k . theta
-        cA = c @ self.A  # (k, 5)
-        self.n = len(self.angles0)
-        # one product gives theta and the terms' angles twice, the second time minus pi/2, so
-        # one cosine gives cos and sin: y = Q q + y0 = (theta, a, a - pi/2)
-        ck = c @ self.angles0
-        self.Q = np.vstack((self.A, cA, cA))
-        self.y0 = np.concatenate((self.angles0, ck, ck - np.pi / 2))
-        # rotated terms r_k = R0_k cos a_k + R1_k sin a_k = sum over (cos, sin) of Rcs * cs
-        rx, rz = pp.r0[keep, 0], pp.r0[keep, 1]
-        self.Rcs = np.hstack((np.vstack((rx, rz)), np.vstack((rz, -rx))))  # (2, 2k)
-        negP = np.array([[0.0, -1.0], [1.0, 0.0]])  # -P, P (x, z) = (z, -x)
-        self.NRcs = negP @ self.Rcs
-        self.SC = np.vstack((cA, cA))  # (2k, 5): each term's rate c_k A dq, twice
-        self.model, self.data = robot.model, robot.model.createData()
-        nv = robot.model.nv
-        self.x = np.zeros(nv)
-        self.v = np.zeros(nv)
-        self.a = np.zeros(nv)
-        self.jphi = np.zeros((nv, 5))
-        self.jphi[2:] = self.A
+        self.fixed, self.rooted = pinned_models(robot, stance)
+        self._fdata, self._rdata = self.fixed.createData(), self.rooted.createData()
+        self._x, self._v, self._a = np.zeros(7), np.zeros(7), np.zeros(7)
+        self._tau = np.zeros(5)
 
     def inverse(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray):
         """Contact inverse dynamics of one sample: (tau (5,), grf (2,)), one ``pin.rnea``."""
-        a0 = self._kinematics(q, dq)
-        a = self.jphi @ ddq
-        a[:2] += a0
-        tau = pin.rnea(self.model, self.data, self.x, self.v, a)
-        return tau @ self.jphi, tau[:2]
+        self._x[2:], self._v[2:], self._a[2:] = q, dq, ddq
+        t = pin.rnea(self.rooted, self._rdata, self._x, self._v, self._a)
+        return t[2:], t[:2]
+
+    def accelerations(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray, tau_v: float = 0.0):
+        """Single-support ddq (5,) for torques u (4,) and tau_v, one ``pin.aba``."""
+        tau = self._tau
+        tau[0], tau[1:] = tau_v, u
+        return pin.aba(self.fixed, self._fdata, q, dq, tau)
 
     def forward(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray, tau_v: float = 0.0):
-        """Single-support forward dynamics of one sample: (ddq (5,), grf (2,))."""
-        M, H, G, g0 = self.terms(q, dq)
-        rhs = -H
-        rhs[0] += tau_v
-        rhs[1:] += u
-        ddq = np.linalg.solve(M, rhs)
-        return ddq, G @ ddq + g0
+        """Single-support forward dynamics of one sample: (ddq (5,), grf (2,)), one ``pin.aba``
+        and one ``pin.rnea``."""
+        tau = self._tau
+        tau[0], tau[1:] = tau_v, u
+        ddq = pin.aba(self.fixed, self._fdata, q, dq, tau)
+        self._x[2:], self._v[2:], self._a[2:] = q, dq, ddq
+        return ddq, pin.rnea(self.rooted, self._rdata, self._x, self._v, self._a)[:2]
 
     def terms(self, q: np.ndarray, dq: np.ndarray):
-        """(M_q (5, 5), H (5,), G (2, 5), g0 (2,)) at one paper state."""
-        self.a[:2] = self._kinematics(q, dq)
-        jphi = self.jphi
-        M = pin.crba(self.model, self.data, self.x)
-        h = pin.rnea(self.model, self.data, self.x, self.v, self.a)
-        MJ = M @ jphi
-        return jphi.T @ MJ, h @ jphi, MJ[:2], h[:2]
-
-    def _kinematics(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """Fill x, v and J_phi for (q, dq); return a0's base part, -dJ_f dtheta."""
-        n, jphi = self.n, self.jphi
-        y = self.Q @ q + self.y0
-        cs = np.cos(y[n:])  # (cos a_k, sin a_k)
-        # -J_f A = -P sum_k r_k c_k A, J_f = sum_k P r_k c_k^T
-        jphi[:2] = (self.NRcs * cs) @ self.SC
-        self.x[2:] = y[:n]
-        self.v[:] = jphi @ dq
-        # -dJ_f dtheta = sum_k r_k w_k^2, w_k = c_k A dq
-        return (self.Rcs * cs) @ (self.SC @ dq) ** 2
+        """(M_q (5, 5), H (5,), G (2, 5), g0 (2,)) at one paper state: one ``pin.crba`` and one
+        ``pin.nonLinearEffects`` on the rooted model."""
+        self._x[2:], self._v[2:] = q, dq
+        M = pin.crba(self.rooted, self._rdata, self._x)
+        h = pin.nonLinearEffects(self.rooted, self._rdata, self._x, self._v)
+        return M[2:, 2:], h[2:], M[:2, 2:], h[:2]
 
 
-__all__ = ["PinnedStance"]
+__all__ = ["CHAIN_AXES", "PinnedStance", "pinned_models"]

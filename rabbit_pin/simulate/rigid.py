@@ -143,16 +143,14 @@ class Simulator:
         q, dq = x[:5], x[5:]
         M, H = self._terms(q, dq, stance)
         u = self.control(t, q, dq, M, H)
-        ddq = np.linalg.solve(M, np.concatenate(([0.0], u)) - H)
-        return np.concatenate((dq, ddq))
+        return np.concatenate((dq, self._pinned[stance].accelerations(q, dq, u)))
 
     def grf(self, t: float, x: np.ndarray, stance: str) -> np.ndarray:
         """(F_x, F_z) the pinned stance foot needs in closed loop at (t, x) [N]."""
         q, dq = x[:5], x[5:]
-        M, H, G, g0 = self._pinned[stance].terms(q, dq)
+        M, H = self._terms(q, dq, stance)
         u = self.control(t, q, dq, M, H)
-        ddq = np.linalg.solve(M, np.concatenate(([0.0], u)) - H)
-        return G @ ddq + g0
+        return self._pinned[stance].forward(q, dq, u)[1]
 
     def _contact_events(self, stance: str):
         """Terminal events: F_z = 0 (flight) and mu F_z - |F_x| = 0 (slip)."""
