@@ -68,6 +68,10 @@ def solved(tmp_path_factory):
         (["view", "x", "--steps", "0"], ("--steps", ">= 1")),
         (["simulate", "x", "--stairs", "0"], ("--stairs", ">= 1")),
         (["simulate", "x", "--perturb", "nan"], ("--perturb", "finite")),
+        (["simulate", "x", "--torque-limit", "0"], ("--torque-limit 0", "> 0")),
+        (["simulate", "x", "--torque-limit", "-150"], ("--torque-limit -150", "> 0")),
+        (["simulate", "x", "--torque-limit", "inf"], ("--torque-limit", "finite")),
+        (["simulate", "x", "--torque-limit", "lots"], ("--torque-limit", "not a number")),
         (["sweep", "--rise", "0.1:0.2:100000000"], ("--rise", "at most 10000 points")),
         (["sweep", "--rise", "0.1:0.2:200", "--duration", "0.4:0.6:200"], ("40000 points",)),
         (["climb", "--tread", "0.01"], ("cannot be stood on", "stance tibia", "inside")),
@@ -182,6 +186,9 @@ def test_library_entry_points_refuse_nonsense(solved, tmp_path):
 
     sol = Solution.load(solved)
     robot = load_rabbit()
+    for bad in (0.0, -1.0, np.nan):
+        with pytest.raises(InvalidArgumentError, match="torque_limit"):
+            Simulator(robot, sol, torque_limit=bad)
     sim = Simulator(robot, sol)
     with pytest.raises(InvalidArgumentError, match="stairs=0"):
         sim.run(0)
@@ -192,3 +199,26 @@ def test_library_entry_points_refuse_nonsense(solved, tmp_path):
         write_report(solved, tmp_path / "f" / "report.html")
     with pytest.raises(OutputError, match="is a directory"):
         write_replay_html(robot, sol.t, sol.q, path=tmp_path)
+
+
+def test_simulate_parses_a_controller_torque_limit():
+    parser = get_argument_parser()
+    assert parser.parse_args(["simulate", "d"]).torque_limit is None
+    assert parser.parse_args(["simulate", "d", "--torque-limit", "150"]).torque_limit == 150.0
+    assert parser.parse_args(["simulate", "d", "--torque-limit", "2.5e1"]).torque_limit == 25.0
+
+
+@pytest.mark.parametrize("engine", ["rigid", "mujoco"])
+def test_the_controller_torque_limit_reaches_either_engine(work, capsys, solved, engine):
+    """--torque-limit saturates the controller, not the plan: simulation.json records it and
+    no torque of the run exceeds it."""
+    if engine == "mujoco":
+        pytest.importorskip("mujoco")
+    argv = ["simulate", str(solved), "--stairs", "1", "--no-poincare", "--quiet"]
+    main([*argv, "--engine", engine, "--torque-limit", "7", "-o", "sim"])
+    out = capsys.readouterr().out
+    assert "torque limit 7 N m" in out
+    data = json.loads((work / "sim" / "simulation.json").read_text())
+    assert data["torque_limit"] == 7.0
+    steps = data["steps"]
+    assert steps and all(s["max_torque"] <= 7.0 + 1e-9 for s in steps), steps

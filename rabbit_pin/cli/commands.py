@@ -171,11 +171,11 @@ def _simulate(args: argparse.Namespace) -> int:
         from ..mujoco import run_cli
 
         return run_cli(args, robot, sol)
-    sim = Simulator(robot, sol, omega=args.omega)
+    sim = Simulator(robot, sol, omega=args.omega, torque_limit=args.torque_limit)
     push = np.array([args.perturb, 0, 0, 0, 0], dtype=float)
     print(
         f"rabbit-pin simulate: {args.dir} ({sim.ref.kind}), {args.stairs} stairs, push "
-        f"{args.perturb:g} rad/s, bandwidth {args.omega:g} rad/s",
+        f"{args.perturb:g} rad/s, bandwidth {args.omega:g} rad/s, torque limit {sim.limit:g} N m",
         flush=True,
     )
     from ..progress import ProgressBar
@@ -197,6 +197,7 @@ def _simulate(args: argparse.Namespace) -> int:
         "solution": str(Path(args.dir) / "solution.json"),
         "push": args.perturb,
         "omega": args.omega,
+        "torque_limit": sim.limit,
         "climbed": climbed,
         "clean": clean,
         "distance_to_last_state": dist,

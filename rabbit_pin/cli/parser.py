@@ -37,6 +37,14 @@ def finite(text: str) -> float:
     return v
 
 
+def positive(text: str) -> float:
+    """A finite float > 0."""
+    v = finite(text)
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"{v:g}: expected a finite number > 0")
+    return v
+
+
 def _integer(text: str) -> int:
     try:
         return int(text)
@@ -320,6 +328,15 @@ def get_argument_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument(
         "--omega", type=finite, default=20.0, help="output-dynamics bandwidth [rad/s] (default 20)"
+    )
+    sim.add_argument(
+        "--torque-limit",
+        type=positive,
+        default=None,
+        metavar="N_M",
+        help="the controller's torque saturation [N m], in either engine, separate from the "
+        "plan's limit (default: the solution's torque limit; e.g. a gait planned with --torque "
+        "120 tracked with --torque-limit 150 leaves the controller 30 N m of headroom)",
     )
     sim.add_argument("--no-poincare", action="store_true", help="skip the return-map analysis")
     sim.add_argument("--quiet", "-q", action="store_true", help="no progress bar")

@@ -15,20 +15,27 @@ from .steps import step_table
 def run_cli(args, robot, sol) -> int:
     """``rabbit-pin simulate DIR --engine mujoco``: the table, simulation.json, exit 0 or 2.
 
-    ``args`` has the simulate command's ``dir``, ``stairs``, ``perturb``, ``omega`` and
-    ``output``. The only function of :mod:`rabbit_pin.mujoco` that prints.
+    ``args`` has the simulate command's ``dir``, ``stairs``, ``perturb``, ``omega``,
+    ``torque_limit`` (None: the solution's) and ``output``. The only function of
+    :mod:`rabbit_pin.mujoco` that prints.
     """
     mj = require_mujoco()
+    limit = sol.problem.limits.torque if args.torque_limit is None else args.torque_limit
     print(
         f"rabbit-pin simulate: {args.dir} in MuJoCo {mj.__version__}, {args.stairs} stairs, push "
-        f"{args.perturb:g} rad/s, bandwidth {args.omega:g} rad/s",
+        f"{args.perturb:g} rad/s, bandwidth {args.omega:g} rad/s, torque limit {limit:g} N m",
         flush=True,
     )
     reports, samples, extra = simulate_mujoco(
-        robot, sol, stairs=args.stairs, push=args.perturb, omega=args.omega
+        robot, sol, stairs=args.stairs, push=args.perturb, omega=args.omega, torque_limit=limit
     )
     print(step_table(reports))
-    extra = {**extra, "solution": str(Path(args.dir).resolve()), "push": args.perturb}
+    extra = {
+        **extra,
+        "solution": str(Path(args.dir).resolve()),
+        "push": args.perturb,
+        "torque_limit": limit,
+    }
     path = write_simulation(args.output or args.dir, robot.model.name, reports, samples, extra)
     print(f"wrote {path}")
     if not extra["clean"]:

@@ -30,6 +30,10 @@ class MujocoSimulator:
             raise InvalidArgumentError(f"omega={omega}; expected a positive bandwidth [rad/s]")
         if stairs < 1:
             raise InvalidArgumentError(f"stairs={stairs}; expected at least 1")
+        if torque_limit is not None and not (np.isfinite(torque_limit) and torque_limit > 0):
+            raise InvalidArgumentError(
+                f"torque_limit={torque_limit}; expected a finite controller saturation > 0 [N m]"
+            )
         self.robot, self.sol = robot, sol
         self.ref = Reference(sol)
         self.stairs = sol.problem.stairs

@@ -114,7 +114,11 @@ class Simulator:
         self.ref = Reference(sol)
         self.stairs = sol.problem.stairs
         self.mu = sol.problem.limits.mu
-        self.limit = sol.problem.limits.torque if torque_limit is None else torque_limit
+        if torque_limit is not None and not (np.isfinite(torque_limit) and torque_limit > 0):
+            raise InvalidArgumentError(
+                f"torque_limit={torque_limit}; expected a finite controller saturation > 0 [N m]"
+            )
+        self.limit = sol.problem.limits.torque if torque_limit is None else float(torque_limit)
         self.kp, self.kd = omega**2, 2.0 * omega
         self.control_on = True
         # single-sample dynamics (rabbit_pin.model.pinned): the same M, H and grf as
