@@ -144,6 +144,12 @@ class ClimbProblem:
         The step repeats through the impact: dq(0) = impact(q(T), dq(T)).dq, with the impulse
         into the tread and inside the friction cone and the old stance foot lifting off (see
         :mod:`rabbit_pin.transition`). Needs q_start = relabel(q_end).
+    push : float [rad/s]
+        Push margin of the exact zero dynamics (0: none): the stance contact (friction cone,
+        ``limits.normal_force``) and the forward motion must also hold along the zero dynamics
+        after a push of +push and of -push on dq1 at lift-off (the stance tibia's rate, like
+        ``rabbit-pin simulate --perturb``); :mod:`rabbit_pin.formulations.phase`. Saved only
+        when nonzero.
     """
 
     stairs: Stairs = field(default_factory=Stairs)
@@ -159,6 +165,7 @@ class ClimbProblem:
     collocation_points: int = 5
     dense_factor: int = 10
     periodic: bool = False
+    push: float = 0.0
 
     def __post_init__(self) -> None:
         _finite("duration", self.duration)
@@ -172,6 +179,12 @@ class ClimbProblem:
                 raise InvalidArgumentError(f"{name}={value}; expected 5 finite angles in rad")
             object.__setattr__(self, name, value)
         check_stance(self.stance)
+        _finite("push", self.push)
+        if self.push < 0.0 or (self.push > 0.0 and self.zero_dynamics != "exact"):
+            raise InvalidArgumentError(
+                f"push={self.push} rad/s; expected a push margin >= 0, and > 0 only with the "
+                f"exact zero dynamics (zero_dynamics={self.zero_dynamics!r})"
+            )
         if self.zero_dynamics not in ZERO_DYNAMICS_MODES:
             raise InvalidArgumentError(
                 f"zero_dynamics={self.zero_dynamics!r}; expected one of {ZERO_DYNAMICS_MODES}"
@@ -195,6 +208,8 @@ class ClimbProblem:
 
     def to_dict(self) -> dict:
         d = asdict(self)
+        if self.push == 0.0:  # files without a push margin read as before (and the golden ones)
+            del d["push"]
         d["limits"]["knee"] = None if self.limits.knee is None else list(self.limits.knee)
         return d
 

@@ -72,6 +72,11 @@ def solved(tmp_path_factory):
         (["simulate", "x", "--torque-limit", "-150"], ("--torque-limit -150", "> 0")),
         (["simulate", "x", "--torque-limit", "inf"], ("--torque-limit", "finite")),
         (["simulate", "x", "--torque-limit", "lots"], ("--torque-limit", "not a number")),
+        (["simulate", "x", "--mu", "0"], ("--mu 0", "> 0")),
+        (["simulate", "x", "--mu", "nan"], ("--mu", "finite")),
+        (["climb", "--exact", "--push-margin", "-0.3"], ("push=-0.3", "push margin >= 0")),
+        (["climb", "--push-margin", "0.3"], ("push=0.3", "exact zero dynamics")),
+        (["climb", "--exact", "--push-margin", "inf"], ("--push-margin", "finite")),
         (["sweep", "--rise", "0.1:0.2:100000000"], ("--rise", "at most 10000 points")),
         (["sweep", "--rise", "0.1:0.2:200", "--duration", "0.4:0.6:200"], ("40000 points",)),
         (["climb", "--tread", "0.01"], ("cannot be stood on", "stance tibia", "inside")),
@@ -201,8 +206,12 @@ def test_library_entry_points_refuse_nonsense(solved, tmp_path):
         write_replay_html(robot, sol.t, sol.q, path=tmp_path)
 
 
-def test_simulate_parses_a_controller_torque_limit():
+def test_simulate_parses_a_controller_torque_limit_and_the_ground_friction():
     parser = get_argument_parser()
+    assert parser.parse_args(["simulate", "d"]).mu is None
+    assert parser.parse_args(["simulate", "d", "--mu", "0.69"]).mu == 0.69
+    assert parser.parse_args(["climb"]).push_margin == 0.0
+    assert parser.parse_args(["climb", "--exact", "--push-margin", "0.3"]).push_margin == 0.3
     assert parser.parse_args(["simulate", "d"]).torque_limit is None
     assert parser.parse_args(["simulate", "d", "--torque-limit", "150"]).torque_limit == 150.0
     assert parser.parse_args(["simulate", "d", "--torque-limit", "2.5e1"]).torque_limit == 25.0
@@ -215,10 +224,11 @@ def test_the_controller_torque_limit_reaches_either_engine(work, capsys, solved,
     if engine == "mujoco":
         pytest.importorskip("mujoco")
     argv = ["simulate", str(solved), "--stairs", "1", "--no-poincare", "--quiet"]
-    main([*argv, "--engine", engine, "--torque-limit", "7", "-o", "sim"])
+    main([*argv, "--engine", engine, "--torque-limit", "7", "--mu", "0.5", "-o", "sim"])
     out = capsys.readouterr().out
-    assert "torque limit 7 N m" in out
+    assert "torque limit 7 N m, friction 0.5" in out
     data = json.loads((work / "sim" / "simulation.json").read_text())
     assert data["torque_limit"] == 7.0
+    assert (data["mu"] if engine == "rigid" else data["contact"]["mu"]) == 0.5
     steps = data["steps"]
     assert steps and all(s["max_torque"] <= 7.0 + 1e-9 for s in steps), steps

@@ -57,6 +57,7 @@ def _problem(args: argparse.Namespace, robot):
         samples=args.samples,
         zero_dynamics=args.zero_dynamics or "bound",
         dense_factor=args.dense_factor,
+        push=args.push_margin,
     )
 
 
@@ -153,7 +154,7 @@ def _simulate(args: argparse.Namespace) -> int:
     import numpy as np
 
     from ..model import other_leg
-    from ..simulate import Simulator, stability, write_simulation
+    from ..simulate import Simulator, write_simulation
     from ..solution import Solution
 
     if args.stairs < 1:
@@ -171,11 +172,12 @@ def _simulate(args: argparse.Namespace) -> int:
         from ..mujoco import run_cli
 
         return run_cli(args, robot, sol)
-    sim = Simulator(robot, sol, omega=args.omega, torque_limit=args.torque_limit)
+    sim = Simulator(robot, sol, omega=args.omega, torque_limit=args.torque_limit, mu=args.mu)
     push = np.array([args.perturb, 0, 0, 0, 0], dtype=float)
     print(
         f"rabbit-pin simulate: {args.dir} ({sim.ref.kind}), {args.stairs} stairs, push "
-        f"{args.perturb:g} rad/s, bandwidth {args.omega:g} rad/s, torque limit {sim.limit:g} N m",
+        f"{args.perturb:g} rad/s, bandwidth {args.omega:g} rad/s, torque limit {sim.limit:g} N m, "
+        f"friction {sim.mu:g}",
         flush=True,
     )
     from ..progress import ProgressBar
@@ -198,28 +200,14 @@ def _simulate(args: argparse.Namespace) -> int:
         "push": args.perturb,
         "omega": args.omega,
         "torque_limit": sim.limit,
+        "mu": sim.mu,
         "climbed": climbed,
         "clean": clean,
         "distance_to_last_state": dist,
     }
     if not args.no_poincare and all(r.ok for r in reports) and len(states) >= 2:
         stance = sol.problem.stance if len(states) % 2 == 1 else other_leg(sol.problem.stance)
-        try:
-            extra["poincare"] = st = stability(sim, states, stance)
-        except RabbitPinError as exc:
-            print(f"Poincare map: {exc}")
-        else:
-            mags = sorted((abs(complex(*e)) for e in st["eigenvalues"]), reverse=True)
-            print(
-                "Poincare return map at the last post-impact state (|P(x) - x| = "
-                f"{st['fixed_point_residual']:.2e}): |eigenvalues| = "
-                + ", ".join(f"{m:.3g}" for m in mags)
-            )
-            print(
-                "  stable (all |eigenvalues| < 1)"
-                if st["stable"]
-                else "  NOT stable: an eigenvalue has magnitude >= 1"
-            )
+        _poincare(sim, states, stance, extra)
     path = write_simulation(out, robot.model.name, reports, samples, extra)
     print(f"wrote {path}")
     if not clean:
@@ -229,6 +217,28 @@ def _simulate(args: argparse.Namespace) -> int:
         return EXIT_FAILED
     print(f"rabbit-pin simulate: climbed {climbed} stairs, no slip, no scuff, valid impacts")
     return 0
+
+
+def _poincare(sim, states, stance, extra: dict) -> None:
+    """The return map's eigenvalues at the last post-impact state: printed, in ``extra``."""
+    from ..simulate import stability
+
+    try:
+        extra["poincare"] = st = stability(sim, states, stance)
+    except RabbitPinError as exc:
+        print(f"Poincare map: {exc}")
+    else:
+        mags = sorted((abs(complex(*e)) for e in st["eigenvalues"]), reverse=True)
+        print(
+            "Poincare return map at the last post-impact state (|P(x) - x| = "
+            f"{st['fixed_point_residual']:.2e}): |eigenvalues| = "
+            + ", ".join(f"{m:.3g}" for m in mags)
+        )
+        print(
+            "  stable (all |eigenvalues| < 1)"
+            if st["stable"]
+            else "  NOT stable: an eigenvalue has magnitude >= 1"
+        )
 
 
 def _solution_robot(args: argparse.Namespace, sol, where) -> object:

@@ -161,6 +161,15 @@ def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
         "for --exact)",
     )
     per.add_argument("--no-periodic", action="store_const", const=False, dest="periodic")
+    p.add_argument(
+        "--push-margin",
+        type=finite,
+        default=0.0,
+        metavar="DQ1",
+        help="with --exact: the stance contact (friction cone, --normal-force) must also hold "
+        "along the zero dynamics after a push of +DQ1 and -DQ1 [rad/s] on the stance tibia's "
+        "rate at lift-off, as `simulate --perturb` gives (default 0: none)",
+    )
     _solve_arguments(p)
     p.add_argument(
         "--starts",
@@ -311,6 +320,33 @@ def get_argument_parser() -> argparse.ArgumentParser:
     report.add_argument(
         "--html", metavar="FILE", default=None, help="where (default DIR/report.html)"
     )
+    _simulate_parser(sub)
+    view = sub.add_parser(
+        "view", help="replay a solved gait in the browser (Meshcat on 127.0.0.1 only)"
+    )
+    view.add_argument("dir", metavar="DIR", help="folder written by climb/descend/walk")
+    view.add_argument(
+        "--html",
+        metavar="FILE",
+        default=None,
+        help="write one self-contained offline HTML file instead of serving live",
+    )
+    view.add_argument(
+        "--steps", type=positive_int, default=5, metavar="K", help="stairs (default 5)"
+    )
+    view.add_argument(
+        "--port", type=port, default=None, help="port of the live page (default: any)"
+    )
+    view.add_argument(
+        "--simulation",
+        action="store_true",
+        help="replay DIR/simulation.json (written by simulate) instead of the solution",
+    )
+    _robot_arguments(view)
+    return parser
+
+
+def _simulate_parser(sub) -> None:
     sim = sub.add_parser(
         "simulate",
         help="closed-loop hybrid simulation of a solved gait up a flight of stairs",
@@ -338,6 +374,13 @@ def get_argument_parser() -> argparse.ArgumentParser:
         "plan's limit (default: the solution's torque limit; e.g. a gait planned with --torque "
         "120 tracked with --torque-limit 150 leaves the controller 30 N m of headroom)",
     )
+    sim.add_argument(
+        "--mu",
+        type=positive,
+        default=None,
+        help="the friction the ground offers, in either engine (default: the solution's limit; "
+        "a gait planned with --mu 0.5 can be tested on the paper's 0.69)",
+    )
     sim.add_argument("--no-poincare", action="store_true", help="skip the return-map analysis")
     sim.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     sim.add_argument(
@@ -350,26 +393,3 @@ def get_argument_parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--output", "-o", default=None, help="where to write simulation.json (default DIR)"
     )
-    view = sub.add_parser(
-        "view", help="replay a solved gait in the browser (Meshcat on 127.0.0.1 only)"
-    )
-    view.add_argument("dir", metavar="DIR", help="folder written by climb/descend/walk")
-    view.add_argument(
-        "--html",
-        metavar="FILE",
-        default=None,
-        help="write one self-contained offline HTML file instead of serving live",
-    )
-    view.add_argument(
-        "--steps", type=positive_int, default=5, metavar="K", help="stairs (default 5)"
-    )
-    view.add_argument(
-        "--port", type=port, default=None, help="port of the live page (default: any)"
-    )
-    view.add_argument(
-        "--simulation",
-        action="store_true",
-        help="replay DIR/simulation.json (written by simulate) instead of the solution",
-    )
-    _robot_arguments(view)
-    return parser

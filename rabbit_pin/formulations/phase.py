@@ -23,6 +23,14 @@ follows from the dynamics, so tau_v = 0 along the whole step:
   step lasts ``duration`` and (``periodic``) dq(0) = impact(q(T), dq(T)).dq; inequalities: the
   limit table at the samples, the transition rows, and zeta bounded away from 0 (the robot
   keeps moving forward; ``MIN_ZETA_FRACTION``).
+* **Push margin** (``problem.push`` > 0, ``climb --push-margin DQ1``). A push of dq1 by p at
+  lift-off changes sigma by M[0, 0](q_start) p (q_start is fixed) and, once the controller is
+  back on the virtual constraints, the step follows the same zero dynamics from theta_dot+ +
+  M[0, 0] p / I(theta+). Rows "push torque", "push friction" and "push normal" keep the
+  torque limit and the contact (friction cone, normal-force floor) along both pushed motions,
+  p = +push and -push, and "push momentum" keeps them moving forward; their Jacobians add
+  d theta_dot+ / dx through I. The forces are affine in zeta at a given theta, so rows at
+  +-push hold for every push in between.
 * **Derivatives, analytic.** Every quantity above is a composition of Bernstein sums (linear in
   x), the contact inverse dynamics (Pinocchio's analytic derivatives: g1 = tau_v(q, 0, 0),
   I = tau_v(q, 0, q') - g1, theta_ddot from tau_v(q, dq, q'' theta_dot^2)) and the Chebyshev
@@ -35,9 +43,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InvalidArgumentError
-from ..limits import Rows
+from ..limits import Rows, path_rows
 from ..model import Biped, ImpactMap
-from ..motion import Samples
+from ..model.dynamics import mass_matrix
+from ..motion import Dynamics, Samples
 from ..problem import ClimbProblem
 from ..trajectory import basis
 from ..transition import check_periodic_ends, transition_rows
@@ -52,6 +61,8 @@ MIN_ZETA_FRACTION = 0.05
 #: zeta never enters a square root below this fraction of its lift-off value (keeps every
 #: quantity finite when a trial point stalls; the momentum rows report the violation).
 ZETA_FLOOR = 1e-9
+#: The limits the pushed motions keep (``problem.push``): the contact, and the torques it takes.
+PUSH_KINDS = ("torque", "friction", "normal")
 PHASE_BASIS = "bernstein in s = (theta - theta+) / (theta- - theta+), shape (5, degree+1)"
 
 
@@ -124,9 +135,13 @@ class PhaseFormulation(Formulation):
         self.cost_s, self.cost_w = 0.5 * (x + 1.0), 0.5 * w
         self.nodes = cheb_nodes()
         self._integrals: dict[bytes, np.ndarray] = {}
-        self._zd_cache: tuple | None = None
+        self._zd_cache: dict[bytes, tuple] = {}  # the nominal and the pushed x (push rows)
         self._ends_cache: tuple | None = None
         self.set_grid(np.linspace(0.0, 1.0, problem.samples))
+        #: the change of sigma a push of problem.push on dq1 at lift-off makes [kg m^2 / s]
+        self.push_sigma = float(mass_matrix(robot, q0[None], problem.stance)[0, 0, 0]) * float(
+            problem.push
+        )
 
     # ---------------------------------------------------------------- grid and geometry
     def set_grid(self, points: np.ndarray) -> None:
@@ -190,9 +205,9 @@ class PhaseFormulation(Formulation):
     def zero_dynamics(self, x: np.ndarray, jac: bool = False) -> dict:
         """Node values of zeta and of dt/ds = span I / sigma, with zeta0 and their d/dx
         (cached per x)."""
-        hit = self._zd_cache
-        if hit is not None and np.array_equal(hit[0], x) and (hit[1] or not jac):
-            return hit[2]
+        hit = self._zd_cache.get(np.asarray(x, dtype=float).tobytes())
+        if hit is not None and (hit[0] or not jac):
+            return hit[1]
         ends = np.concatenate((self.nodes, [0.0]))
         (q, qp, _), (jq, jqp, _) = self.geometry(x, ends)
         inertia, g1, dI, dg1 = self._inertia(q, qp, jq, jqp, jac)
@@ -214,7 +229,9 @@ class PhaseFormulation(Formulation):
         if jac:
             drate = dI[:-1] / sigma[:, None] - (inertia / sigma**2)[:, None] * dsigma
             out.update(dzeta0=dzeta0, df=df, drate=drate)
-        self._zd_cache = (np.array(x, dtype=float, copy=True), jac, out)
+        if len(self._zd_cache) > 3:
+            self._zd_cache.clear()
+        self._zd_cache[np.asarray(x, dtype=float).tobytes()] = (jac, out)
         return out
 
     def samples(self, x, points=None, jac=False) -> Samples:
@@ -270,9 +287,17 @@ class PhaseFormulation(Formulation):
 
     # ---------------------------------------------------------------- rows of its own
     def extra_path_rows(self, x, s, jac):
-        """zeta >= MIN_ZETA_FRACTION zeta0 at the grid points ("momentum")."""
+        """zeta >= MIN_ZETA_FRACTION zeta0 at the grid points ("momentum"), and the push rows."""
+        rows = [self._momentum_rows(x, s.points, jac)]
+        if self.push_sigma != 0.0:
+            rows += self.push_rows(x, s.points, jac)
+        return Rows.concatenate(rows)
+
+    def _momentum_rows(self, x, points, jac, D=None, kind="momentum", slot=20_000):
+        """zeta >= MIN_ZETA_FRACTION zeta0 at ``points``; Jacobian times D (x's d/d of an
+        outer x) when given."""
         zd = self.zero_dynamics(x, jac)
-        W = self._integral(np.concatenate((s.points, [1.0])))[:-1]
+        W = self._integral(np.concatenate((points, [1.0])))[:-1]
         zeta, dzeta = _zeta(
             zd["zeta0"], zd["f"], W, self.span, *((zd["dzeta0"], zd["df"]) if jac else ())
         )
@@ -283,8 +308,41 @@ class PhaseFormulation(Formulation):
             J = (MIN_ZETA_FRACTION * zd["dzeta0"][None, :] - dzeta) / z0
             if zd["zeta0"] > 1e-9:
                 J = J - (val / z0)[:, None] * zd["dzeta0"][None, :]
+            J = J if D is None else J @ D
         n = len(val)
-        return Rows(val, J, np.full(n, "momentum"), s.points, np.ones(n), np.full(n, 20_000))
+        return Rows(val, J, np.full(n, kind), points, np.ones(n), np.full(n, slot))
+
+    def pushed(self, x, sign: float, jac: bool):
+        """x of the motion after a push of sign * problem.push on dq1 at lift-off (the module
+        docstring), and d x_pushed / d x (or None)."""
+        (q, qp, _), (jq, jqp, _) = self.geometry(x, np.array([0.0]))
+        inertia, _, dI, _ = self._inertia(q, qp, jq, jqp, jac)
+        xp = np.array(x, dtype=float, copy=True)
+        xp[-1] += sign * self.push_sigma / inertia[0]
+        if not jac:
+            return xp, None
+        D = np.eye(self.size)
+        D[-1] -= sign * self.push_sigma / inertia[0] ** 2 * dI[0]
+        return xp, D
+
+    def push_rows(self, x, points, jac) -> list[Rows]:
+        """Friction, normal-force and momentum rows along both pushed motions at ``points``."""
+        out = []
+        for k, sign in enumerate((1.0, -1.0)):
+            xp, D = self.pushed(x, sign, jac)
+            s = self.samples(xp, points, jac)
+            if jac:
+                s = Samples(
+                    s.points, s.t, s.q, s.dq, s.ddq, s.duration, s.interior,
+                    *(a @ D for a in (s.jq, s.jdq, s.jddq, s.dt_dx)), s.dT_dx @ D,
+                )  # fmt: skip
+            dyn = Dynamics.along(self.robot, self.problem.stance, s, jac)
+            r = path_rows(self.robot, self.problem, s, dyn, PUSH_KINDS, jac)
+            kind = np.char.add("push ", r.kind.astype(str))
+            slot = r.slot + 30_000 + k * 100
+            out.append(Rows(r.values, r.jacobian, kind, r.point, r.scale, slot))
+            out.append(self._momentum_rows(xp, points, jac, D, "push momentum", 20_001 + k))
+        return out
 
     def _ends(self, x, jac):
         """The motion at lift-off and touch-down, with d/dx (cached per x: the optimizer asks
@@ -344,7 +402,7 @@ class PhaseFormulation(Formulation):
 
     def seed_problem(self) -> ClimbProblem:
         """The time-polynomial problem whose solution, fitted to the phase, starts this one."""
-        return self.problem.with_(zero_dynamics="bound")
+        return self.problem.with_(zero_dynamics="bound", push=0.0)  # no push rows there
 
     def fit(self, t: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """x from a sampled motion (e.g. a time-polynomial solution of the same step): least

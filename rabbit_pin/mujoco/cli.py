@@ -16,18 +16,26 @@ def run_cli(args, robot, sol) -> int:
     """``rabbit-pin simulate DIR --engine mujoco``: the table, simulation.json, exit 0 or 2.
 
     ``args`` has the simulate command's ``dir``, ``stairs``, ``perturb``, ``omega``,
-    ``torque_limit`` (None: the solution's) and ``output``. The only function of
+    ``torque_limit`` and ``mu`` (None: the solution's) and ``output``. The only function of
     :mod:`rabbit_pin.mujoco` that prints.
     """
     mj = require_mujoco()
     limit = sol.problem.limits.torque if args.torque_limit is None else args.torque_limit
+    mu = sol.problem.limits.mu if args.mu is None else args.mu
     print(
         f"rabbit-pin simulate: {args.dir} in MuJoCo {mj.__version__}, {args.stairs} stairs, push "
-        f"{args.perturb:g} rad/s, bandwidth {args.omega:g} rad/s, torque limit {limit:g} N m",
+        f"{args.perturb:g} rad/s, bandwidth {args.omega:g} rad/s, torque limit {limit:g} N m, "
+        f"friction {mu:g}",
         flush=True,
     )
     reports, samples, extra = simulate_mujoco(
-        robot, sol, stairs=args.stairs, push=args.perturb, omega=args.omega, torque_limit=limit
+        robot,
+        sol,
+        stairs=args.stairs,
+        push=args.perturb,
+        omega=args.omega,
+        torque_limit=limit,
+        mu=mu,
     )
     print(step_table(reports))
     extra = {

@@ -25,6 +25,7 @@ class MujocoSimulator:
         omega: float = DEFAULT_OMEGA,
         torque_limit: float | None = None,
         contact: dict | None = None,
+        mu: float | None = None,
     ) -> None:
         if not omega > 0:
             raise InvalidArgumentError(f"omega={omega}; expected a positive bandwidth [rad/s]")
@@ -38,7 +39,9 @@ class MujocoSimulator:
         self.ref = Reference(sol)
         self.stairs = sol.problem.stairs
         self.n_stairs = int(stairs)
-        self.mu = float(sol.problem.limits.mu)
+        if mu is not None and not (np.isfinite(mu) and mu > 0):
+            raise InvalidArgumentError(f"mu={mu}; expected a finite friction coefficient > 0")
+        self.mu = float(sol.problem.limits.mu if mu is None else mu)
         self.limit = float(sol.problem.limits.torque if torque_limit is None else torque_limit)
         self.omega = float(omega)
         self.mj = MujocoBiped(robot, self.stairs, self.n_stairs + 1, self.mu, self.limit, contact)
@@ -120,8 +123,11 @@ def simulate_mujoco(
     omega: float = DEFAULT_OMEGA,
     torque_limit: float | None = None,
     contact: dict | None = None,
+    mu: float | None = None,
 ):
     """Climb ``stairs`` stairs in MuJoCo tracking ``solution``: (reports, samples, extra).
+    ``torque_limit`` (the controller's saturation) and ``mu`` (the ground's friction) default
+    to the solution's limits.
 
     ``push`` is added to the solution's initial dq: a (5,) array, or a float on dq1 alone.
     Write the result with :func:`rabbit_pin.simulate.write_simulation`;
@@ -129,5 +135,5 @@ def simulate_mujoco(
     """
     if push is not None and np.ndim(push) == 0:
         push = np.array([float(push), 0.0, 0.0, 0.0, 0.0])
-    sim = MujocoSimulator(robot, solution, stairs, omega, torque_limit, contact)
+    sim = MujocoSimulator(robot, solution, stairs, omega, torque_limit, contact, mu)
     return sim.run(push)

@@ -107,13 +107,20 @@ class StepReport:
 class Simulator:
     """Closed-loop hybrid simulation of a robot tracking a solution."""
 
-    def __init__(self, robot, sol, omega: float = DEFAULT_OMEGA, torque_limit=None) -> None:
+    def __init__(
+        self, robot, sol, omega: float = DEFAULT_OMEGA, torque_limit=None, mu=None
+    ) -> None:
+        """``torque_limit``: the controller's saturation [N m]; ``mu``: the friction the
+        ground offers; each defaults to the solution's limit (the plan may keep a margin below
+        both)."""
         if not omega > 0:
             raise InvalidArgumentError(f"omega={omega}; expected a positive bandwidth [rad/s]")
         self.robot, self.sol = robot, sol
         self.ref = Reference(sol)
         self.stairs = sol.problem.stairs
-        self.mu = sol.problem.limits.mu
+        if mu is not None and not (np.isfinite(mu) and mu > 0):
+            raise InvalidArgumentError(f"mu={mu}; expected a finite friction coefficient > 0")
+        self.mu = sol.problem.limits.mu if mu is None else float(mu)
         if torque_limit is not None and not (np.isfinite(torque_limit) and torque_limit > 0):
             raise InvalidArgumentError(
                 f"torque_limit={torque_limit}; expected a finite controller saturation > 0 [N m]"
