@@ -37,6 +37,14 @@ def finite(text: str) -> float:
     return v
 
 
+def positive(text: str) -> float:
+    """A finite float > 0."""
+    v = finite(text)
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"{v:g}: expected a finite number > 0")
+    return v
+
+
 def _integer(text: str) -> int:
     try:
         return int(text)
@@ -153,6 +161,15 @@ def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
         "for --exact)",
     )
     per.add_argument("--no-periodic", action="store_const", const=False, dest="periodic")
+    p.add_argument(
+        "--push-margin",
+        type=finite,
+        default=0.0,
+        metavar="DQ1",
+        help="with --exact: the stance contact (friction cone, --normal-force) must also hold "
+        "along the zero dynamics after a push of +DQ1 and -DQ1 [rad/s] on the stance tibia's "
+        "rate at lift-off, as `simulate --perturb` gives (default 0: none)",
+    )
     _solve_arguments(p)
     p.add_argument(
         "--starts",
@@ -311,36 +328,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
     report.add_argument(
         "--html", metavar="FILE", default=None, help="where (default DIR/report.html)"
     )
-    sim = sub.add_parser(
-        "simulate",
-        help="closed-loop hybrid simulation of a solved gait up a flight of stairs",
-        description="Track DIR/solution.json with input-output linearization (torques "
-        "saturated), impacts at touch-down, and print the Poincare return map's eigenvalues.",
-    )
-    sim.add_argument("dir", metavar="DIR", help="folder with solution.json")
-    sim.add_argument("--stairs", type=positive_int, default=10, help="steps to climb (default 10)")
-    sim.add_argument(
-        "--perturb",
-        type=finite,
-        default=0.0,
-        metavar="DQ1",
-        help="push: add DQ1 [rad/s] to the stance tibia's initial angular velocity (default 0)",
-    )
-    sim.add_argument(
-        "--omega", type=finite, default=20.0, help="output-dynamics bandwidth [rad/s] (default 20)"
-    )
-    sim.add_argument("--no-poincare", action="store_true", help="skip the return-map analysis")
-    sim.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
-    sim.add_argument(
-        "--engine",
-        choices=("rigid", "mujoco"),
-        default="rigid",
-        help="rigid: this package's hybrid model (default); mujoco: MuJoCo's soft contacts",
-    )
-    _robot_arguments(sim)
-    sim.add_argument(
-        "--output", "-o", default=None, help="where to write simulation.json (default DIR)"
-    )
+    _simulate_parser(sub)
     view = sub.add_parser(
         "view", help="replay a solved gait in the browser (Meshcat on 127.0.0.1 only)"
     )
@@ -364,3 +352,52 @@ def get_argument_parser() -> argparse.ArgumentParser:
     )
     _robot_arguments(view)
     return parser
+
+
+def _simulate_parser(sub) -> None:
+    sim = sub.add_parser(
+        "simulate",
+        help="closed-loop hybrid simulation of a solved gait up a flight of stairs",
+        description="Track DIR/solution.json with input-output linearization (torques "
+        "saturated), impacts at touch-down, and print the Poincare return map's eigenvalues.",
+    )
+    sim.add_argument("dir", metavar="DIR", help="folder with solution.json")
+    sim.add_argument("--stairs", type=positive_int, default=10, help="steps to climb (default 10)")
+    sim.add_argument(
+        "--perturb",
+        type=finite,
+        default=0.0,
+        metavar="DQ1",
+        help="push: add DQ1 [rad/s] to the stance tibia's initial angular velocity (default 0)",
+    )
+    sim.add_argument(
+        "--omega", type=finite, default=20.0, help="output-dynamics bandwidth [rad/s] (default 20)"
+    )
+    sim.add_argument(
+        "--torque-limit",
+        type=positive,
+        default=None,
+        metavar="N_M",
+        help="the controller's torque saturation [N m], in either engine, separate from the "
+        "plan's limit (default: the solution's torque limit; e.g. a gait planned with --torque "
+        "120 tracked with --torque-limit 150 leaves the controller 30 N m of headroom)",
+    )
+    sim.add_argument(
+        "--mu",
+        type=positive,
+        default=None,
+        help="the friction the ground offers, in either engine (default: the solution's limit; "
+        "a gait planned with --mu 0.5 can be tested on the paper's 0.69)",
+    )
+    sim.add_argument("--no-poincare", action="store_true", help="skip the return-map analysis")
+    sim.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    sim.add_argument(
+        "--engine",
+        choices=("rigid", "mujoco"),
+        default="rigid",
+        help="rigid: this package's hybrid model (default); mujoco: MuJoCo's soft contacts",
+    )
+    _robot_arguments(sim)
+    sim.add_argument(
+        "--output", "-o", default=None, help="where to write simulation.json (default DIR)"
+    )

@@ -107,14 +107,25 @@ class StepReport:
 class Simulator:
     """Closed-loop hybrid simulation of a robot tracking a solution."""
 
-    def __init__(self, robot, sol, omega: float = DEFAULT_OMEGA, torque_limit=None) -> None:
+    def __init__(
+        self, robot, sol, omega: float = DEFAULT_OMEGA, torque_limit=None, mu=None
+    ) -> None:
+        """``torque_limit``: the controller's saturation [N m]; ``mu``: the friction the
+        ground offers; each defaults to the solution's limit (the plan may keep a margin below
+        both)."""
         if not omega > 0:
             raise InvalidArgumentError(f"omega={omega}; expected a positive bandwidth [rad/s]")
         self.robot, self.sol = robot, sol
         self.ref = Reference(sol)
         self.stairs = sol.problem.stairs
-        self.mu = sol.problem.limits.mu
-        self.limit = sol.problem.limits.torque if torque_limit is None else torque_limit
+        if mu is not None and not (np.isfinite(mu) and mu > 0):
+            raise InvalidArgumentError(f"mu={mu}; expected a finite friction coefficient > 0")
+        self.mu = sol.problem.limits.mu if mu is None else float(mu)
+        if torque_limit is not None and not (np.isfinite(torque_limit) and torque_limit > 0):
+            raise InvalidArgumentError(
+                f"torque_limit={torque_limit}; expected a finite controller saturation > 0 [N m]"
+            )
+        self.limit = sol.problem.limits.torque if torque_limit is None else float(torque_limit)
         self.kp, self.kd = omega**2, 2.0 * omega
         self.control_on = True
         # single-sample dynamics (rabbit_pin.model.pinned): the same M, H and grf as
@@ -143,16 +154,14 @@ class Simulator:
         q, dq = x[:5], x[5:]
         M, H = self._terms(q, dq, stance)
         u = self.control(t, q, dq, M, H)
-        ddq = np.linalg.solve(M, np.concatenate(([0.0], u)) - H)
-        return np.concatenate((dq, ddq))
+        return np.concatenate((dq, self._pinned[stance].accelerations(q, dq, u)))
 
     def grf(self, t: float, x: np.ndarray, stance: str) -> np.ndarray:
         """(F_x, F_z) the pinned stance foot needs in closed loop at (t, x) [N]."""
         q, dq = x[:5], x[5:]
-        M, H, G, g0 = self._pinned[stance].terms(q, dq)
+        M, H = self._terms(q, dq, stance)
         u = self.control(t, q, dq, M, H)
-        ddq = np.linalg.solve(M, np.concatenate(([0.0], u)) - H)
-        return G @ ddq + g0
+        return self._pinned[stance].forward(q, dq, u)[1]
 
     def _contact_events(self, stance: str):
         """Terminal events: F_z = 0 (flight) and mu F_z - |F_x| = 0 (slip)."""
