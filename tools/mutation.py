@@ -1,102 +1,162 @@
 """Mutation testing of the core modules with mutmut (issue #17). Slow: not part of CI.
 
-mutmut (``pip install mutmut==3.8.1``) copies ``rabbit_pin/`` and the files of
-``[tool.mutmut] also_copy`` (pyproject.toml) into ``mutants/``, makes every small change it knows
-(operators, constants, arguments, return values) to the functions of the modules listed in
-``only_mutate``, and runs the fast tests (``-m "not slow"``, without the benchmark, browser and
-report tests) that reach each mutated function; a mutant *survives* when they all pass. Results
-are cached in ``mutants/``: a second run only checks what is new (new tests are run against the
-mutants of the functions they reach).
+mutmut (``pip install mutmut==3.8.1``) copies the package into ``mutants/``, makes every small
+change it knows (operators, constants, arguments, return values) to the functions of the module
+under test, and runs the tests that reach each mutated function (it learns which from a first,
+traced run of the selection); a mutant *survives* when they all pass. Most of the suite's time
+goes to tests that have nothing to do with a given module, so each module runs on its own,
+in a scratch root ``.mutation/<module>/`` (a copy of the package, the models, the tests and a
+``pyproject.toml`` whose ``[tool.mutmut]`` mutates only that module and selects only the test
+files of :data:`MODULES`), with the fast tests (``-m "not slow"``). Results are cached in
+``.mutation/<module>/mutants/``: a second run copies the current tests and sources in again and
+only checks what is new (new tests are run against the mutants of the functions they reach);
+``--rerun-survivors`` checks the last run's survivors again (after tests were added).
 
 Usage (from the repository root)::
 
-    python tools/mutation.py                          # every core module (hours on 2 cores)
-    python tools/mutation.py stairs transition        # some of them (names below)
+    python tools/mutation.py model/dynamics limits    # some modules (names below)
+    python tools/mutation.py                          # every core module (hours on one core)
     python tools/mutation.py stairs --function segment_clearance
-    python tools/mutation.py --report                 # the table and survivors of the last run
+    python tools/mutation.py limits --rerun-survivors # the survivors again, with today's tests
+    python tools/mutation.py --report limits          # the table and survivors of the last run
     python tools/mutation.py --report --survivors     # ... with each survivor's diff
 
 Prints, per module, the mutants checked, killed, survived, without a test and timed out, and
-the score killed / (checked - without a test) [%], and writes ``mutants/summary.json``.
+the score killed / (checked - without a test) [%], and writes ``.mutation/summary.json``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import re
+import shutil
 import subprocess
 import sys
 from collections import Counter
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-#: Short names of the core modules and the mutmut name of each (``[tool.mutmut] only_mutate``).
+SCRATCH = ROOT / ".mutation"
+#: Each core module: its file and the test files that exercise it (the fast ones of these run
+#: against its mutants).
 MODULES = {
-    "model/dynamics": "rabbit_pin.model.dynamics",
-    "model/impact": "rabbit_pin.model.impact",
-    "formulations/base": "rabbit_pin.formulations.base",
-    "formulations/time_polynomial": "rabbit_pin.formulations.time_polynomial",
-    "formulations/phase": "rabbit_pin.formulations.phase",
-    "limits": "rabbit_pin.limits",
-    "solution": "rabbit_pin.solution",
-    "stairs": "rabbit_pin.stairs",
-    "transition": "rabbit_pin.transition",
-    "simulate": "rabbit_pin.simulate",
+    "model/dynamics": (
+        "rabbit_pin/model/dynamics.py",
+        ["tests/test_model_dynamics.py", "tests/test_pinned.py"],
+    ),
+    "model/impact": ("rabbit_pin/model/impact.py", ["tests/test_model_impact.py"]),
+    "formulations/base": (
+        "rabbit_pin/formulations/base.py",
+        ["tests/test_formulations_time_polynomial.py", "tests/test_formulations_phase.py"],
+    ),
+    "formulations/time_polynomial": (
+        "rabbit_pin/formulations/time_polynomial.py",
+        ["tests/test_formulations_time_polynomial.py"],
+    ),
+    "formulations/phase": (
+        "rabbit_pin/formulations/phase.py",
+        ["tests/test_formulations_phase.py"],
+    ),
+    "limits": ("rabbit_pin/limits.py", ["tests/test_limits.py"]),
+    "solution": ("rabbit_pin/solution.py", ["tests/test_solution.py"]),
+    "stairs": ("rabbit_pin/stairs.py", ["tests/test_stairs.py", "tests/test_body_clearance.py"]),
+    "transition": ("rabbit_pin/transition.py", ["tests/test_transition.py"]),
+    "simulate/rigid": (
+        "rabbit_pin/simulate/rigid.py",
+        ["tests/test_simulate.py", "tests/test_unilateral.py"],
+    ),
 }
+#: What the scratch root holds besides pyproject.toml.
+COPIED = ["rabbit_pin", "models", "tests"]
 #: mutmut's exit codes of a mutant's test run (mutmut/stats.py).
 STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no tests", 33: "no tests", 34: "skipped",
           36: "timeout", 24: "timeout", -24: "timeout", 152: "timeout", 255: "timeout",
           37: "type check", None: "not checked"}  # fmt: skip
 
 
-def module_of(name: str) -> str:
-    """``rabbit_pin.stairs.xǁStairsǁnosings__mutmut_3`` -> ``stairs``."""
-    for short, full in sorted(MODULES.items(), key=lambda kv: -len(kv[1])):
-        if name.startswith(full + "."):
-            return short
-    return name.split(".x", 1)[0]
+def slug(module: str) -> str:
+    """``model/dynamics`` -> ``model-dynamics`` (the scratch root's name)."""
+    return module.replace("/", "-")
 
 
-def globs(modules: list[str], functions: list[str]) -> list[str]:
-    out = []
-    for m in modules:
-        full = MODULES[m]
-        if functions:
-            # module-level functions are x_<name>, methods xǁ<Class>ǁ<name>
-            out += [f"{full}.x_{f}__mutmut_*" for f in functions]
-            out += [f"{full}.xǁ*ǁ{f}__mutmut_*" for f in functions]
-        else:
-            out.append(f"{full}.*")
-    return out
+def mutmut_name(module: str) -> str:
+    """``model/dynamics`` -> ``rabbit_pin.model.dynamics`` (mutmut's prefix of its mutants)."""
+    return MODULES[module][0].removesuffix(".py").replace("/", ".")
 
 
-def results() -> dict[str, int | None]:
-    """Exit code of every generated mutant (None: not checked yet), from mutants/*.meta."""
+def mutmut_section(module: str) -> str:
+    """The ``[tool.mutmut]`` of a module's scratch root."""
+    path, tests = MODULES[module]
+    lines = [
+        "[tool.mutmut]",
+        'source_paths = ["rabbit_pin"]',
+        f'only_mutate = ["{path}"]',
+        'pytest_add_cli_args = ["-m", "not slow", "-p", "no:cacheprovider", "-x", "-q"]',
+        f"pytest_add_cli_args_test_selection = {json.dumps(tests)}",
+        "use_git_change_detection = false",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def prepare(module: str) -> Path:
+    """Copy the package, models and tests into the module's scratch root (keeping mtimes, so
+    mutmut sees what changed) and write its pyproject.toml."""
+    root = SCRATCH / slug(module)
+    root.mkdir(parents=True, exist_ok=True)
+    for name in COPIED:
+        shutil.copytree(ROOT / name, root / name, dirs_exist_ok=True,
+                        ignore=shutil.ignore_patterns("__pycache__"))  # fmt: skip
+    text = without_table((ROOT / "pyproject.toml").read_text(), "tool.mutmut")
+    (root / "pyproject.toml").write_text(text.rstrip() + "\n\n" + mutmut_section(module))
+    return root
+
+
+def without_table(text: str, table: str) -> str:
+    """A TOML text without one of its tables (from its header to the next header)."""
+    out, skipping = [], False
+    for line in text.splitlines(keepends=True):
+        if re.match(r"\[[A-Za-z\[]", line):
+            skipping = line.strip() == f"[{table}]"
+        if not skipping:
+            out.append(line)
+    return "".join(out)
+
+
+def globs(module: str, functions: list[str]) -> list[str]:
+    full = mutmut_name(module)
+    if not functions:
+        return [f"{full}.*"]
+    # module-level functions are x_<name>, methods xǁ<Class>ǁ<name>
+    return [f"{full}.x_{f}__mutmut_*" for f in functions] + [
+        f"{full}.xǁ*ǁ{f}__mutmut_*" for f in functions
+    ]
+
+
+def results(module: str) -> dict[str, int | None]:
+    """Exit code of every generated mutant of a module (None: not checked yet)."""
     codes: dict[str, int | None] = {}
-    for meta in sorted((ROOT / "mutants").rglob("*.py.meta")):
+    for meta in sorted((SCRATCH / slug(module) / "mutants").rglob("*.py.meta")):
         codes.update(json.loads(meta.read_text()).get("exit_code_by_key", {}))
-    return codes
+    prefix = mutmut_name(module) + "."
+    return {n: c for n, c in codes.items() if n.startswith(prefix)}
 
 
-def summary(codes: dict[str, int | None], modules: list[str]) -> dict:
-    table = {}
-    for m in modules:
-        c = Counter(
-            STATUS.get(code, "suspicious") for n, code in codes.items() if module_of(n) == m
-        )
-        checked = sum(v for k, v in c.items() if k != "not checked")
-        tested = checked - c["no tests"]
-        table[m] = {
-            "mutants": sum(c.values()),
-            "checked": checked,
-            "killed": c["killed"],
-            "survived": c["survived"],
-            "no tests": c["no tests"],
-            "timeout": c["timeout"],
-            "other": checked - c["killed"] - c["survived"] - c["no tests"] - c["timeout"],
-            "score": round(100.0 * (c["killed"] + c["timeout"]) / tested, 1) if tested else None,
-        }
-    return table
+def score_row(codes: dict[str, int | None]) -> dict:
+    c = Counter(STATUS.get(code, "suspicious") for code in codes.values())
+    checked = sum(v for k, v in c.items() if k != "not checked")
+    tested = checked - c["no tests"]
+    return {
+        "mutants": sum(c.values()),
+        "checked": checked,
+        "killed": c["killed"],
+        "survived": c["survived"],
+        "no tests": c["no tests"],
+        "timeout": c["timeout"],
+        "other": checked - c["killed"] - c["survived"] - c["no tests"] - c["timeout"],
+        "score": round(100.0 * (c["killed"] + c["timeout"]) / tested, 1) if tested else None,
+    }
 
 
 def print_table(table: dict) -> None:
@@ -106,11 +166,33 @@ def print_table(table: dict) -> None:
         print(f"{m:<30}" + "".join(f"{row[c] if row[c] is not None else '-':>10}" for c in cols))
 
 
+def keep_functions(codes: dict, functions: list[str]) -> dict:
+    if not functions:
+        return codes
+    keep = tuple(f"x_{f}__" for f in functions) + tuple(f"ǁ{f}__" for f in functions)
+    return {n: c for n, c in codes.items() if any(k in n for k in keep)}
+
+
+def run(module: str, names: list[str], max_children: int) -> None:
+    """mutmut on one module in its scratch root (PYTHONPATH cleared: the mutants must win)."""
+    root = prepare(module)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    cmd = ["mutmut", "run", "--max-children", str(max_children), *names]
+    subprocess.run(cmd, cwd=root, env=env, check=False)
+
+
+def show(module: str, name: str) -> str:
+    out = subprocess.run(["mutmut", "show", name], cwd=SCRATCH / slug(module),
+                         capture_output=True, text=True)  # fmt: skip
+    return "\n".join("    " + line for line in out.stdout.splitlines())
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("modules", nargs="*", help=f"of {', '.join(MODULES)} (default: all)")
     ap.add_argument("--function", action="append", default=[], help="only this function")
-    ap.add_argument("--max-children", type=int, default=2, help="parallel test runs")
+    ap.add_argument("--max-children", type=int, default=1, help="parallel test runs")
+    ap.add_argument("--rerun-survivors", action="store_true", help="check the survivors again")
     ap.add_argument("--report", action="store_true", help="do not run: report the last run")
     ap.add_argument("--survivors", action="store_true", help="print each survivor's diff")
     args = ap.parse_args(argv)
@@ -118,25 +200,29 @@ def main(argv: list[str] | None = None) -> int:
     unknown = [m for m in modules if m not in MODULES]
     if unknown:
         ap.error(f"unknown module(s) {unknown}; expected some of {list(MODULES)}")
-    if not args.report:
-        cmd = ["mutmut", "run", "--max-children", str(args.max_children)]
-        subprocess.run([*cmd, *globs(modules, args.function)], cwd=ROOT, check=False)
-    codes = results()
-    if args.function:
-        keep = tuple(f"x_{f}__" for f in args.function) + tuple(f"ǁ{f}__" for f in args.function)
-        codes = {n: c for n, c in codes.items() if any(k in n for k in keep)}
-    table = summary(codes, modules)
+    table, survivors = {}, {}
+    for m in modules:
+        if not args.report:
+            if args.rerun_survivors:
+                left = keep_functions(results(m), args.function)
+                names = sorted(n for n, c in left.items() if c == 0)
+            else:  # every mutant of the module (only_mutate): cached results are kept
+                names = globs(m, args.function) if args.function else []
+            if names or not args.rerun_survivors:
+                run(m, names, args.max_children)
+        codes = keep_functions(results(m), args.function)
+        table[m] = score_row(codes)
+        survivors[m] = sorted(n for n, c in codes.items() if c == 0)
     print_table(table)
-    survivors = sorted(n for n, c in codes.items() if c == 0 and module_of(n) in modules)
-    print(f"\n{len(survivors)} survivors:")
-    for n in survivors:
-        print(" ", n)
-        if args.survivors:
-            diff = subprocess.run(["mutmut", "show", n], cwd=ROOT, capture_output=True, text=True)
-            print("\n".join("    " + line for line in diff.stdout.splitlines()))
-    out = ROOT / "mutants" / "summary.json"
-    if out.parent.exists():
-        out.write_text(json.dumps({"table": table, "survivors": survivors}, indent=1) + "\n")
+    for m, names in survivors.items():
+        print(f"\n{m}: {len(names)} survivors")
+        for n in names:
+            print(" ", n)
+            if args.survivors:
+                print(show(m, n))
+    if SCRATCH.exists():
+        out = {"table": table, "survivors": survivors}
+        (SCRATCH / "summary.json").write_text(json.dumps(out, indent=1) + "\n")
     return 0
 
 
