@@ -51,8 +51,9 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
     [N m], ``min_clearance`` [m] (exact swing-tibia distance to the stairs where the full margin
     applies), ``min_clearance_slack`` [m] (clearance minus the ramped requirement, over the whole
     swing), the body's (:func:`_body_metrics`), ``joint_range_slack`` [rad], ``boundary_error``
-    [rad], ``cost_trapezoid``, ``violations`` (per limit, physical units, 0 when met) and
-    ``max_violation`` (normalized by each limit). ``extra`` (a formulation's own equality
+    [rad], ``cost_trapezoid``, ``violations`` (per limit, physical units, 0 when met),
+    ``normalized_violations`` (each divided by its limit's scale) and ``max_violation`` (the
+    largest of these). ``extra`` (a formulation's own equality
     errors, e.g. ``duration_error`` [s]) is added to the metrics and its absolute value to the
     violations.
     """
@@ -77,29 +78,19 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
         "joint_range": max(0.0, range_violation),
         "body": max(0.0, -body["min_body_clearance"]),
     }
-    scales = {
-        "torque": lim.torque,
-        "speed": lim.speed,
-        "friction": robot.total_mass * 9.81,
-        "normal": robot.total_mass * 9.81,
-        "clearance": max(lim.clearance, 1e-3),
-        "joint_range": 1.0,
-        "body": body_scale(problem),
-    }
     if problem.zero_dynamics in ("bound", "exact"):
         bound = lim.tau_v if problem.zero_dynamics == "bound" else EXACT_TAU_V_TOL
         violations["tau_v"] = max(0.0, float(np.abs(tau_v).max() - bound))
-        scales["tau_v"] = 1.0
     imp = impact_metrics(robot, problem, q, dq)
     if problem.periodic:
         F = imp["impact_impulse"]
         violations["periodicity"] = imp["periodicity_residual"]
         violations["impact"] = max(0.0, MIN_IMPULSE - F[1], abs(F[0]) - lim.mu * F[1])
         violations["liftoff"] = max(0.0, MIN_LIFTOFF_SPEED - imp["liftoff_speed"])
-        scales.update(periodicity=1.0, impact=robot.total_mass, liftoff=1.0)
     for key, value in (extra or {}).items():
         violations[key] = abs(value)
-        scales[key] = 1.0
+    scales = violation_scales(robot, problem)
+    normalized = {k: float(violations[k] / scales.get(k, 1.0)) for k in violations}
     boundary = max(
         float(np.abs(q[0] - np.array(problem.q_start)).max()),
         float(np.abs(q[-1] - np.array(problem.q_end)).max()),
@@ -120,7 +111,25 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
         **imp,
         **(extra or {}),
         "violations": violations,
-        "max_violation": float(max(violations[k] / scales[k] for k in violations)),
+        "normalized_violations": normalized,
+        "max_violation": float(max(normalized.values())),
+    }
+
+
+def violation_scales(robot: Biped, problem: ClimbProblem) -> dict:
+    """What each limit's violation is divided by in ``normalized_violations`` (the limit, or
+    the robot's weight for forces; 1 for a limit not listed: tau_v, periodicity, lift-off
+    and a formulation's own equality errors)."""
+    lim = problem.limits
+    return {
+        "torque": lim.torque,
+        "speed": lim.speed,
+        "friction": robot.total_mass * 9.81,
+        "normal": robot.total_mass * 9.81,
+        "clearance": max(lim.clearance, 1e-3),
+        "joint_range": 1.0,
+        "body": body_scale(problem),
+        "impact": robot.total_mass,
     }
 
 
@@ -353,12 +362,15 @@ class Solution:
 
 def verdict(converged: bool, feasible: bool, status: int, message: str, met: dict, where=""):
     """A solution's message: converged and feasible, not converged (why), or converged but
-    violating a limit on the dense grid (which, by how much)."""
+    violating a limit on the dense grid (which, by how much in its own units). The limit named
+    is the one with the largest normalized violation (``met["normalized_violations"]``, the
+    one ``max_violation`` is), not the largest number in physical units."""
     if converged and feasible:
         return f"converged: {message}"
     if status == NOT_STARTED:
         return f"not solved: {message}"
-    worst = max(met["violations"], key=lambda k: met["violations"][k])
+    normalized = met["normalized_violations"]
+    worst = max(normalized, key=normalized.get)
     if not converged:
         last = "" if feasible else f"; at its last point {worst} is violated by "
         last += "" if feasible else f"{met['violations'][worst]:.3g}"

@@ -13,7 +13,7 @@ import rabbit_pin as rp
 from rabbit_pin.body import body_scale
 from rabbit_pin.errors import SolutionFileError
 from rabbit_pin.formulations import TimePolynomial
-from rabbit_pin.solution import metrics, verdict
+from rabbit_pin.solution import NOT_STARTED, metrics, verdict
 
 
 @pytest.mark.slow
@@ -181,13 +181,38 @@ def test_a_converged_solve_violated_on_the_dense_grid_is_not_a_success(robot, tm
 
 
 def test_verdict_of_each_case():
-    met = {"violations": {"torque": 0.0, "friction": 2.5, "normal": 0.5}}
+    """The limit named is the largest normalized violation (normal: 0.02 of its scale), told
+    in its own units (0.5 N), not the largest physical number (friction: 2.5 N)."""
+    met = {
+        "violations": {"torque": 0.0, "friction": 2.5, "normal": 0.5},
+        "normalized_violations": {"torque": 0.0, "friction": 0.01, "normal": 0.02},
+    }
     assert verdict(True, True, 0, "ok", met) == "converged: ok"
-    assert verdict(False, True, 9, "limit", met).startswith("optimizer did not converge (status 9)")
-    assert verdict(False, False, 9, "limit", met).startswith("optimizer did not converge")
+    assert verdict(False, True, 9, "limit", met) == "optimizer did not converge (status 9): limit"
+    text = verdict(False, False, 9, "limit", met)
+    assert text == "optimizer did not converge (status 9): limit; at its last point normal is " + (
+        "violated by 0.5"
+    )
     text = verdict(True, False, 0, "ok", met, " after 2 rounds")
-    assert "dense grid after 2 rounds: friction by 2.5" in text
-    assert verdict(True, False, 0, "ok", met).endswith("on the dense grid: friction by 2.5")
+    assert text.endswith("dense grid after 2 rounds: normal by 0.5")
+    assert verdict(True, False, 0, "ok", met).endswith("on the dense grid: normal by 0.5")
+    assert verdict(True, False, NOT_STARTED, "why", met) == "not solved: why"
+
+
+def test_verdict_names_the_largest_normalized_violation_of_a_motion(robot):
+    """The straight-line step with |u| <= 100 N m: torque is violated by 22.9 N m and the
+    tibia clearance by 0.087 m, the largest physical number is the torque's, the largest
+    normalized one (the one max_violation is) the clearance's (0.087 m of a 2 cm margin)."""
+    problem = rp.ClimbProblem(zero_dynamics="collocation", limits=rp.Limits(torque=100.0))
+    m = metrics(robot, problem, *_motion(robot, problem))
+    v, n = m["violations"], m["normalized_violations"]
+    assert set(n) == set(v)
+    assert max(v, key=v.get) == "torque" and max(n, key=n.get) == "clearance"
+    assert m["max_violation"] == n["clearance"]
+    assert n["torque"] == pytest.approx(v["torque"] / 100.0, rel=1e-12)
+    assert n["clearance"] == pytest.approx(v["clearance"] / problem.limits.clearance, rel=1e-12)
+    text = verdict(True, False, 0, "ok", m)
+    assert text.endswith(f"on the dense grid: clearance by {v['clearance']:.3g}")
 
 
 # ---------------------------------------------------------------------- the saved file
