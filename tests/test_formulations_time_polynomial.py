@@ -11,7 +11,7 @@ from helpers import (
 
 import rabbit_pin as rp
 from rabbit_pin.formulations import TimePolynomial
-from rabbit_pin.trajectory import basis
+from rabbit_pin.trajectory import Polynomial, basis
 
 
 @pytest.fixture(scope="module")
@@ -75,3 +75,78 @@ def test_cost_of_other_steps_against_a_fine_trapezoid(robot, ref, degree, durati
     fine = np.trapezoid(np.sum(u**2, axis=1), t)
     assert tr.cost(z) == pytest.approx(fine, rel=1e-6)
     assert tr.cost(z, gradient=True)[0] == pytest.approx(fine, rel=1e-6)
+
+
+# ---------------------------------------------------------------------- grid, samples, rows
+def test_grid_and_samples_anywhere_are_the_polynomial(robot):
+    """The optimizer's grid is the problem's uniform samples (a time equal to one up to
+    rounding is not a second row); samples at any times, their Jacobians and the affine
+    motion are those of the polynomial q(t) of the coefficients."""
+    p = rp.ClimbProblem(samples=11)
+    tr = TimePolynomial(robot, p)
+    T = p.duration
+    np.testing.assert_allclose(tr.grid, np.linspace(0.0, T, 11), rtol=0, atol=1e-12)
+    assert tr.end == T and tr.size == 5 * (p.degree - 1)
+    x = tr.param.straight_line() + 0.2 * np.random.default_rng(3).normal(size=tr.size)
+    pts = np.array([0.01, 0.2, 0.33, 0.41])
+    want = Polynomial(tr.coefficients(x), T).evaluate(pts)
+    s = tr.samples(x, pts, jac=True)
+    for got, ref in zip((s.q, s.dq, s.ddq), want, strict=True):
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
+    assert tr.samples(x, pts).jq is None and tr.quadrature(x)[0].jq is None  # jac=False
+    # the Jacobians: q is linear in x, so one step along a direction is exact
+    e = np.random.default_rng(4).normal(size=tr.size)
+    moved = tr.samples(x + e, pts)
+    for got, jac, base in (
+        (moved.q, s.jq, s.q),
+        (moved.dq, s.jdq, s.dq),
+        (moved.ddq, s.jddq, s.ddq),
+    ):
+        np.testing.assert_allclose(got, base + jac @ e, rtol=0, atol=1e-9)
+    on_grid = tr.samples(x, jac=True)
+    np.testing.assert_allclose(on_grid.q, Polynomial(tr.coefficients(x), T).evaluate(tr.grid)[0])
+    np.testing.assert_allclose(on_grid.jq @ e, tr.samples(x + e).q - on_grid.q, atol=1e-9)
+    t, q0, dq0, jq, jdq = tr.affine_motion(pts)
+    np.testing.assert_array_equal(t, pts)
+    np.testing.assert_allclose(q0 + jq @ x, s.q, atol=1e-12)
+    np.testing.assert_allclose(dq0 + jdq @ x, s.dq, atol=1e-12)
+    # set_grid sorts, merges times equal up to 1e-13 and keeps times 1e-11 apart
+    tr.set_grid(np.array([0.3, 0.1, 0.1 + 1e-13, 0.2, 0.2 + 1e-11]))
+    np.testing.assert_allclose(tr.grid, [0.1, 0.2, 0.2 + 1e-11, 0.3], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(tr.samples(x).q, tr.samples(x, tr.grid).q, atol=1e-12)
+
+
+@pytest.mark.parametrize("mode", ["bound", "collocation"])
+def test_path_rows_are_the_limits_of_the_mode(robot, mode):
+    """Every path row kind the formulation lists is a kind of row it makes: tau_v rows in the
+    "bound" mode only (the collocation mode makes it an equality)."""
+    tr = TimePolynomial(robot, rp.ClimbProblem(zero_dynamics=mode, samples=11))
+    want = {"torque", "friction", "normal", "clearance"} | ({"tau_v"} if mode == "bound" else set())
+    assert set(tr.path_kinds) == want
+    rows = tr.path_rows(tr.param.straight_line())
+    assert want <= set(np.unique(rows.kind))
+    assert ("tau_v" in set(rows.kind)) == (mode == "bound")
+
+
+@pytest.mark.parametrize("points", [1, 3])
+def test_collocation_rows_are_tau_v_at_the_gauss_legendre_points(robot, points):
+    """The collocation equalities are tau_v at the Gauss-Legendre points of [0, T] (one point:
+    the middle of the step), through the robot's inverse dynamics of the polynomial."""
+    p = rp.ClimbProblem(zero_dynamics="collocation", collocation_points=points)
+    tr = TimePolynomial(robot, p)
+    x = tr.param.straight_line() + 0.1
+    nodes = 0.5 * p.duration * (np.polynomial.legendre.leggauss(points)[0] + 1.0)
+    q, dq, ddq = Polynomial(tr.coefficients(x), p.duration).evaluate(nodes)
+    want = robot.inverse_dynamics(q, dq, ddq, p.stance).tau_v
+    got, _ = tr.equalities(x)
+    assert got.shape == (points,)
+    np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-9)
+
+
+def test_a_periodic_formulation_needs_relabeled_ends(robot):
+    """Built for a periodic step, the formulation checks q(0) = relabel(q(T)) itself."""
+    assert TimePolynomial(robot, rp.ClimbProblem(periodic=True)).problem.periodic
+    other = rp.stair_problem(robot, rise=0.2, tread=0.4, hip_back=0.4)
+    bad = rp.ClimbProblem(periodic=True, q_start=other.q_start)
+    with pytest.raises(rp.InvalidArgumentError, match="is not the relabeled q_end"):
+        TimePolynomial(robot, bad)

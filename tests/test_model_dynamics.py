@@ -167,6 +167,49 @@ def test_bad_arguments_raise_specific_errors(robot):
         robot.points(np.array([0, np.nan, 0, 0, 0]))
 
 
+def test_each_bad_argument_is_named_in_its_error(robot):
+    """A wrong shape names the argument that has it (q, dq, ddq, u), and mismatched sample
+    counts are refused with the counts, by the inverse and the forward dynamics alike."""
+    ok, bad = np.zeros(5), np.zeros(3)
+    for i, name in enumerate(("q", "dq", "ddq")):
+        args = [ok, ok, ok]
+        args[i] = bad
+        with pytest.raises(rp.InvalidArgumentError, match=rf"^{name} has shape \(3,\)"):
+            robot.inverse_dynamics(*args)
+    with pytest.raises(rp.InvalidArgumentError, match=r"^u has shape \(3,\)"):
+        robot.forward_dynamics(ok, ok, bad)
+    two, three = np.zeros((2, 5)), np.zeros((3, 5))
+    with pytest.raises(
+        rp.InvalidArgumentError, match=r"q, dq, ddq have shapes \(2, 5\), \(3, 5\), \(2, 5\)"
+    ):
+        robot.inverse_dynamics(two, three, two)
+    with pytest.raises(rp.InvalidArgumentError, match="u has 3 samples; expected 2 like q"):
+        robot.forward_dynamics(two, two, np.zeros((3, 4)))
+
+
+def test_module_functions_default_to_the_left_stance_and_no_ankle_torque(robot):
+    """``rabbit_pin.model.dynamics``'s functions called without the optional arguments: the
+    left leg stands, no derivatives, tau_v = 0, and one sample in gives one sample out."""
+    from rabbit_pin.model import dynamics
+
+    q, dq, ddq = random_states(3, 4)
+    out = dynamics.inverse_dynamics(robot, q, dq, ddq)
+    want = robot.inverse_dynamics(q, dq, ddq, "left", derivatives=False)
+    np.testing.assert_array_equal(out.tau, want.tau)
+    assert out.dtau_dq is None and out.dgrf_da is None
+    u = out.u
+    fwd = dynamics.forward_dynamics(robot, q, dq, u)
+    np.testing.assert_allclose(fwd.ddq, robot.forward_dynamics(q, dq, u, "left", 0.0).ddq)
+    back = dynamics.forward_dynamics(robot, q, dq, u, "left", out.tau_v)
+    np.testing.assert_allclose(back.ddq, ddq, rtol=1e-8, atol=1e-8)
+    assert np.abs(fwd.ddq - ddq).max() > 1.0  # tau_v = 0 is another motion
+    one = dynamics.forward_dynamics(robot, q[0], dq[0], u[0], "left", out.tau_v[0])
+    assert one.ddq.shape == (5,) and one.grf.shape == (2,)
+    np.testing.assert_allclose(one.ddq, ddq[0], rtol=1e-8, atol=1e-8)
+    M = dynamics.mass_matrix(robot, q)
+    np.testing.assert_array_equal(M, dynamics.mass_matrix(robot, q, "left"))
+
+
 def test_five_link_walker_matches_independent_lagrangian(walker_urdf):
     robot = rp.load_biped(walker_urdf)  # legs, feet and head found automatically
     assert robot.name == "hzd_walker"

@@ -28,6 +28,8 @@ the score killed / (checked - without a test) [%], and writes ``.mutation/summar
 from __future__ import annotations
 
 import argparse
+import ast
+import difflib
 import json
 import os
 import re
@@ -46,10 +48,17 @@ MODULES = {
         "rabbit_pin/model/dynamics.py",
         ["tests/test_model_dynamics.py", "tests/test_pinned.py"],
     ),
-    "model/impact": ("rabbit_pin/model/impact.py", ["tests/test_model_impact.py"]),
+    "model/impact": (
+        "rabbit_pin/model/impact.py",
+        ["tests/test_model_impact.py", "tests/test_transition.py"],
+    ),
     "formulations/base": (
         "rabbit_pin/formulations/base.py",
-        ["tests/test_formulations_time_polynomial.py", "tests/test_formulations_phase.py"],
+        [
+            "tests/test_formulations_time_polynomial.py",
+            "tests/test_formulations_phase.py",
+            "tests/test_limits.py",
+        ],
     ),
     "formulations/time_polynomial": (
         "rabbit_pin/formulations/time_polynomial.py",
@@ -59,15 +68,27 @@ MODULES = {
         "rabbit_pin/formulations/phase.py",
         ["tests/test_formulations_phase.py"],
     ),
-    "limits": ("rabbit_pin/limits.py", ["tests/test_limits.py"]),
+    "limits": (
+        "rabbit_pin/limits.py",
+        [
+            "tests/test_limits.py",
+            "tests/test_formulations_time_polynomial.py",
+            "tests/test_body_clearance.py",
+        ],
+    ),
     "solution": ("rabbit_pin/solution.py", ["tests/test_solution.py"]),
     "stairs": ("rabbit_pin/stairs.py", ["tests/test_stairs.py", "tests/test_body_clearance.py"]),
-    "transition": ("rabbit_pin/transition.py", ["tests/test_transition.py"]),
+    "transition": (
+        "rabbit_pin/transition.py",
+        ["tests/test_transition.py", "tests/test_solution.py"],
+    ),
     "simulate/rigid": (
         "rabbit_pin/simulate/rigid.py",
-        ["tests/test_simulate.py", "tests/test_unilateral.py"],
+        ["tests/test_simulate.py", "tests/test_unilateral.py", "tests/test_body_clearance.py"],
     ),
 }
+#: Seconds a survivor's recheck may take (then it counts as a timeout, i.e. killed).
+RECHECK_TIMEOUT = 600
 #: What the scratch root holds besides pyproject.toml.
 COPIED = ["rabbit_pin", "models", "tests"]
 #: mutmut's exit codes of a mutant's test run (mutmut/stats.py).
@@ -93,6 +114,7 @@ def mutmut_section(module: str) -> str:
         "[tool.mutmut]",
         'source_paths = ["rabbit_pin"]',
         f'only_mutate = ["{path}"]',
+        'also_copy = ["models", "tests"]',
         'pytest_add_cli_args = ["-m", "not slow", "-p", "no:cacheprovider", "-x", "-q"]',
         f"pytest_add_cli_args_test_selection = {json.dumps(tests)}",
         "use_git_change_detection = false",
@@ -140,7 +162,11 @@ def results(module: str) -> dict[str, int | None]:
     for meta in sorted((SCRATCH / slug(module) / "mutants").rglob("*.py.meta")):
         codes.update(json.loads(meta.read_text()).get("exit_code_by_key", {}))
     prefix = mutmut_name(module) + "."
-    return {n: c for n, c in codes.items() if n.startswith(prefix)}
+    codes = {n: c for n, c in codes.items() if n.startswith(prefix)}
+    again = SCRATCH / slug(module) / "recheck.json"
+    if again.exists():  # survivors run again on the whole selection: their last exit code
+        codes.update({n: c for n, c in json.loads(again.read_text()).items() if n in codes})
+    return codes
 
 
 def score_row(codes: dict[str, int | None]) -> dict:
@@ -181,10 +207,50 @@ def run(module: str, names: list[str], max_children: int) -> None:
     subprocess.run(cmd, cwd=root, env=env, check=False)
 
 
-def show(module: str, name: str) -> str:
-    out = subprocess.run(["mutmut", "show", name], cwd=SCRATCH / slug(module),
-                         capture_output=True, text=True)  # fmt: skip
-    return "\n".join("    " + line for line in out.stdout.splitlines())
+def recheck(module: str, names: list[str]) -> None:
+    """Run each named mutant against the module's whole test selection (not only the tests
+    mutmut's traced run tied to its function: a fixture built in one test's setup is tied to
+    that test alone, so a mutant of a constructor escapes the tests that use its object), with
+    the current tests; the exit codes go to ``recheck.json`` and :func:`results` counts a
+    failure as killed."""
+    root = prepare(module)
+    mutants = root / "mutants"
+    shutil.copytree(root / "tests", mutants / "tests", dirs_exist_ok=True)
+    out = root / "recheck.json"
+    done = json.loads(out.read_text()) if out.exists() else {}
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    for i, name in enumerate(names):
+        cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-m", "not slow", "-p",
+               "no:cacheprovider", *MODULES[module][1]]  # fmt: skip
+        run_env = {**env, "MUTANT_UNDER_TEST": name}
+        try:
+            rc = subprocess.run(
+                cmd, cwd=mutants, env=run_env, capture_output=True, timeout=RECHECK_TIMEOUT
+            ).returncode
+        except subprocess.TimeoutExpired:
+            rc = 36
+        done[name] = rc
+        out.write_text(json.dumps(done, indent=1) + "\n")
+        print(f"  {i + 1}/{len(names)} {name}: {STATUS.get(rc, rc)}", flush=True)
+
+
+def show(module: str, name: str, sources: dict) -> str:
+    """A mutant's diff against its function, read from the mutated file (what ``mutmut show``
+    prints, without starting mutmut for each)."""
+    path = SCRATCH / slug(module) / "mutants" / MODULES[module][0]
+    if path not in sources:
+        tree = ast.parse(path.read_text())
+        sources[path] = {
+            n.name: ast.unparse(n).splitlines()
+            for n in ast.walk(tree)
+            if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef)
+        }
+    funcs, short = sources[path], name.rsplit(".", 1)[1]
+    base = short.rsplit("__mutmut_", 1)[0] + "__mutmut_orig"
+    orig = funcs.get(base, [])
+    mutant = [line.replace(short, base) for line in funcs.get(short, [])]  # only the change
+    diff = difflib.unified_diff(orig, mutant, lineterm="", n=1)
+    return "\n".join("    " + line for line in list(diff)[2:])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -193,6 +259,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--function", action="append", default=[], help="only this function")
     ap.add_argument("--max-children", type=int, default=1, help="parallel test runs")
     ap.add_argument("--rerun-survivors", action="store_true", help="check the survivors again")
+    ap.add_argument("--recheck", action="store_true", help="survivors on the whole selection")
     ap.add_argument("--report", action="store_true", help="do not run: report the last run")
     ap.add_argument("--survivors", action="store_true", help="print each survivor's diff")
     args = ap.parse_args(argv)
@@ -202,7 +269,10 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"unknown module(s) {unknown}; expected some of {list(MODULES)}")
     table, survivors = {}, {}
     for m in modules:
-        if not args.report:
+        if args.recheck:
+            left = keep_functions(results(m), args.function)
+            recheck(m, sorted(n for n, c in left.items() if c == 0))
+        elif not args.report:
             if args.rerun_survivors:
                 left = keep_functions(results(m), args.function)
                 names = sorted(n for n, c in left.items() if c == 0)
@@ -214,12 +284,13 @@ def main(argv: list[str] | None = None) -> int:
         table[m] = score_row(codes)
         survivors[m] = sorted(n for n, c in codes.items() if c == 0)
     print_table(table)
+    sources: dict = {}
     for m, names in survivors.items():
         print(f"\n{m}: {len(names)} survivors")
         for n in names:
             print(" ", n)
             if args.survivors:
-                print(show(m, n))
+                print(show(m, n, sources))
     if SCRATCH.exists():
         out = {"table": table, "survivors": survivors}
         (SCRATCH / "summary.json").write_text(json.dumps(out, indent=1) + "\n")
