@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 import rabbit_pin as rp
 from rabbit_pin.formulations import TimePolynomial
-from rabbit_pin.limits import dense_check, required_clearance
+from rabbit_pin.limits import dense_check, joint_ranges, required_clearance
 
 
 @pytest.fixture(scope="module")
@@ -56,3 +58,159 @@ def test_clearance_ramp(robot):
     np.testing.assert_allclose(
         required_clearance(p, t, T), [0.0, 0.01, 0.02, 0.02, 0.02, 0.02, 0.01, 0.0], atol=1e-15
     )
+
+
+# ---------------------------------------------------------------------- every row, by kind
+def _limited(robot, **kw):
+    """A time polynomial with limits of distinct sizes and a perturbed straight line."""
+    lim = rp.Limits(torque=80.0, mu=0.6, normal_force=7.0, tau_v=3.0, clearance=0.03, **kw)
+    tr = TimePolynomial(robot, rp.ClimbProblem(limits=lim, samples=9))
+    z = tr.param.straight_line() + 0.05 * np.random.default_rng(11).normal(size=tr.size)
+    return tr, z
+
+
+def test_each_path_row_is_its_limit_normalized(robot, ref):
+    """Friction, normal force, tau_v and clearance rows against the independent model's ground
+    force, tau_v and tibia points and the stairs' own distances: value, scale, sample and slot
+    of each row, sample by sample."""
+    tr, z = _limited(robot)
+    p = tr.problem
+    rows = tr.path_rows(z)
+    q, dq, ddq = tr.param.sample(z, tr.grid_basis)
+    tau, grf = ref.inverse_dynamics_batch(q, dq, ddq)
+    fx, fz, W, n = grf[:, 0], grf[:, 1], robot.total_mass * 9.81, len(tr.grid)
+    per = len(rows.values) // n
+    np.testing.assert_allclose(rows.point, np.repeat(tr.grid, per))
+    np.testing.assert_array_equal(rows.slot, np.tile(np.arange(per), n))
+
+    def kind(k):
+        sel = rows.kind.reshape(n, per) == k
+        return rows.values.reshape(n, per)[sel].reshape(n, -1), rows.scale[rows.kind == k]
+
+    got, scale = kind("friction")
+    np.testing.assert_allclose(got, np.stack(((fx - 0.6 * fz) / W, (-fx - 0.6 * fz) / W), 1),
+                               atol=1e-9)  # fmt: skip
+    assert np.all(scale == W)
+    got, scale = kind("normal")
+    np.testing.assert_allclose(got[:, 0], (7.0 - fz) / W, atol=1e-9)
+    assert np.all(scale == W)
+    got, scale = kind("tau_v")
+    np.testing.assert_allclose(got, np.stack((tau[:, 0] - 3.0, -tau[:, 0] - 3.0), 1), atol=1e-8)
+    assert np.all(scale == 1.0)
+    got, scale = kind("clearance")
+    assert np.all(scale == 0.03)
+    need = required_clearance(p, tr.grid, p.duration)
+    inner = (tr.grid > 0.0) & (tr.grid < p.duration)
+    pts = [ref.points(qi) for qi in q]
+    foot = np.array([x["swing_foot"] for x in pts])
+    knee = np.array([x["swing_knee"] for x in pts])
+    want = []
+    for f in (0.0, 0.25, 0.5, 0.75, 1.0):  # each tibia point against each tread box
+        want.append(need[:, None] - p.stairs.box_distances(foot + f * (knee - foot))[0])
+    want.append(need[:, None] - p.stairs.nosing_distances(foot, knee)[0])
+    want = np.concatenate(want, axis=1) / 0.03
+    want[~inner] = -1.0  # inactive at lift-off and touch-down
+    np.testing.assert_allclose(got, want, atol=1e-9)
+
+
+def test_path_row_jacobian_of_every_kind_against_finite_differences(robot):
+    """The Jacobian of every nonlinear row (torque, friction, normal, tau_v, clearance, body)
+    against central differences of the rows themselves."""
+    tr, z = _limited(robot)
+    rows = tr.path_rows(z)
+    h = 1e-6
+    num = np.empty_like(rows.jacobian)
+    for i in range(tr.size):
+        e = np.zeros(tr.size)
+        e[i] = h
+        num[:, i] = tr.path_rows(z + e, jac=False).values - tr.path_rows(z - e, jac=False).values
+        num[:, i] /= 2 * h
+    for k in np.unique(rows.kind):
+        sel = rows.kind == k
+        err = np.abs(num[sel] - rows.jacobian[sel]).max()
+        assert err <= 1e-6 * max(1.0, np.abs(num[sel]).max()), (k, err)
+    assert {"torque", "friction", "normal", "tau_v", "clearance"} <= set(rows.kind)
+
+
+def test_linear_rows_are_every_speed_and_joint_range(robot):
+    """Speed rows (+-dq_k - v)/v and joint-range rows (angle - upper)/width and
+    (lower - angle)/width of every hip and knee (angles from Pinocchio's configuration) and of
+    the paper's knee flexions q2, q5, at every sample, one block of samples per row."""
+    tr, z = _limited(robot, speed=9.0, knee=(0.1, 1.9))
+    p = tr.problem
+    q, dq, _ = tr.param.sample(z, tr.grid_basis)
+    lin = tr.linear_values(z)
+    n = len(tr.grid)
+    blocks = lin.values.reshape(-1, n)
+    np.testing.assert_allclose(lin.point, np.tile(tr.grid, len(blocks)))
+    np.testing.assert_array_equal(lin.slot, np.repeat(np.arange(len(blocks)), n))
+    kinds = lin.kind.reshape(-1, n)[:, 0]
+    speed = blocks[kinds == "speed"]
+    want = np.concatenate([[(s * dq[:, k] - 9.0) / 9.0 for s in (1.0, -1.0)] for k in range(5)])
+    np.testing.assert_allclose(speed, want, atol=1e-12)
+    assert np.all(lin.scale[lin.kind == "speed"] == 9.0)
+    x = robot.configuration(q, p.stance)
+    names = [name for *_, name in joint_ranges(robot, p)]
+    want, widths = [], []
+    for name in names:
+        if name in ("q2", "q5"):
+            angle, (lo, hi) = q[:, int(name[1]) - 1], (0.1, 1.9)
+        else:
+            angle = x[:, robot.model.idx_qs[robot.model.getJointId(name)]]
+            lo, hi = robot.joint_limits[name].lower, robot.joint_limits[name].upper
+        want += [(angle - hi) / (hi - lo), (lo - angle) / (hi - lo)]
+        widths += [hi - lo, hi - lo]
+    legs = [robot.legs[leg] for leg in ("left", "right")]
+    joints = {j for leg in legs for j in (leg.hip_joint, leg.knee_joint)}
+    assert set(names) == joints | {"q2", "q5"} and len(names) == 6
+    np.testing.assert_allclose(blocks[kinds == "joint_range"], want, atol=1e-9)
+    np.testing.assert_allclose(lin.scale[lin.kind == "joint_range"], np.repeat(widths, n))
+
+
+def test_dense_check_reports_the_worst_row_and_where_rows_exceed_the_exchange_share(robot):
+    """dense_check on the dense grid: the largest row value over the nonlinear and the linear
+    rows, the points where some row exceeds 0.1 tol, and each point's worst."""
+    tr, z = _limited(robot, speed=9.0)
+    rows = tr.path_rows(z, tr.dense_grid, jac=False)
+    lin = tr.linear_values(z, tr.dense_grid)
+    both = np.concatenate((rows.values, lin.values))
+    where = np.concatenate((rows.point, lin.point))
+    tol = 10.0 * np.median([both[where == t].max() for t in tr.dense_grid])  # half exceed 0.1 tol
+    assert tol > 0.0
+    check = dense_check(tr, z, tol)
+    assert check.worst == both.max()
+    np.testing.assert_array_equal(check.bad_points, np.unique(where[both > 0.1 * tol]))
+    assert 0 < len(check.bad_points) < len(tr.dense_grid)  # some points, not all
+    for t in tr.dense_grid[::7]:
+        assert check.worst_at(t) == both[where == t].max()
+    assert check.worst_at(-1.0) == -np.inf
+
+
+def test_clearance_rows_follow_the_phase_formulations_moving_times(robot):
+    """In the phase formulation t and T depend on x, so the required clearance does too
+    (where its ramp is not clipped): the clearance rows' Jacobian against central
+    differences, with samples inside the ramps on both ends."""
+    from rabbit_pin.formulations import PhaseFormulation
+
+    p = rp.stair_problem(robot, rise=0.2, tread=0.4, hip_back=0.4, degree=6, periodic=True)
+    slow_ramp = dataclasses.replace(p.limits, clearance_ramp=0.3)
+    tr = PhaseFormulation(robot, p.with_(zero_dynamics="exact", limits=slow_ramp))
+    s = np.arange(1, tr.degree) / tr.degree
+    inner = tr.qa_start[:, None] + (tr.qa_end - tr.qa_start)[:, None] * s
+    inner[3] += 0.6 * np.sin(np.pi * s)
+    x = np.concatenate((inner.ravel(), [3.0]))
+    pts = np.linspace(0.0, 1.0, 11)
+    rows = tr.path_rows(x, pts)
+    clear = rows.kind == "clearance"
+    h = 1e-6
+    num = np.stack(
+        [
+            (tr.path_rows(x + h * e, pts, jac=False).values - tr.path_rows(x - h * e, pts,
+             jac=False).values)[clear] / (2 * h)
+            for e in np.eye(len(x))
+        ],
+        -1,
+    )  # fmt: skip
+    np.testing.assert_allclose(rows.jacobian[clear], num, rtol=0, atol=1e-5 * np.abs(num).max())
+    t = rows.point[clear]  # phase points; the ramp covers the first and last 30 % of the time
+    assert np.abs(rows.jacobian[clear][(t > 0.0) & (t < 0.25)]).max() > 0.0
