@@ -109,3 +109,42 @@ def test_periodic_metrics_report_the_lift_off(robot, paper):
         max(0.0, MIN_IMPULSE - F[1], abs(F[0]) - p.limits.mu * F[1]), abs=1e-9
     )
     assert m["violations"]["periodicity"] == pytest.approx(np.abs(paper.dq[0] - imp.dq).max())
+
+
+@pytest.mark.parametrize("stance", ["left", "right"])
+def test_impact_metrics_of_the_strike_at_the_end(robot, stance):
+    """impact_metrics of a made-up step: the strike of the step's last sample through the
+    robot's impact map for that stance, |F_x| / F_z, and an infinite friction ratio for a
+    strike that pulls the foot (F_z <= 0, the swing foot moving up at touch-down)."""
+    from rabbit_pin.transition import impact_metrics
+
+    p = rp.ClimbProblem(stance=stance)
+    tr = TimePolynomial(robot, p)
+    z = tr.param.straight_line() + 0.2 * np.random.default_rng(8).normal(size=tr.size)
+    q, dq, _ = tr.param.polynomial(z).evaluate(np.linspace(0.0, p.duration, 21))
+    imp = robot.impact(q[-1], dq[-1], stance)
+    m = impact_metrics(robot, p, q, dq)
+    F = imp.impulse
+    assert F[1] > 0.0 and F[0] != 0.0
+    assert m["impact_impulse"] == [pytest.approx(F[0], rel=1e-12), pytest.approx(F[1], rel=1e-12)]
+    assert m["impact_friction"] == pytest.approx(abs(F[0]) / F[1], rel=1e-12)
+    assert m["liftoff_speed"] == pytest.approx(imp.liftoff_velocity[1], rel=1e-12)
+    assert m["periodicity_residual"] == pytest.approx(np.abs(dq[0] - imp.dq).max(), rel=1e-12)
+    up = dq.copy()
+    up[-1] = -dq[-1]  # the same posture, every velocity reversed: the strike pulls
+    assert robot.impact(q[-1], up[-1], stance).impulse[1] < 0.0
+    assert impact_metrics(robot, p, q, up)["impact_friction"] == float("inf")
+
+
+def test_the_relabeled_end_is_quoted_to_five_decimals(robot):
+    """A q_end of many decimals (a posture placed from the hip position): the message quotes
+    its relabeling rounded to 5 decimals."""
+    from rabbit_pin.transition import check_periodic_ends
+
+    placed = rp.stair_problem(robot, rise=0.2, tread=0.4, hip_back=0.4)
+    p = rp.ClimbProblem(periodic=True, q_end=placed.q_end)  # Table 2's q_start
+    q_plus = robot.relabel(np.array(p.q_end), p.stance)
+    assert np.any(np.round(q_plus, 6) != np.round(q_plus, 5))
+    with pytest.raises(InvalidArgumentError) as info:
+        check_periodic_ends(robot, p)
+    assert f"relabeled q_end ({np.round(q_plus, 5).tolist()}; max difference" in str(info.value)
