@@ -454,3 +454,40 @@ def test_load_rejects_non_finite_values(paper, tmp_path, field):
     bad.write_text(json.dumps(d))  # Python's json writes NaN and Infinity
     with pytest.raises(SolutionFileError, match=f"'{field}' holds NaN or infinite values"):
         rp.Solution.load(bad)
+
+
+def test_a_strike_without_impulse_violates_the_impact_limit(robot):
+    """A periodic step whose last velocity gives the strike no impulse at all (dq(T) in the
+    null space of the impulse map): F = 0 is inside the friction cone but does not press the
+    foot on the tread, so the impact violation is MIN_IMPULSE - F_z."""
+    from rabbit_pin.model.impact import ImpactMap
+    from rabbit_pin.transition import MIN_IMPULSE
+
+    p = rp.ClimbProblem(periodic=True)
+    t, q, dq, ddq = _motion(robot, p)
+    K = ImpactMap.at(robot, q[-1], p.stance).K
+    dq[-1] = 2.0 * np.linalg.svd(K)[2][-1]  # K dq = 0
+    m = metrics(robot, p, t, q, dq, ddq)
+    F = m["impact_impulse"]
+    assert abs(F[0]) < 1e-9 and abs(F[1]) < 1e-9
+    assert m["violations"]["impact"] == pytest.approx(MIN_IMPULSE - F[1], rel=1e-6)
+    assert m["normalized_violations"]["impact"] == pytest.approx(
+        (MIN_IMPULSE - F[1]) / robot.total_mass, rel=1e-6
+    )
+
+
+def test_robot_and_basis_come_back_and_default_for_older_files(paper, tmp_path):
+    """The robot's name and the coefficients' basis round-trip through solution.json; a file
+    written before they were saved loads as RABBIT's time polynomial."""
+    from rabbit_pin.formulations.phase import PHASE_BASIS
+    from rabbit_pin.solution import TIME_BASIS
+
+    other = dataclasses.replace(paper, robot="bolt", basis=PHASE_BASIS)
+    back = rp.Solution.load(other.save(tmp_path / "other"))
+    assert back.robot == "bolt" and back.basis == PHASE_BASIS
+    d = json.loads((tmp_path / "other" / "solution.json").read_text())
+    del d["robot"], d["coefficients"]["basis"]
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps(d))
+    back = rp.Solution.load(old)
+    assert back.robot == "rabbit" and back.basis == TIME_BASIS
