@@ -10,7 +10,9 @@ in a scratch root ``.mutation/<module>/`` (a copy of the package, the models, th
 files of :data:`MODULES`), with the fast tests (``-m "not slow"``). Results are cached in
 ``.mutation/<module>/mutants/``: a second run copies the current tests and sources in again and
 only checks what is new (new tests are run against the mutants of the functions they reach);
-``--rerun-survivors`` checks the last run's survivors again (after tests were added).
+``--rerun-survivors`` checks the last run's survivors again, with today's tests and code (but
+the module's own, mutated, file), each against the module's whole test selection
+(:func:`tie_every_test`).
 
 Usage (from the repository root)::
 
@@ -34,6 +36,7 @@ import json
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 from collections import Counter
@@ -87,8 +90,6 @@ MODULES = {
         ["tests/test_simulate.py", "tests/test_unilateral.py", "tests/test_body_clearance.py"],
     ),
 }
-#: Seconds a survivor's recheck may take (then it counts as a timeout, i.e. killed).
-RECHECK_TIMEOUT = 600
 #: What the scratch root holds besides pyproject.toml.
 COPIED = ["rabbit_pin", "models", "tests"]
 #: mutmut's exit codes of a mutant's test run (mutmut/stats.py).
@@ -146,6 +147,13 @@ def without_table(text: str, table: str) -> str:
     return "".join(out)
 
 
+def unchecked(module: str, functions: list[str]) -> list[str]:
+    """The functions' mutants not checked yet (all of them before the first run): mutmut
+    checks every mutant it is named again, so a resumed run names only these."""
+    codes = keep_functions(results(module), functions)
+    return sorted(n for n, c in codes.items() if c is None) if codes else globs(module, functions)
+
+
 def globs(module: str, functions: list[str]) -> list[str]:
     full = mutmut_name(module)
     if not functions:
@@ -163,9 +171,6 @@ def results(module: str) -> dict[str, int | None]:
         codes.update(json.loads(meta.read_text()).get("exit_code_by_key", {}))
     prefix = mutmut_name(module) + "."
     codes = {n: c for n, c in codes.items() if n.startswith(prefix)}
-    again = SCRATCH / slug(module) / "recheck.json"
-    if again.exists():  # survivors run again on the whole selection: their last exit code
-        codes.update({n: c for n, c in json.loads(again.read_text()).items() if n in codes})
     return codes
 
 
@@ -199,39 +204,50 @@ def keep_functions(codes: dict, functions: list[str]) -> dict:
     return {n: c for n, c in codes.items() if any(k in n for k in keep)}
 
 
-def run(module: str, names: list[str], max_children: int) -> None:
-    """mutmut on one module in its scratch root (PYTHONPATH cleared: the mutants must win)."""
+def run(module: str, names: list[str], max_children: int, minutes: float | None) -> None:
+    """mutmut on one module in its scratch root (PYTHONPATH cleared: the mutants must win),
+    stopped after ``minutes`` if given (mutmut saves each result as it comes: a later run
+    goes on with the mutants not checked yet; mutmut checks those with the fastest tests
+    first)."""
     root = prepare(module)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     cmd = ["mutmut", "run", "--max-children", str(max_children), *names]
-    subprocess.run(cmd, cwd=root, env=env, check=False)
+    proc = subprocess.Popen(cmd, cwd=root, env=env, start_new_session=True)
+    try:
+        proc.wait(timeout=None if minutes is None else 60.0 * minutes)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGTERM)  # mutmut and the test run it forked
+        proc.wait()
+        print(f"stopped after {minutes} min", flush=True)
 
 
-def recheck(module: str, names: list[str]) -> None:
-    """Run each named mutant against the module's whole test selection (not only the tests
-    mutmut's traced run tied to its function: a fixture built in one test's setup is tied to
-    that test alone, so a mutant of a constructor escapes the tests that use its object), with
-    the current tests; the exit codes go to ``recheck.json`` and :func:`results` counts a
-    failure as killed."""
+def tie_every_test(module: str) -> None:
+    """Tie every function of the module to every test of its selection in mutmut's stats, so
+    that a rerun checks each named mutant against the whole selection (mutmut ties a
+    module-scoped fixture's construction to the first test that builds it, and a mutant of
+    a constructor escapes the tests that use the object). The fastest tests still run first
+    and a run stops at the first failure, so only survivors pay for the whole selection."""
     root = prepare(module)
     mutants = root / "mutants"
     shutil.copytree(root / "tests", mutants / "tests", dirs_exist_ok=True)
-    out = root / "recheck.json"
-    done = json.loads(out.read_text()) if out.exists() else {}
+    for src in (root / "rabbit_pin").rglob("*.py"):  # today's code, but the mutated module
+        rel = src.relative_to(root)
+        if rel.as_posix() != MODULES[module][0]:
+            shutil.copy2(src, mutants / rel)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    for i, name in enumerate(names):
-        cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-m", "not slow", "-p",
-               "no:cacheprovider", *MODULES[module][1]]  # fmt: skip
-        run_env = {**env, "MUTANT_UNDER_TEST": name}
-        try:
-            rc = subprocess.run(
-                cmd, cwd=mutants, env=run_env, capture_output=True, timeout=RECHECK_TIMEOUT
-            ).returncode
-        except subprocess.TimeoutExpired:
-            rc = 36
-        done[name] = rc
-        out.write_text(json.dumps(done, indent=1) + "\n")
-        print(f"  {i + 1}/{len(names)} {name}: {STATUS.get(rc, rc)}", flush=True)
+    cmd = [sys.executable, "-m", "pytest", "--collect-only", "-q", "-m", "not slow", "-p",
+           "no:cacheprovider", *MODULES[module][1]]  # fmt: skip
+    out = subprocess.run(cmd, cwd=mutants, env=env, capture_output=True, text=True).stdout
+    ids = sorted(line.strip() for line in out.splitlines() if "::" in line)
+    path = mutants / "mutmut-stats.json"
+    stats = json.loads(path.read_text())
+    functions = {n.rsplit("__mutmut_", 1)[0] for n in results(module)}
+    for f in functions:
+        stats["tests_by_mangled_function_name"][f] = ids
+    for i in ids:
+        stats["duration_by_test"].setdefault(i, 1.0)
+    path.write_text(json.dumps(stats))
+    print(f"{module}: {len(functions)} functions tied to {len(ids)} tests", flush=True)
 
 
 def show(module: str, name: str, sources: dict) -> str:
@@ -258,8 +274,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("modules", nargs="*", help=f"of {', '.join(MODULES)} (default: all)")
     ap.add_argument("--function", action="append", default=[], help="only this function")
     ap.add_argument("--max-children", type=int, default=1, help="parallel test runs")
+    ap.add_argument("--minutes", type=float, help="stop each module's run after this long")
     ap.add_argument("--rerun-survivors", action="store_true", help="check the survivors again")
-    ap.add_argument("--recheck", action="store_true", help="survivors on the whole selection")
     ap.add_argument("--report", action="store_true", help="do not run: report the last run")
     ap.add_argument("--survivors", action="store_true", help="print each survivor's diff")
     args = ap.parse_args(argv)
@@ -269,17 +285,15 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"unknown module(s) {unknown}; expected some of {list(MODULES)}")
     table, survivors = {}, {}
     for m in modules:
-        if args.recheck:
-            left = keep_functions(results(m), args.function)
-            recheck(m, sorted(n for n, c in left.items() if c == 0))
-        elif not args.report:
+        if not args.report:
             if args.rerun_survivors:
+                tie_every_test(m)
                 left = keep_functions(results(m), args.function)
                 names = sorted(n for n, c in left.items() if c == 0)
             else:  # every mutant of the module (only_mutate): cached results are kept
-                names = globs(m, args.function) if args.function else []
+                names = unchecked(m, args.function) if args.function else []
             if names or not args.rerun_survivors:
-                run(m, names, args.max_children)
+                run(m, names, args.max_children, args.minutes)
         codes = keep_functions(results(m), args.function)
         table[m] = score_row(codes)
         survivors[m] = sorted(n for n, c in codes.items() if c == 0)
