@@ -68,3 +68,30 @@ def test_the_friction_cone_ends_a_step_as_a_slip(robot, periodic, tmp_path, caps
     assert step["ending"] == "slip" and not step["ok"]
     fx, fz = step["end_grf"]
     assert abs(fx) == pytest.approx(sol.problem.limits.mu * fz, rel=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("fields", "ok", "flags"),
+    [
+        ({"ending": "touchdown", "valid_impact": True}, True, []),
+        ({"ending": "touchdown", "valid_impact": True, "saturated": True}, True, ["saturated"]),
+        ({"ending": "touchdown", "valid_impact": False}, False, []),
+        ({"ending": "bad-impact", "valid_impact": False}, False, ["bad-impact"]),
+        ({"ending": "bad-impact", "valid_impact": True}, False, ["bad-impact"]),
+        ({"ending": "touchdown", "valid_impact": True, "scuffed": True}, False, ["scuff"]),
+        ({"ending": "touchdown", "valid_impact": True, "slipped": True}, False, ["slip"]),
+        ({"ending": "slip", "slipped": True}, False, ["slip"]),
+        ({"ending": "slip"}, False, ["slip"]),
+        ({"ending": "flight", "slipped": True}, False, ["flight"]),
+        ({"ending": "flight"}, False, ["flight"]),
+        ({}, False, ["no-touchdown"]),
+        ({"scuffed": True, "saturated": True}, False, ["no-touchdown", "scuff", "saturated"]),
+    ],
+)
+def test_a_step_is_clean_only_when_it_touches_down_admissibly(fields, ok, flags):
+    """StepReport.ok and .flags for each way a step can end: clean only for a touch-down with
+    an admissible impact and neither a scuff nor a slip; a flight is not also a slip;
+    saturation is notable but not a failure; a step ends "no-touchdown" unless told."""
+    rep = rp.simulate.StepReport(step=0, stance="left", touchdown=True, **fields)
+    assert rep.ok is ok
+    assert rep.flags == flags
