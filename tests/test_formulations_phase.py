@@ -106,3 +106,30 @@ def test_cost_against_a_fine_trapezoid_in_time(tr, ref):
     J, g = tr.cost(x, gradient=True)
     num = _fd(tr.cost, x)
     assert np.abs(num - g).max() < 1e-5 * np.abs(g).max()
+
+
+def test_speed_and_joint_rows_of_the_phase_motion_are_nonlinear_rows(tr):
+    """The phase motion is not affine in x: no linear rows; its speed rows are among the path
+    rows, (+-dq_k - v)/v of the motion at each point, with slots of their own (no row shares a
+    point and a slot with another), and no Jacobian when none is asked for."""
+    x = _x(tr)
+    G, h, info = tr.linear_path_rows()
+    assert G.shape == (0, tr.size) and h.shape == (0,) and len(info.values) == 0
+    assert len(tr.linear_values(x).values) == 0
+    pts = np.linspace(0.0, 1.0, 7)
+    rows = tr.path_rows(x, pts)
+    assert tr.path_rows(x, pts, jac=False).jacobian is None
+    s = tr.samples(x, pts)
+    v = tr.problem.limits.speed
+    n = len(pts)
+    speed = rows.values[rows.kind == "speed"].reshape(10, n)  # one block of points per row
+    want = [(sg * s.dq[:, k] - v) / v for k in range(5) for sg in (1.0, -1.0)]
+    np.testing.assert_allclose(speed, want, atol=1e-12)
+    want = []
+    for row, off, lo, hi, _ in tr.ranges:
+        angle = s.q @ row + off
+        want += [(angle - hi) / (hi - lo), (lo - angle) / (hi - lo)]
+    np.testing.assert_allclose(rows.values[rows.kind == "joint_range"].reshape(-1, n), want,
+                               atol=1e-12)  # fmt: skip
+    keys = set(zip(rows.point.tolist(), rows.slot.tolist(), strict=True))
+    assert len(keys) == len(rows.values)

@@ -150,3 +150,47 @@ def test_a_periodic_formulation_needs_relabeled_ends(robot):
     bad = rp.ClimbProblem(periodic=True, q_start=other.q_start)
     with pytest.raises(rp.InvalidArgumentError, match="is not the relabeled q_end"):
         TimePolynomial(robot, bad)
+
+
+def test_cost_derivatives_follow_x_through_their_cache(robot):
+    """The cost, its gradient and its Gauss-Newton Hessian at one x come from one evaluation
+    (cached): asked again at the same x, after another x, or after x was changed in place,
+    each is that of a fresh formulation; the Hessian is 2 sum_j w_j du_j^T du_j with du from
+    central differences of the torques at the quadrature nodes; the weight-based torque unit
+    of the initial guess is 1 for RABBIT."""
+    from rabbit_pin.guess import torque_unit
+
+    p = rp.ClimbProblem()
+    tr = TimePolynomial(robot, p)
+    rng = np.random.default_rng(5)
+    x1 = tr.param.straight_line() + 0.1 * rng.normal(size=tr.size)
+    x2 = x1 + 0.1 * rng.normal(size=tr.size)
+
+    def fresh(x):
+        other = TimePolynomial(robot, p)
+        return (*other.cost(x.copy(), gradient=True), other.cost_gauss_newton(x.copy()))
+
+    J1, g1, H1 = fresh(x1)
+    for x in (x1, x2, x1):
+        J, g = tr.cost(x, gradient=True)
+        H = tr.cost_gauss_newton(x)
+        want = fresh(x)
+        assert J == want[0] and tr.cost(x) == pytest.approx(J, rel=1e-12)
+        np.testing.assert_array_equal(g, want[1])
+        np.testing.assert_array_equal(H, want[2])
+    x = x1.copy()
+    tr.cost(x, gradient=True)
+    x[3] += 0.05  # the optimizer may change its array in place
+    np.testing.assert_array_equal(tr.cost(x, gradient=True)[1], fresh(x)[1])
+
+    def u(y):
+        s, _, _ = tr.quadrature(y)
+        return robot.inverse_dynamics(s.q, s.dq, s.ddq, p.stance).u
+
+    _, w, _ = tr.quadrature(x1)
+    du = fd(u, x1)  # (n, 4, nx)
+    np.testing.assert_allclose(H1, 2.0 * np.einsum("j,jiz,jiy->zy", w, du, du),
+                               rtol=1e-5, atol=1e-6 * np.abs(H1).max())  # fmt: skip
+    assert torque_unit(tr) == pytest.approx(1.0, rel=1e-12)
+    s, dyn = tr.dynamics(x1)  # with derivatives unless told
+    assert s.jq is not None and dyn.dtau_dx is not None
