@@ -84,3 +84,28 @@ def test_impact_is_linear_in_the_pre_impact_velocity(robot):
         assert np.allclose(imp.V @ dq, ref.liftoff_velocity, atol=1e-10)
         np.testing.assert_allclose(imp.q_plus, ref.q, atol=1e-12)  # relabeled configuration
     np.testing.assert_allclose(imp.q_plus, robot.relabel(q, "left"), atol=1e-12)
+
+
+def test_impact_takes_one_state_and_names_what_is_wrong(robot):
+    """One pre-impact state only: a wrong shape names q or dq, a batch is refused with both
+    shapes; the module function strikes with the right foot of a left stance by default, and
+    reports the Pinocchio state it started from."""
+    from rabbit_pin.model import impact as impact_module
+
+    ok = np.array(Q_END)
+    with pytest.raises(rp.InvalidArgumentError, match=r"^q has shape \(3,\)"):
+        robot.impact(np.zeros(3), np.zeros(5))
+    with pytest.raises(rp.InvalidArgumentError, match=r"^dq has shape \(3,\)"):
+        robot.impact(ok, np.zeros(3))
+    with pytest.raises(
+        rp.InvalidArgumentError,
+        match=r"impact takes one state: q \(2, 5\), dq \(2, 5\); expected \(5,\) each",
+    ):
+        robot.impact(np.zeros((2, 5)), np.zeros((2, 5)))
+    dq = np.random.default_rng(2).normal(size=5)
+    imp = impact_module.impact(robot, ok, dq)
+    want = robot.impact(ok, dq, "left")
+    assert imp.stance == "right" == want.stance
+    np.testing.assert_array_equal(imp.dq, want.dq)
+    np.testing.assert_allclose(imp.q_pin, robot.configuration(ok, "left"), atol=1e-15)
+    np.testing.assert_allclose(imp.v_minus, robot.velocity(ok, dq, "left"), atol=1e-15)
