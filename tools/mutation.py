@@ -10,9 +10,9 @@ in a scratch root ``.mutation/<module>/`` (a copy of the package, the models, th
 files of :data:`MODULES`), with the fast tests (``-m "not slow"``). Results are cached in
 ``.mutation/<module>/mutants/``: a second run copies the current tests and sources in again and
 only checks what is new (new tests are run against the mutants of the functions they reach);
-``--rerun-survivors`` checks the last run's survivors again, with today's tests and code (but
-the module's own, mutated, file), each against the module's whole test selection
-(:func:`tie_every_test`).
+``--rerun-survivors`` checks the last run's survivors (and the mutants no test reached) again,
+with today's tests and code (but the module's own, mutated, file), each against the module's
+whole test selection (:func:`tie_every_test`).
 
 Usage (from the repository root)::
 
@@ -289,7 +289,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.rerun_survivors:
                 tie_every_test(m)
                 left = keep_functions(results(m), args.function)
-                names = sorted(n for n, c in left.items() if c == 0)
+                names = sorted(n for n, c in left.items() if c in (0, 5, 33))  # and untested
             else:  # every mutant of the module (only_mutate): cached results are kept
                 names = unchecked(m, args.function) if args.function else []
             if names or not args.rerun_survivors:
