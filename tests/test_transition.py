@@ -130,6 +130,11 @@ def test_impact_metrics_of_the_strike_at_the_end(robot, stance):
     assert m["impact_friction"] == pytest.approx(abs(F[0]) / F[1], rel=1e-12)
     assert m["liftoff_speed"] == pytest.approx(imp.liftoff_velocity[1], rel=1e-12)
     assert m["periodicity_residual"] == pytest.approx(np.abs(dq[0] - imp.dq).max(), rel=1e-12)
+    soft = dq.copy()
+    soft[-1] = dq[-1] * 0.5 / F[1]  # the impulse is linear in dq(T): F_z = 0.5 N s
+    assert impact_metrics(robot, p, q, soft)["impact_friction"] == pytest.approx(
+        abs(F[0]) / F[1], rel=1e-9
+    )
     up = dq.copy()
     up[-1] = -dq[-1]  # the same posture, every velocity reversed: the strike pulls
     assert robot.impact(q[-1], up[-1], stance).impulse[1] < 0.0
