@@ -194,3 +194,24 @@ def test_cost_derivatives_follow_x_through_their_cache(robot):
     assert torque_unit(tr) == pytest.approx(1.0, rel=1e-12)
     s, dyn = tr.dynamics(x1)  # with derivatives unless told
     assert s.jq is not None and dyn.dtau_dx is not None
+
+
+def test_the_reported_motion_has_the_exact_ends(robot):
+    """The motion saved in a Solution: on a grid spanning [0, T] its first and last postures
+    are the problem's q_start and q_end exactly (the Bernstein ends), elsewhere the samples;
+    the samples know their times and which are strictly inside the step."""
+    p = rp.ClimbProblem()
+    tr = TimePolynomial(robot, p)
+    x = tr.param.straight_line() + 0.1 * np.random.default_rng(9).normal(size=tr.size)
+    T = p.duration
+    t = np.linspace(0.0, T, 11)
+    s, m = tr.samples(x, t), tr.motion(x, t)
+    np.testing.assert_array_equal(s.t, t)
+    np.testing.assert_array_equal(s.interior, (t > 0.0) & (t < T))
+    np.testing.assert_array_equal(m.q[0], p.q_start)
+    np.testing.assert_array_equal(m.q[-1], p.q_end)
+    np.testing.assert_allclose(m.q, s.q, atol=1e-12)
+    np.testing.assert_array_equal(m.q[1:-1], s.q[1:-1])
+    np.testing.assert_array_equal(m.dq, s.dq)
+    inner = t[2:-2]
+    np.testing.assert_array_equal(tr.motion(x, inner).q, tr.samples(x, inner).q)
