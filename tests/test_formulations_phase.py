@@ -120,6 +120,7 @@ def test_speed_and_joint_rows_of_the_phase_motion_are_nonlinear_rows(tr):
     rows = tr.path_rows(x, pts)
     assert tr.path_rows(x, pts, jac=False).jacobian is None
     s = tr.samples(x, pts)
+    np.testing.assert_array_equal(tr.motion(x, pts).q, s.q)  # what a Solution reports
     v = tr.problem.limits.speed
     n = len(pts)
     speed = rows.values[rows.kind == "speed"].reshape(10, n)  # one block of points per row

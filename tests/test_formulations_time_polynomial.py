@@ -191,7 +191,12 @@ def test_cost_derivatives_follow_x_through_their_cache(robot):
     du = fd(u, x1)  # (n, 4, nx)
     np.testing.assert_allclose(H1, 2.0 * np.einsum("j,jiz,jiy->zy", w, du, du),
                                rtol=1e-5, atol=1e-6 * np.abs(H1).max())  # fmt: skip
+    tr.clear_cache()  # forgets the derivatives, not how to compute them
+    np.testing.assert_array_equal(tr.cost(x1, gradient=True)[1], g1)
     assert torque_unit(tr) == pytest.approx(1.0, rel=1e-12)
+    # a non-periodic step in the "bound" mode has no nonlinear step rows
+    assert not tr.has_equalities() and not tr.has_inequalities()
+    assert tr.equalities(x1) is None and tr.inequalities(x1) is None
     s, dyn = tr.dynamics(x1)  # with derivatives unless told
     assert s.jq is not None and dyn.dtau_dx is not None
 
