@@ -212,6 +212,8 @@ def run(module: str, names: list[str], max_children: int, minutes: float | None)
     root = prepare(module)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     cmd = ["mutmut", "run", "--max-children", str(max_children), *names]
+    metas = sorted((root / "mutants").rglob("*.py.meta"))
+    saved = {m: m.read_text() for m in metas}
     proc = subprocess.Popen(cmd, cwd=root, env=env, start_new_session=True)
     try:
         proc.wait(timeout=None if minutes is None else 60.0 * minutes)
@@ -219,6 +221,29 @@ def run(module: str, names: list[str], max_children: int, minutes: float | None)
         os.killpg(proc.pid, signal.SIGTERM)  # mutmut and the test run it forked
         proc.wait()
         print(f"stopped after {minutes} min", flush=True)
+        for meta, text in saved.items():
+            repair(meta, text)
+
+
+def repair(meta: Path, before: str) -> None:
+    """A .meta file mutmut was writing when it was stopped: keep its complete leading entries
+    (the exit codes come first) and take the rest from the copy made before the run."""
+    text = meta.read_text()
+    try:
+        json.loads(text)
+        return
+    except json.JSONDecodeError:
+        pass
+    old = json.loads(before)
+    for m in reversed(list(re.finditer(r'\n    "([a-z_]+)": ', text))):
+        try:
+            new = json.loads(text[: m.start()].rstrip().rstrip(",") + "\n}")
+        except json.JSONDecodeError:
+            continue
+        meta.write_text(json.dumps({**old, **new}, indent=4))
+        print(f"repaired {meta.name}: kept {list(new)}", flush=True)
+        return
+    meta.write_text(before)
 
 
 def tie_every_test(module: str) -> None:
