@@ -214,3 +214,49 @@ def test_clearance_rows_follow_the_phase_formulations_moving_times(robot):
     np.testing.assert_allclose(rows.jacobian[clear], num, rtol=0, atol=1e-5 * np.abs(num).max())
     t = rows.point[clear]  # phase points; the ramp covers the first and last 30 % of the time
     assert np.abs(rows.jacobian[clear][(t > 0.0) & (t < 0.25)]).max() > 0.0
+
+
+def test_rows_select_and_concatenate_keep_every_field(robot):
+    """Rows.select keeps each field's rows of the mask (values, Jacobian, kind, point, scale,
+    slot); Rows.concatenate stacks them, and has no Jacobian if a part has none."""
+    from rabbit_pin.limits import Rows
+
+    tr, z = _limited(robot)
+    rows = tr.path_rows(z)
+    mask = rows.kind == "friction"
+    sel = rows.select(mask)
+    for name in ("values", "jacobian", "kind", "point", "scale", "slot"):
+        np.testing.assert_array_equal(getattr(sel, name), getattr(rows, name)[mask])
+    assert tr.path_rows(z, jac=False).select(mask).jacobian is None
+    both = Rows.concatenate([sel, rows.select(~mask)])
+    for name in ("values", "jacobian", "kind", "point", "scale", "slot"):
+        want = np.concatenate((getattr(rows, name)[mask], getattr(rows, name)[~mask]))
+        np.testing.assert_array_equal(getattr(both, name), want)
+    assert Rows.concatenate([sel, tr.path_rows(z, jac=False)]).jacobian is None
+
+
+def test_dense_check_counts_the_linear_rows_on_the_dense_grid(robot):
+    """With a speed limit the step exceeds, the linear rows decide where the dense check
+    exchanges points; both kinds of rows are evaluated on the dense grid. A formulation with
+    no linear rows (the phase one) is checked on its nonlinear rows alone."""
+    from rabbit_pin.formulations import PhaseFormulation
+
+    tr, z = _limited(robot, speed=2.0)
+    tol = 1e-3
+    check = dense_check(tr, z, tol)
+    np.testing.assert_array_equal(np.unique(check.linear.point), tr.dense_grid)
+    np.testing.assert_array_equal(np.unique(check.rows.point), tr.dense_grid)
+    lin = tr.linear_values(z, tr.dense_grid)
+    rows = tr.path_rows(z, tr.dense_grid, jac=False)
+    assert lin.values.max() > 0.1 * tol
+    want = np.unique(np.concatenate((rows.point[rows.values > 0.1 * tol],
+                                     lin.point[lin.values > 0.1 * tol])))  # fmt: skip
+    np.testing.assert_array_equal(check.bad_points, want)
+    p = rp.stair_problem(robot, rise=0.2, tread=0.4, hip_back=0.4, degree=6, periodic=True)
+    ph = PhaseFormulation(robot, p.with_(zero_dynamics="exact"))
+    s = np.arange(1, ph.degree) / ph.degree
+    inner = ph.qa_start[:, None] + (ph.qa_end - ph.qa_start)[:, None] * s
+    x = np.concatenate((inner.ravel(), [3.0]))
+    check = dense_check(ph, x, tol)
+    assert len(check.linear.values) == 0
+    assert check.worst == ph.path_rows(x, ph.dense_grid, jac=False).values.max()
