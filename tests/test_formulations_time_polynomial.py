@@ -178,7 +178,7 @@ def test_cost_derivatives_follow_x_through_their_cache(robot):
         assert J == want[0] and tr.cost(x) == pytest.approx(J, rel=1e-12)
         np.testing.assert_array_equal(g, want[1])
         np.testing.assert_array_equal(H, want[2])
-    x = x1.copy()
+    x = x1 + 0.01  # a new point, cached as such
     tr.cost(x, gradient=True)
     x[3] += 0.05  # the optimizer may change its array in place
     np.testing.assert_array_equal(tr.cost(x, gradient=True)[1], fresh(x)[1])
