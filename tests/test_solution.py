@@ -13,7 +13,7 @@ import rabbit_pin as rp
 from rabbit_pin.body import body_scale
 from rabbit_pin.errors import SolutionFileError
 from rabbit_pin.formulations import TimePolynomial
-from rabbit_pin.solution import metrics, verdict
+from rabbit_pin.solution import NOT_STARTED, metrics, verdict
 
 
 @pytest.mark.slow
@@ -183,13 +183,38 @@ def test_a_converged_solve_violated_on_the_dense_grid_is_not_a_success(robot, tm
 
 
 def test_verdict_of_each_case():
-    met = {"violations": {"torque": 0.0, "friction": 2.5, "normal": 0.5}}
+    """The limit named is the largest normalized violation (normal: 0.02 of its scale), told
+    in its own units (0.5 N), not the largest physical number (friction: 2.5 N)."""
+    met = {
+        "violations": {"torque": 0.0, "friction": 2.5, "normal": 0.5},
+        "normalized_violations": {"torque": 0.0, "friction": 0.01, "normal": 0.02},
+    }
     assert verdict(True, True, 0, "ok", met) == "converged: ok"
-    assert verdict(False, True, 9, "limit", met).startswith("optimizer did not converge (status 9)")
-    assert verdict(False, False, 9, "limit", met).startswith("optimizer did not converge")
+    assert verdict(False, True, 9, "limit", met) == "optimizer did not converge (status 9): limit"
+    text = verdict(False, False, 9, "limit", met)
+    assert text == "optimizer did not converge (status 9): limit; at its last point normal is " + (
+        "violated by 0.5"
+    )
     text = verdict(True, False, 0, "ok", met, " after 2 rounds")
-    assert "dense grid after 2 rounds: friction by 2.5" in text
-    assert verdict(True, False, 0, "ok", met).endswith("on the dense grid: friction by 2.5")
+    assert text.endswith("dense grid after 2 rounds: normal by 0.5")
+    assert verdict(True, False, 0, "ok", met).endswith("on the dense grid: normal by 0.5")
+    assert verdict(True, False, NOT_STARTED, "why", met) == "not solved: why"
+
+
+def test_verdict_names_the_largest_normalized_violation_of_a_motion(robot):
+    """The straight-line step with |u| <= 100 N m: torque is violated by 22.9 N m and the
+    tibia clearance by 0.087 m, the largest physical number is the torque's, the largest
+    normalized one (the one max_violation is) the clearance's (0.087 m of a 2 cm margin)."""
+    problem = rp.ClimbProblem(zero_dynamics="collocation", limits=rp.Limits(torque=100.0))
+    m = metrics(robot, problem, *_motion(robot, problem))
+    v, n = m["violations"], m["normalized_violations"]
+    assert set(n) == set(v)
+    assert max(v, key=v.get) == "torque" and max(n, key=n.get) == "clearance"
+    assert m["max_violation"] == n["clearance"]
+    assert n["torque"] == pytest.approx(v["torque"] / 100.0, rel=1e-12)
+    assert n["clearance"] == pytest.approx(v["clearance"] / problem.limits.clearance, rel=1e-12)
+    text = verdict(True, False, 0, "ok", m)
+    assert text.endswith(f"on the dense grid: clearance by {v['clearance']:.3g}")
 
 
 # ---------------------------------------------------------------------- the saved file
@@ -431,3 +456,40 @@ def test_load_rejects_non_finite_values(paper, tmp_path, field):
     bad.write_text(json.dumps(d))  # Python's json writes NaN and Infinity
     with pytest.raises(SolutionFileError, match=f"'{field}' holds NaN or infinite values"):
         rp.Solution.load(bad)
+
+
+def test_a_strike_without_impulse_violates_the_impact_limit(robot):
+    """A periodic step whose last velocity gives the strike no impulse at all (dq(T) in the
+    null space of the impulse map): F = 0 is inside the friction cone but does not press the
+    foot on the tread, so the impact violation is MIN_IMPULSE - F_z."""
+    from rabbit_pin.model.impact import ImpactMap
+    from rabbit_pin.transition import MIN_IMPULSE
+
+    p = rp.ClimbProblem(periodic=True)
+    t, q, dq, ddq = _motion(robot, p)
+    K = ImpactMap.at(robot, q[-1], p.stance).K
+    dq[-1] = 2.0 * np.linalg.svd(K)[2][-1]  # K dq = 0
+    m = metrics(robot, p, t, q, dq, ddq)
+    F = m["impact_impulse"]
+    assert abs(F[0]) < 1e-9 and abs(F[1]) < 1e-9
+    assert m["violations"]["impact"] == pytest.approx(MIN_IMPULSE - F[1], rel=1e-6)
+    assert m["normalized_violations"]["impact"] == pytest.approx(
+        (MIN_IMPULSE - F[1]) / robot.total_mass, rel=1e-6
+    )
+
+
+def test_robot_and_basis_come_back_and_default_for_older_files(paper, tmp_path):
+    """The robot's name and the coefficients' basis round-trip through solution.json; a file
+    written before they were saved loads as RABBIT's time polynomial."""
+    from rabbit_pin.formulations.phase import PHASE_BASIS
+    from rabbit_pin.solution import TIME_BASIS
+
+    other = dataclasses.replace(paper, robot="bolt", basis=PHASE_BASIS)
+    back = rp.Solution.load(other.save(tmp_path / "other"))
+    assert back.robot == "bolt" and back.basis == PHASE_BASIS
+    d = json.loads((tmp_path / "other" / "solution.json").read_text())
+    del d["robot"], d["coefficients"]["basis"]
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps(d))
+    back = rp.Solution.load(old)
+    assert back.robot == "rabbit" and back.basis == TIME_BASIS
