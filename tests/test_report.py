@@ -60,6 +60,13 @@ def test_page_is_self_contained_and_reports_the_solutions_own_table(walk_dir):
     assert html.escape(sol.message) in page
     for name in FIGURES:
         assert f'id="fig-{name}"' in page
+    # each limit's violation in its units and normalized (the verdict's), side by side
+    table = page.split('<table id="violations">')[1].split("</table>")[0]
+    for k, v in sol.metrics["violations"].items():
+        norm = sol.metrics["normalized_violations"][k]
+        assert (
+            f"<tr><td>{k}</td><td class='num'>{v:.3g}</td><td class='num'>{norm:.3g}</td>" in table
+        )
 
 
 def _aligned(rows) -> list[str]:

@@ -4,7 +4,7 @@ A gait page (:mod:`.gait`) holds, with no network needed to open it:
 
 - the verdict (``Solution.success`` / ``message``);
 - the metrics table beside the limits, row for row the values and limits :meth:`Solution.table`
-  prints (:func:`metrics_rows`), and the solution's own normalized violations;
+  prints (:func:`metrics_rows`), and the solution's violations, in their units and normalized;
 - the paper's four figures and the solver history as interactive plotly plots (hover values,
   click a legend entry to toggle a trace; :mod:`.figures`); the plotly.js bundle is inlined
   once, in the head (:mod:`.page`);

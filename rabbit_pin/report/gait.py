@@ -56,9 +56,14 @@ def tables(sol: rp.Solution) -> tuple[str, str, str]:
     lrows = "".join(
         f"<tr><td>{esc(k)}</td><td class='num'>{esc(v)}</td></tr>" for k, v in limits.items()
     )
-    viol = sol.metrics.get("violations", {})
+    # each limit's violation in its own units and divided by its scale (the max_violation of
+    # the verdict); a solution saved before the normalized ones were recorded shows '-'
+    phys = sol.metrics.get("violations", {})
+    norm = sol.metrics.get("normalized_violations", {})
     vrows = "".join(
-        f"<tr><td>{esc(k)}</td><td class='num'>{float(v):.3g}</td></tr>" for k, v in viol.items()
+        f"<tr><td>{esc(k)}</td><td class='num'>{float(v):.3g}</td>"
+        f"<td class='num'>{f'{float(norm[k]):.3g}' if k in norm else '-'}</td></tr>"
+        for k, v in phys.items()
     )
     return rows, lrows, vrows
 
@@ -100,8 +105,9 @@ def gait_page(sol: rp.Solution, robot, viewer=None, back: str | None = None) -> 
 <table id="metrics"><thead><tr><th>metric</th><th>this solution</th><th>paper / limit</th></tr>
 </thead><tbody>{rows}</tbody></table>
 <h2>Limits</h2><table id="limits"><tbody>{lrows}</tbody></table>
-<h2>Normalized violations on the dense grid</h2>
-<table id="violations"><tbody>{vrows}</tbody></table></div>
+<h2>Violations on the dense grid</h2>
+<table id="violations"><thead><tr><th>limit</th><th>in its units</th><th>normalized</th></tr>
+</thead><tbody>{vrows}</tbody></table></div>
 <div><h2>3D replay ({REPLAY_STEPS} steps, looping; drag to orbit)</h2>
 <iframe id="replay" title="Meshcat replay" srcdoc="{esc(replay)}"></iframe></div>
 </div>
