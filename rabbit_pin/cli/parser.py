@@ -171,6 +171,12 @@ def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
         "rate at lift-off, as `simulate --perturb` gives (default 0: none)",
     )
     _solve_arguments(p)
+    _start_arguments(p)
+    _output_arguments(p)
+
+
+def _start_arguments(p: argparse.ArgumentParser) -> None:
+    """The multi-start's options: --starts, --no-sqp-first, --workers, --seed."""
     p.add_argument(
         "--starts",
         type=positive_int,
@@ -197,7 +203,6 @@ def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
     p.add_argument(
         "--seed", type=nonnegative_int, default=0, help="seed of the random starts (default 0)"
     )
-    _output_arguments(p)
 
 
 def _posture_arguments(p: argparse.ArgumentParser) -> None:
