@@ -212,10 +212,10 @@ def _pruned_solve(tr: TimePolynomial, z: np.ndarray, kept: set):
     G, h, lin_info = tr.linear_path_rows()
     res, nit = None, 0
     for _ in range(ROW_EXCHANGES):
-        rows = tr.path_rows(z, jac=False)
-        mask, lmask = near_rows(tr, rows, G @ z - h, lin_info, kept)
+        rows, lin = tr.path_rows(z, jac=False), G @ z - h
+        mask, lmask = near_rows(tr, rows, lin, lin_info, kept)
         if res is not None:
-            left_out = np.concatenate((rows.values[~mask], (G @ z - h)[~lmask]))
+            left_out = np.concatenate((rows.values[~mask], lin[~lmask]))
             if left_out.max(initial=-np.inf) <= FEASIBILITY_TOL:
                 return res, nit
         res = _slsqp_rows(tr, z, mask, lmask)
