@@ -159,24 +159,35 @@ ROW_THRESHOLDS = {
 
 def near_rows(form, rows: Rows, lin_values: np.ndarray, lin_info: Rows, kept: set):
     """Masks of the nonlinear and linear path rows an optimizer run carries: those within
-    :data:`ROW_THRESHOLDS` of their limit (every tau_v row), and those in ``kept`` (keys
-    (linear, point, slot), which this adds them to). Clearance rows at lift-off and
-    touch-down are left out (the boundary posture fixes them)."""
-    thr = np.array([ROW_THRESHOLDS.get(k, np.inf) for k in rows.kind])
+    :data:`ROW_THRESHOLDS` of their limit (every tau_v row), and those in ``kept`` (the
+    :func:`row_keys` of rows that joined an earlier run, which this adds them to). Clearance
+    rows at lift-off and touch-down are left out (the boundary posture fixes them)."""
     endpoint = (rows.kind == "clearance") & ((rows.point <= 0.0) | (rows.point >= form.end))
-    keys = _keys(rows, False)
-    was_in = np.array([k in kept for k in keys], dtype=bool)
-    mask = ((rows.values > -thr) | was_in) & ~endpoint  # tau_v: threshold inf, always in
-    lin_thr = np.array([ROW_THRESHOLDS[k] for k in lin_info.kind])
-    lkeys = _keys(lin_info, True)
-    lmask = (lin_values > -lin_thr) | np.array([k in kept for k in lkeys], dtype=bool)
-    kept.update(k for k, m in zip(keys, mask, strict=True) if m)
-    kept.update(k for k, m in zip(lkeys, lmask, strict=True) if m)
+    known = np.fromiter(kept, dtype=complex, count=len(kept))
+    keys, lkeys = row_keys(rows, False), row_keys(lin_info, True)
+    mask = ((rows.values > -_thresholds(rows.kind)) | np.isin(keys, known)) & ~endpoint
+    lmask = (lin_values > -_thresholds(lin_info.kind)) | np.isin(lkeys, known)
+    kept.update(keys[mask].tolist())
+    kept.update(lkeys[lmask].tolist())
     return mask, lmask
 
 
-def _keys(rows: Rows, linear: bool) -> list[tuple]:
-    return [(linear, float(p), int(k)) for p, k in zip(rows.point, rows.slot, strict=True)]
+def _thresholds(kinds: np.ndarray) -> np.ndarray:
+    """Each row's :data:`ROW_THRESHOLDS` entry (inf for a kind not listed: always in)."""
+    thr = np.full(kinds.shape, np.inf)
+    for kind in np.unique(kinds):
+        thr[kinds == kind] = ROW_THRESHOLDS.get(str(kind), np.inf)
+    return thr
+
+
+def row_keys(rows: Rows, linear: bool) -> np.ndarray:
+    """A row's identity across grids and runs, as one complex number: its point (real part)
+    and its slot among the point's rows (imaginary part, offset for the linear rows)."""
+    return rows.point + 1j * (rows.slot + (LINEAR_KEY_OFFSET if linear else 0))
+
+
+#: Offset of the linear rows' slots in :func:`row_keys` (every nonlinear slot is below it).
+LINEAR_KEY_OFFSET = 1_000_000
 
 
 def path_rows(
