@@ -57,7 +57,8 @@ class Formulation(ABC):
         self.robot, self.problem = robot, problem
         self.weight = robot.total_mass * 9.81
         self.ranges = joint_ranges(robot, problem)
-        self._cost_cache: tuple | None = None
+        self._cost_cache: tuple | None = None  # x, u, du/dx, w, dw/dx
+        self._value_cache: tuple | None = None  # x, J
 
     # ---------------------------------------------------------------- what a formulation is
     @abstractmethod
@@ -121,13 +122,17 @@ class Formulation(ABC):
     # ---------------------------------------------------------------- shared: cost
     def cost(self, x: np.ndarray, gradient: bool = False):
         """J = int sum u^2 dt [N^2 m^2 s], and dJ/dx if ``gradient``."""
-        if gradient:
+        hit = self._cost_cache
+        if gradient or (hit is not None and np.array_equal(hit[0], x)):
             u, du, w, dw = self._cost_terms(x)
         else:
+            if self._value_cache is not None and np.array_equal(self._value_cache[0], x):
+                return self._value_cache[1]  # the optimizer's callback asks again
             s, w, _ = self.quadrature(x)
             u = self.robot.inverse_dynamics(s.q, s.dq, s.ddq, self.problem.stance).u
         J = float(np.einsum("j,ji->", w, u**2))
         if not gradient:
+            self._value_cache = (np.array(x, dtype=float, copy=True), J)
             return J
         g = 2.0 * np.einsum("j,ji,jiz->z", w, u, du)
         if dw is not None:
@@ -142,6 +147,7 @@ class Formulation(ABC):
     def clear_cache(self) -> None:
         """Forget the cached cost derivatives (for timing the real work)."""
         self._cost_cache = None
+        self._value_cache = None
 
     def _cost_terms(self, x: np.ndarray):
         """u, du/dx, w, dw/dx at the cost nodes; the last x is cached (the optimizer asks for

@@ -189,15 +189,19 @@ class PhaseFormulation(Formulation):
     def _inertia(self, q, qp, jq, jqp, jac: bool):
         """I = M[0, :] q' (sigma = I theta_dot), g1 = tau_v(q, 0, 0), and their d/dx."""
         st = self.problem.stance
-        zero = np.zeros_like(q)
-        g = self.robot.inverse_dynamics(q, zero, zero, st, derivatives=jac)
-        m = self.robot.inverse_dynamics(q, zero, qp, st, derivatives=jac)
-        g1, inertia = g.tau_v, m.tau_v - g.tau_v
+        n, zero = len(q), np.zeros_like(q)
+        # one batch: tau_v(q, 0, 0) for g1, then tau_v(q, 0, q') for I + g1
+        both = self.robot.inverse_dynamics(
+            np.concatenate((q, q)), np.concatenate((zero, zero)), np.concatenate((zero, qp)),
+            st, derivatives=jac,
+        )  # fmt: skip
+        g1, inertia = both.tau_v[:n], both.tau_v[n:] - both.tau_v[:n]
         if not jac:
             return inertia, g1, None, None
-        dg1 = np.einsum("nk,nkx->nx", g.dtau_dq[:, 0], jq)
-        dI = np.einsum("nk,nkx->nx", m.dtau_dq[:, 0] - g.dtau_dq[:, 0], jq) + np.einsum(
-            "nk,nkx->nx", m.dtau_da[:, 0], jqp
+        dg_dq, dm_dq = both.dtau_dq[:n, 0], both.dtau_dq[n:, 0]
+        dg1 = np.einsum("nk,nkx->nx", dg_dq, jq)
+        dI = np.einsum("nk,nkx->nx", dm_dq - dg_dq, jq) + np.einsum(
+            "nk,nkx->nx", both.dtau_da[n:, 0], jqp
         )
         return inertia, g1, dI, dg1
 
@@ -206,8 +210,10 @@ class PhaseFormulation(Formulation):
         """Node values of zeta and of dt/ds = span I / sigma, with zeta0 and their d/dx
         (cached per x)."""
         hit = self._zd_cache.get(np.asarray(x, dtype=float).tobytes())
-        if hit is not None and (hit[0] or not jac):
+        if hit is not None:
             return hit[1]
+        # always with d/dx: the optimizer asks for the path rows' Jacobian at every x it tries
+        jac = True
         ends = np.concatenate((self.nodes, [0.0]))
         (q, qp, _), (jq, jqp, _) = self.geometry(x, ends)
         inertia, g1, dI, dg1 = self._inertia(q, qp, jq, jqp, jac)
@@ -231,7 +237,7 @@ class PhaseFormulation(Formulation):
             out.update(dzeta0=dzeta0, df=df, drate=drate)
         if len(self._zd_cache) > 3:
             self._zd_cache.clear()
-        self._zd_cache[np.asarray(x, dtype=float).tobytes()] = (jac, out)
+        self._zd_cache[np.asarray(x, dtype=float).tobytes()] = (True, out)
         return out
 
     def samples(self, x, points=None, jac=False) -> Samples:
