@@ -232,31 +232,42 @@ def local_solve(tr: TimePolynomial, z: np.ndarray) -> tuple[np.ndarray, bool, in
     while one it left out is violated), then the dense-grid exchange (the violated dense
     points join ``tr``'s grid and SLSQP re-solves warm, no margins). Returns z, converged
     (SLSQP status 0 and feasible on the dense grid) and the iterations."""
+    z, outcome, nit = _exchange(tr, z)
+    return z, outcome == "converged", nit
+
+
+def _exchange(tr: TimePolynomial, z: np.ndarray) -> tuple[np.ndarray, str, int]:
+    """:func:`local_solve`'s solve and dense-grid exchange from z: (z, outcome, iterations),
+    outcome "converged", "failed" (the first solve) or "re-solve failed" (after an
+    exchange; z is then the last converged one)."""
     kept: set = set()
     res, nit = _pruned_solve(tr, z, kept)
     if res.status != 0 or not np.all(np.isfinite(res.x)):
-        return res.x, False, nit
+        return res.x, "failed", nit
     z = res.x
     for _ in range(EXCHANGE_ROUNDS):
         check = dense_check(tr, z, FEASIBILITY_TOL)
         if check.worst <= FEASIBILITY_TOL:
-            return z, True, nit
+            return z, "converged", nit
         tr.set_grid(np.concatenate((tr.grid, check.bad_points)))
         res, more = _pruned_solve(tr, z, kept)
         nit += more
         if res.status != 0 or not np.isfinite(tr.cost(res.x)):
-            return z, False, nit
+            return z, "re-solve failed", nit
         z = res.x
-    return z, False, nit
+    return z, "failed", nit
 
 
 def _run_start(job) -> dict:
-    """One start of :func:`multistart` (runs in a worker process, or here)."""
-    robot, problem, k, z0 = job
+    """One start of :func:`multistart` (runs in a worker process, or here): from z0, on the
+    formulation's grid or on ``grid`` (a retry)."""
+    robot, problem, k, z0, grid = job
     t0 = time.perf_counter()
     tr = TimePolynomial(robot, problem)
+    if grid is not None:
+        tr.set_grid(grid)
     with threadpool_limits(limits=1, user_api="blas"):
-        z, ok, nit = local_solve(tr, z0)
+        z, outcome, nit = _exchange(tr, z0)
         finite = bool(np.all(np.isfinite(z)))
         viol = dense_check(tr, z, FEASIBILITY_TOL).worst if finite else np.inf
         cost = tr.cost(z) if finite else np.inf
@@ -264,33 +275,52 @@ def _run_start(job) -> dict:
         "start": k,
         "cost": float(cost),
         "violation": float(viol),
-        "feasible": bool(ok and viol <= FEASIBILITY_TOL),
+        "feasible": bool(outcome == "converged" and viol <= FEASIBILITY_TOL),
         "iterations": nit,
         "time": time.perf_counter() - t0,
+        "retry": grid is not None,
         "z": z,
+        "z0": z0,
         "grid": tr.grid,
+        "outcome": outcome,
     }
 
 
 def multistart(tr: TimePolynomial, points: list, workers: int = 1) -> tuple[dict | None, list]:
     """Solve every start (:func:`local_solve`) and return the best converged one and a record
-    per start (``start``, ``cost``, ``violation``, ``feasible``, ``iterations``, ``time``).
+    per start (``start``, ``cost``, ``violation``, ``feasible``, ``iterations``, ``time``,
+    ``retry``).
 
     The starts run on ``workers`` processes (forked, so nothing is rebuilt). Each is
     independent and single-threaded, and the best is the cheapest feasible by (cost rounded
-    to 1e-6, start index), so the result does not depend on the number of workers.
+    to 1e-6, start index), so the result does not depend on the number of workers. If none
+    converges, the starts whose warm re-solve failed after a dense-grid exchange (SLSQP far
+    outside the rows the exchange added) are solved once more from their starting points on
+    the grids they grew (records with ``retry`` True).
     """
-    jobs = [(tr.robot, tr.problem, k, z) for k, z in enumerate(points)]
+    jobs = [(tr.robot, tr.problem, k, z, None) for k, z in enumerate(points)]
+    results = _run_jobs(jobs, workers)
+    if not any(r["feasible"] for r in results):
+        again = [
+            (tr.robot, tr.problem, r["start"], r["z0"], r["grid"])
+            for r in results
+            if r["outcome"] == "re-solve failed"
+        ]
+        results += _run_jobs(again, workers)
+    good = [r for r in results if r["feasible"]]
+    best = min(good, key=lambda r: (round(r["cost"], 6), r["start"])) if good else None
+    hidden = ("z", "z0", "grid", "outcome")
+    records = [{k: v for k, v in r.items() if k not in hidden} for r in results]
+    return best, records
+
+
+def _run_jobs(jobs: list, workers: int) -> list[dict]:
+    """:func:`_run_start` of every job, on ``workers`` forked processes (in order)."""
     # a daemonic process (a pool's or a Dask worker) may not start processes of its own
     if workers > 1 and len(jobs) > 1 and not current_process().daemon:
         pool = ProcessPoolExecutor(
             min(workers, len(jobs)), mp_context=get_context("fork"), initializer=die_with_parent
         )
         with pool as ex:
-            results = list(ex.map(_run_start, jobs))
-    else:
-        results = [_run_start(j) for j in jobs]
-    good = [r for r in results if r["feasible"]]
-    best = min(good, key=lambda r: (round(r["cost"], 6), r["start"])) if good else None
-    records = [{k: v for k, v in r.items() if k not in ("z", "grid")} for r in results]
-    return best, records
+            return list(ex.map(_run_start, jobs))
+    return [_run_start(j) for j in jobs]

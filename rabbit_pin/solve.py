@@ -140,10 +140,11 @@ def _start(
     if best is None:  # no start converged: the least-squares guess as one more start
         guess = _project(form, initial_guess(form))
         best, more = multistart(form, [guess], 1)
-        records += [{**r, "start": len(records)} for r in more]
+        k = _start_count(records)
+        records += [{**r, "start": k} for r in more]
         if best is None:  # and if it fails too, the rounds from it
             return guess, records, None, seed_info
-        best["start"] = len(records) - 1
+        best["start"] = k
     form.set_grid(best["grid"])
     return best["z"], records, best, seed_info
 
@@ -248,8 +249,9 @@ def _optimize(
     elif best is not None:  # the multi-start's best: SLSQP converged, feasible on the dense grid
         run.iterations, run.converged, run.status = best["iterations"], True, 0
         run.message = (
-            f"multi-start: start {best['start']} of {len(records)}, SLSQP converged and "
-            "feasible on the dense grid"
+            f"multi-start: start {best['start']} of {_start_count(records)}"
+            + (", solved again on the grid it grew" if best.get("retry") else "")
+            + ", SLSQP converged and feasible on the dense grid"
         )
         if solver == "trust-constr":
             x = run.certify(x, max_rounds)
@@ -262,6 +264,11 @@ def _optimize(
     else:  # one start through the rounds
         x = run.rounds(x, max_rounds)
     return x
+
+
+def _start_count(records: list[dict]) -> int:
+    """The multi-start's starts (a start solved again counts once)."""
+    return sum(not r.get("retry", False) for r in records)
 
 
 def _make_solution(

@@ -180,3 +180,22 @@ def test_without_fallback_a_failed_start_ends_the_solve(robot):
     best, _ = multistart(form, start_points(form, 1, 0), 1)
     again = rp.solve(rp.ClimbProblem(), robot, initial=best["z"], starts=1, fallback=False)
     assert again.success and again.cost == pytest.approx(best["cost"], rel=1e-6)
+
+
+@pytest.mark.slow
+def test_a_start_whose_warm_resolve_fails_is_solved_again_on_its_grown_grid(robot):
+    """With a 5 % clearance ramp both default starts meet their limits at the 41 samples but
+    dip the swing tibia 1 margin into the stairs between them, and SLSQP's warm re-solve with
+    the dense points fails; solved again from their starts on the grids they grew, they end
+    feasible on the dense grid (before: the least-squares fallback, twice the time)."""
+    from rabbit_pin.limits import dense_check
+
+    form = formulation_for(robot, rp.ClimbProblem(limits=rp.Limits(clearance_ramp=0.05)))
+    best, records = multistart(form, start_points(form, 2, 0), 1)
+    first = [r for r in records if not r["retry"]]
+    assert len(first) == 2 and not any(r["feasible"] for r in first)
+    assert all(r["violation"] > 0.5 for r in first)  # the first pass: ~1 margin inside
+    assert best is not None and best["retry"]
+    form.set_grid(best["grid"])
+    assert dense_check(form, best["z"], 1e-6).worst <= 1e-6
+    assert best["cost"] == pytest.approx(778.07, rel=5e-3)  # the fallback's optimum
