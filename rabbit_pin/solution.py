@@ -61,13 +61,13 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
     idd = robot.inverse_dynamics(q, dq, ddq, problem.stance)
     u, tau_v, fx, fz = idd.u, idd.tau_v, idd.grf[:, 0], idd.grf[:, 1]
     friction = np.abs(fx) / np.where(fz > 0.0, fz, np.nan)
-    pts = robot.points(q, problem.stance)
-    clear = problem.stairs.segment_clearance(pts["swing_foot"], pts["swing_knee"])
+    segments = body_clearance(robot, problem, q)  # the swing tibia's is the clearance
+    clear = segments["swing tibia"]
     ramp = lim.clearance_ramp * T
     need = required_clearance(problem, t, T)
     interior = (t > 0.0) & (t < T)
     full = (t >= ramp) & (t <= T - ramp)
-    body = _body_metrics(robot, problem, q, t)
+    body = _body_metrics(segments, t, T)
     range_slack, range_violation = _joint_range_margins(robot, problem, q)
     violations = {
         "torque": max(0.0, float(np.abs(u).max() - lim.torque)),
@@ -143,12 +143,14 @@ def _joint_range_margins(robot: Biped, problem: ClimbProblem, q) -> tuple[float,
     return range_slack, range_violation
 
 
-def _body_metrics(robot: Biped, problem: ClimbProblem, q, t) -> dict:
+def _body_metrics(segments: dict, t, T: float) -> dict:
     """``min_body_clearance`` [m]: the least exact signed distance of the body segments to the
-    whole flight of stairs (:func:`~rabbit_pin.body.body_clearance`; negative = a segment inside
-    the stairs, 0 when fine: the stance foot stands on its tread), the segment where it is least
+    whole flight of stairs (``segments``, from :func:`~rabbit_pin.body.body_clearance`;
+    negative = a segment inside the stairs, 0 when fine: the stance foot stands on its tread,
+    and the swing tibia counts only strictly between 0 and T), the segment where it is least
     (``min_body_clearance_segment``) and each segment's least (``body_clearance``)."""
-    body = body_clearance(robot, problem, q, t)
+    body = dict(segments)
+    body["swing tibia"] = np.where((t <= 0.0) | (t >= T), np.nan, body["swing tibia"])
     least = {k: float(np.nanmin(v)) if np.isfinite(v).any() else 0.0 for k, v in body.items()}
     worst = min(least, key=least.get)
     return {
