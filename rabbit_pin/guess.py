@@ -28,6 +28,7 @@ from .formulations.base import Formulation, RowCache
 from .limits import dense_check, near_rows
 from .motion import Dynamics
 from .processes import die_with_parent
+from .scipy_adapters import scaling
 from .solution import FEASIBILITY_TOL
 
 #: Weights of the initial guess's least squares: the penalty on violated rows and the torque
@@ -172,8 +173,7 @@ def _slsqp_rows(tr: TimePolynomial, z: np.ndarray, mask=None, lmask=None, maxite
         G, h = G[lmask], h[lmask]
     cache = RowCache(tr, mask)
     scale = max(tr.cost(z), 1.0)
-    H = tr.cost_gauss_newton(z) / scale
-    T = np.linalg.inv(np.linalg.cholesky(H + 1e-8 * np.eye(len(z))).T)  # z = T y
+    T = scaling(tr, z, scale)  # z = T y
     cons = [
         {
             "type": "ineq",

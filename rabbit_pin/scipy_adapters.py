@@ -276,23 +276,45 @@ def _slsqp(s: RoundSetup, f: _Functions):
             }
         )
 
-    def callback(xk):
+    # SLSQP is sensitive to scaling: its cost is divided by the start's, so that J and the
+    # normalized constraint rows are of order 1 (the reported cost is not scaled), and, for a
+    # formulation with ``scaled_rounds``, it works in y = L^T x, L L^T the cost's
+    # Gauss-Newton Hessian at the start (its BFGS model then starts from the cost's curvature
+    # instead of the identity).
+    scale = max(form.cost(s.x), 1.0)
+    T = scaling(form, s.x, scale) if form.scaled_rounds else np.eye(len(s.x))
+
+    def callback(yk):
+        xk = T @ yk
         viol = float(max(0.0, f.cons(xk).max(initial=0.0)))
         s.record(xk, viol)
 
-    # SLSQP is sensitive to scaling: its cost is divided by the start's, so that J and the
-    # normalized constraint rows are of order 1 (the reported cost is not scaled).
-    scale = max(form.cost(s.x), 1.0)
     result = minimize(
-        lambda x: f.fun(x) / scale,
-        s.x,
+        lambda y: f.fun(T @ y) / scale,
+        np.linalg.solve(T, s.x),
         method="SLSQP",
-        jac=None if fd else (lambda x: f.grad(x) / scale),
-        constraints=constraints,
+        jac=None if fd else (lambda y: (f.grad(T @ y) / scale) @ T),
+        constraints=[_in_scaled(c, T) for c in constraints],
         callback=callback,
         options={"maxiter": s.maxiter, "ftol": SLSQP_FTOL},
     )
+    result.x = T @ result.x
     return result, bool(result.success)
+
+
+def scaling(form: Formulation, x: np.ndarray, scale: float) -> np.ndarray:
+    """T with x = T y: y = L^T x, L L^T the Gauss-Newton Hessian of cost / ``scale`` at x
+    (regularized by 1e-8 I)."""
+    H = form.cost_gauss_newton(x) / scale
+    return np.linalg.inv(np.linalg.cholesky(H + 1e-8 * np.eye(len(x))).T)
+
+
+def _in_scaled(con: dict, T: np.ndarray) -> dict:
+    """An SLSQP constraint of x as one of y, x = T y."""
+    out = {"type": con["type"], "fun": lambda y: con["fun"](T @ y)}
+    if "jac" in con:
+        out["jac"] = lambda y: con["jac"](T @ y) @ T
+    return out
 
 
 #: solver name -> one round's optimizer run

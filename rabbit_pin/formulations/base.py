@@ -44,6 +44,10 @@ class Formulation(ABC):
         The path-row kinds evaluated as nonlinear rows.
     affine_kinds : bool
         True if the speed and joint-range rows are affine in x (linear constraints).
+    scaled_rounds : bool
+        Whether the SLSQP rounds work in the cost's Gauss-Newton-scaled variables
+        (:func:`~rabbit_pin.scipy_adapters.scaling`): they start near the optimum (a fitted
+        seed), where the scaled BFGS model converges in fewer iterations.
     """
 
     size: int
@@ -51,6 +55,7 @@ class Formulation(ABC):
     end: float
     path_kinds: tuple[str, ...]
     affine_kinds: bool
+    scaled_rounds: bool = False
 
     def __init__(self, robot: Biped, problem: ClimbProblem) -> None:
         problem.check_boundary(robot)

@@ -108,6 +108,10 @@ class PhaseFormulation(Formulation):
 
     affine_kinds = False
     path_kinds = ("torque", "friction", "normal", "clearance")
+    # the rounds start from the fitted seed: scaled, the README's exact step takes 33 SLSQP
+    # iterations instead of 77 (same J); the time polynomial's rounds from the least-squares
+    # guess are not scaled (scaled, one of them ended in a worse optimum, 499.30 for 495.44)
+    scaled_rounds = True
     basis_description = PHASE_BASIS
     end = 1.0
 
