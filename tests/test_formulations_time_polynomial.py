@@ -220,3 +220,35 @@ def test_the_reported_motion_has_the_exact_ends(robot):
     np.testing.assert_array_equal(m.dq, s.dq)
     inner = t[2:-2]
     np.testing.assert_array_equal(tr.motion(x, inner).q, tr.samples(x, inner).q)
+
+
+@pytest.mark.parametrize("T", [0.6, 0.6000000000000001, 0.7000000000000001, 0.1 * 7])
+def test_the_grid_ends_exactly_at_lift_off_and_touch_down(robot, T):
+    """Whatever the float T (np.linspace(0.4, 0.8, 5) gives 0.6000000000000001), the grid's
+    ends are 0 and T exactly, so the touch-down rows the boundary posture fixes stay out of
+    the problem, and a dense time within an ulp of a grid time is not a second point."""
+    from rabbit_pin.limits import near_rows
+
+    tr = TimePolynomial(robot, rp.stair_problem(robot, rise=0.1, duration=T))
+    assert tr.grid[0] == 0.0 and tr.grid[-1] == T
+    dense = tr.dense_grid
+    tr.set_grid(np.concatenate((tr.grid, dense[::7] * (1 + 1e-15), [T * (1 - 1e-16)])))
+    assert tr.grid[-1] == T and np.all(np.diff(tr.grid) > 1e-12)
+    assert len(tr.grid) == len(np.unique(np.round(np.concatenate((tr.grid, dense[::7])), 9)))
+    rows = tr.path_rows(tr.straight_line(), jac=False)
+    G, h, info = tr.linear_path_rows()
+    mask, _ = near_rows(tr, rows, G @ tr.straight_line() - h, info, set())
+    at_ends = (rows.kind == "clearance") & ((rows.point == 0.0) | (rows.point == T))
+    assert at_ends.sum() > 0 and not mask[at_ends].any()
+
+
+@pytest.mark.slow
+def test_a_duration_one_ulp_off_solves_like_the_round_one(robot):
+    """T = 0.6000000000000001 (what np.linspace gives) solves as T = 0.6 does; with the grid
+    rounded to 12 digits, its touch-down rows stayed in and trust-constr failed after 79 s."""
+    sols = [
+        rp.solve(rp.stair_problem(robot, rise=0.1, duration=T), robot, workers=1, maxiter=300)
+        for T in (0.6, 0.6000000000000001)
+    ]
+    assert all(s.success for s in sols)
+    assert sols[1].cost == pytest.approx(sols[0].cost, rel=1e-6)

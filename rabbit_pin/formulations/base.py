@@ -26,6 +26,22 @@ from ..problem import ClimbProblem
 DYNAMIC_KINDS = ("torque", "friction", "normal", "tau_v", "clearance")
 
 
+#: Grid points closer than this [s or phase] are one point (a dense time equal to a uniform one
+#: up to an ulp is not a second row), and a point this close to an end is that end.
+GRID_TOL = 1e-12
+
+
+def merge_grid(points: np.ndarray, end: float) -> np.ndarray:
+    """Sorted grid points in [0, end] without near-duplicates (:data:`GRID_TOL`), the ends
+    exact: rounding the points instead moved an end T = 0.6000000000000001 to 0.6, which left
+    the touch-down rows (fixed by the boundary posture) in the problem as an interior point,
+    and trust-constr's multipliers diverged on them."""
+    p = np.sort(np.asarray(points, dtype=float).ravel())
+    p = np.where(np.abs(p) <= GRID_TOL, 0.0, np.where(np.abs(p - end) <= GRID_TOL, end, p))
+    keep = np.concatenate(([True], np.diff(p) > GRID_TOL)) if len(p) else np.zeros(0, bool)
+    return p[keep]
+
+
 class Formulation(ABC):
     """A transcription of one step: decision vector x -> motion, cost, rows.
 

@@ -50,7 +50,7 @@ from ..motion import Dynamics, Samples
 from ..problem import ClimbProblem
 from ..trajectory import basis
 from ..transition import check_periodic_ends, transition_rows
-from .base import Formulation
+from .base import Formulation, merge_grid
 
 #: Degree of the Chebyshev interpolants of g1 I and 1/theta_dot over the step.
 CHEBYSHEV_DEGREE = 48
@@ -149,7 +149,7 @@ class PhaseFormulation(Formulation):
 
     # ---------------------------------------------------------------- grid and geometry
     def set_grid(self, points: np.ndarray) -> None:
-        self.grid = np.unique(np.round(np.asarray(points, dtype=float), 12))
+        self.grid = merge_grid(points, 1.0)
 
     @property
     def dense_grid(self) -> np.ndarray:

@@ -18,7 +18,7 @@ from ..motion import Dynamics, Samples
 from ..problem import ClimbProblem
 from ..trajectory import Basis, Parametrization, basis
 from ..transition import check_periodic_ends, transition_rows
-from .base import Formulation
+from .base import Formulation, merge_grid
 
 TIME_BASIS = "bernstein in s = t/T, shape (5, degree+1)"
 
@@ -50,8 +50,7 @@ class TimePolynomial(Formulation):
 
     # ---------------------------------------------------------------- grid
     def set_grid(self, points: np.ndarray) -> None:
-        # rounded, so a dense time equal to a uniform one (up to an ulp) is not a second row
-        self.grid = np.unique(np.round(np.asarray(points, dtype=float), 12))
+        self.grid = merge_grid(points, self.problem.duration)
         self.grid_basis = basis(self.problem.degree, self.problem.duration, self.grid)
         self._grid_jac = self._sensitivity(self.grid_basis)
 
