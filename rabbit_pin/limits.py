@@ -157,19 +157,32 @@ ROW_THRESHOLDS = {
 }
 
 
+#: Limits that depend on the configuration alone, which the boundary posture fixes at lift-off
+#: and touch-down (and may touch: a straight knee, a foot on its tread).
+BOUNDARY_KINDS = ("clearance", "joint_range")
+
+
 def near_rows(form, rows: Rows, lin_values: np.ndarray, lin_info: Rows, kept: set):
     """Masks of the nonlinear and linear path rows an optimizer run carries: those within
     :data:`ROW_THRESHOLDS` of their limit (every tau_v row), and those in ``kept`` (the
-    :func:`row_keys` of rows that joined an earlier run, which this adds them to). Clearance
-    rows at lift-off and touch-down are left out (the boundary posture fixes them)."""
-    endpoint = (rows.kind == "clearance") & ((rows.point <= 0.0) | (rows.point >= form.end))
+    :func:`row_keys` of rows that joined an earlier run, which this adds them to). Rows of
+    :data:`BOUNDARY_KINDS` at lift-off and touch-down are left out: the boundary posture fixes
+    them, and a constant row at its limit that rounding puts 2e-17 over it (level ground's
+    straight knees) is an inconsistent linearization on which SLSQP's line search fails."""
     known = np.fromiter(kept, dtype=complex, count=len(kept))
     keys, lkeys = row_keys(rows, False), row_keys(lin_info, True)
-    mask = ((rows.values > -_thresholds(rows.kind)) | np.isin(keys, known)) & ~endpoint
-    lmask = (lin_values > -_thresholds(lin_info.kind)) | np.isin(lkeys, known)
+    mask = ((rows.values > -_thresholds(rows.kind)) | np.isin(keys, known)) & ~_at_ends(form, rows)
+    lmask = ((lin_values > -_thresholds(lin_info.kind)) | np.isin(lkeys, known)) & ~_at_ends(
+        form, lin_info
+    )
     kept.update(keys[mask].tolist())
     kept.update(lkeys[lmask].tolist())
     return mask, lmask
+
+
+def _at_ends(form, rows: Rows) -> np.ndarray:
+    """Rows of :data:`BOUNDARY_KINDS` at lift-off or touch-down."""
+    return np.isin(rows.kind, BOUNDARY_KINDS) & ((rows.point <= 0.0) | (rows.point >= form.end))
 
 
 def _thresholds(kinds: np.ndarray) -> np.ndarray:

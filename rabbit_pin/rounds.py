@@ -9,7 +9,7 @@ import numpy as np
 
 from .formulations import Formulation
 from .guess import torque_unit
-from .limits import DenseCheck, Rows, dense_check, near_rows
+from .limits import BOUNDARY_KINDS, DenseCheck, Rows, dense_check, near_rows
 from .scipy_adapters import CERTIFY_ATTEMPTS, RoundSetup, run_round
 from .solution import FEASIBILITY_TOL
 
@@ -23,9 +23,6 @@ MARGIN_FROM_ROUND = 2
 MAX_ADDED_POINTS = 80
 #: Dense-grid exchanges of a trust-constr certification that converged between samples only.
 CERTIFY_EXCHANGES = 3
-#: Limits that the boundary configuration itself may touch (a straight knee, a foot on its
-#: tread): their margin fades to 0 at lift-off and touch-down like the clearance ramp.
-BOUNDARY_KINDS = ("clearance", "joint_range")
 
 
 class Rounds:

@@ -21,8 +21,8 @@ pytestmark = pytest.mark.slow
 
 #: Relative cost tolerance across machines. trust-constr's rounds follow the CPU's
 #: floating-point path: the single-start climb took 494 iterations to J = 495.98 on one
-#: machine and 440 to 496.17 on another (0.04 %); the level walk, whose starts all fail so that
-#: the rounds decide, reaches 572.71 on one and 574.20 on another (0.26 %).
+#: machine and 440 to 496.17 on another (0.04 %); the level walk, when its starts all failed
+#: and the rounds decided, reached 572.71 on one and 574.20 on another (0.26 %).
 COST_RTOL = 5e-3
 
 

@@ -199,3 +199,32 @@ def test_a_start_whose_warm_resolve_fails_is_solved_again_on_its_grown_grid(robo
     form.set_grid(best["grid"])
     assert dense_check(form, best["z"], 1e-6).worst <= 1e-6
     assert best["cost"] == pytest.approx(778.07, rel=5e-3)  # the fallback's optimum
+
+
+def test_rows_the_boundary_posture_fixes_are_not_carried(robot):
+    """On level ground both knees are straight (at their range's limit) at lift-off and
+    touch-down: those joint-range rows are constant, one of them 2e-17 over its limit by
+    rounding, an inconsistent linearization on which SLSQP failed from every start. The
+    optimizer does not carry them (nor the clearance rows there)."""
+    from rabbit_pin.limits import near_rows
+
+    form = formulation_for(robot, rp.stair_problem(robot, rise=0.0))
+    z = form.straight_line()
+    G, h, info = form.linear_path_rows()
+    ends = (info.point == 0.0) | (info.point == form.end)
+    const = ends & (info.kind == "joint_range") & ~np.any(G, axis=1)
+    assert const.any() and (G @ z - h)[const].max() > -1e-12  # at the limit
+    rows = form.path_rows(z, jac=False)
+    mask, lmask = near_rows(form, rows, G @ z - h, info, set())
+    assert not lmask[const].any() and lmask[~ends].any()
+    rends = (rows.point == 0.0) | (rows.point == form.end)
+    assert not mask[rends & np.isin(rows.kind, ("clearance", "joint_range"))].any()
+
+
+@pytest.mark.slow
+def test_the_level_walk_is_solved_by_the_multistart(robot):
+    """The level step: the multi-start's SLSQP converges (before: it failed from every start,
+    and trust-constr's rounds reached 572.71 or 574.20 depending on the CPU)."""
+    sol = rp.solve(rp.stair_problem(robot, rise=0.0), robot)
+    assert sol.success and "multi-start" in sol.message
+    assert sol.cost == pytest.approx(571.837, rel=1e-4)
