@@ -11,6 +11,10 @@ import rabbit_pin as rp
 
 STANCES = ("left", "right")
 
+#: A run that fails fast: one start through trust-constr's rounds, one iteration (the default
+#: multi-start would solve the level walk).
+FAST_FAILURE = ["walk", "--maxiter", "1", "--starts", "1", "--no-sqp-first", "--quiet"]
+
 
 Q_START = np.array([0.2618, 1.3140, -1.2267, -0.0219, 0.0])
 

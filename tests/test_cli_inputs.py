@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import FAST_FAILURE
 
 from rabbit_pin.cli import EXIT_BAD_INPUT, EXIT_FAILED, main
 from rabbit_pin.cli.commands import _load_robot, _problem
@@ -22,7 +23,7 @@ from rabbit_pin.problem import boundary_configurations
 from rabbit_pin.solution import Solution
 from rabbit_pin.stairs import Stairs
 
-FAST = ["walk", "--maxiter", "1", "--quiet", "--no-figures"]
+FAST = [*FAST_FAILURE, "--no-figures"]
 
 
 def refused(capsys, argv: list[str], *words: str) -> str:

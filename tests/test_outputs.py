@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from helpers import FAST_FAILURE
 
 from rabbit_pin.cli import EXIT_BAD_INPUT, EXIT_FAILED, get_argument_parser, main
 from rabbit_pin.errors import OutputError
@@ -24,7 +25,7 @@ from rabbit_pin.outputs import FAILED_NAME, RunDirectory, check_output_dir, chec
 
 REPO = Path(__file__).resolve().parent.parent
 #: A solve that fails fast (one iteration), with what it writes.
-FAST = ["walk", "--maxiter", "1", "--quiet", "--no-figures"]
+FAST = [*FAST_FAILURE, "--no-figures"]
 
 
 def cli(*argv: str, cwd: Path) -> subprocess.CompletedProcess:
@@ -155,7 +156,7 @@ def test_a_failed_run_does_not_replace_an_earlier_success(work, capsys):
     good = _mark_success(work / "run")
     (work / "run" / "stick.png").write_bytes(b"the good run's figure")
     before = snapshot(work / "run")
-    assert main(["walk", "--maxiter", "1", "--quiet", "-o", "run"]) == EXIT_FAILED
+    assert main([*FAST_FAILURE, "-o", "run"]) == EXIT_FAILED
     err = capsys.readouterr().err
     assert "kept the earlier successful run" in err and FAILED_NAME in err
     after = snapshot(work / "run")
@@ -194,7 +195,7 @@ def test_an_interrupted_run_leaves_the_directory_as_it_was(work, capsys, monkeyp
         raise KeyboardInterrupt  # Ctrl-C after solution.json is written
 
     monkeypatch.setattr(plots, "write_figures", interrupted)
-    assert main(["walk", "--maxiter", "1", "--quiet", "-o", "run"]) == 130
+    assert main([*FAST_FAILURE, "-o", "run"]) == 130
     assert "interrupted" in capsys.readouterr().err
     assert snapshot(run) == before
     assert sorted(p.name for p in run.iterdir()) == sorted(before)  # no staging folder left
