@@ -180,6 +180,13 @@ def solve_cases(robot) -> list[tuple]:
             ClimbProblem(),
             {"starts": 1, "sqp_first": False},
         ),
+        ("walk (level step, default)", rp.stair_problem(robot, rise=0.0), {}),
+        ("descend (default)", rp.stair_problem(robot, rise=-0.2), {}),
+        (
+            "climb --clearance-ramp 0.05 (starts solved again)",
+            ClimbProblem(limits=rp.Limits(clearance_ramp=0.05)),
+            {},
+        ),
         ("calibration, 41 samples", ClimbProblem(dense_factor=1, **cal), {}),
         ("calibration, dense grid", ClimbProblem(**cal), {}),
         (

@@ -25,6 +25,7 @@ from .dynamics import (
     inverse_dynamics,
 )
 from .impact import Impact, impact
+from .kinematics import perp
 from .maps import StanceMap
 from .urdf import JointLimits, lock_joints, read_urdf
 
@@ -254,13 +255,12 @@ class Biped:
         qs, single = as_samples(q, "q", 5)
         m = self.stance_map(stance)
         pp = self.planar_points
-        angles = self.joint_angles(qs, stance)
-        terms = pp.terms(angles)
-        pos = np.einsum("pk,nki->npi", pp.incidence, terms)
-        jac = pp.jacobians(angles, terms)
+        terms = pp.terms(self.joint_angles(qs, stance))  # (N, K, 2)
+        # the point minus the stance foot: one signed incidence row over the terms
         i, f = pp.index(m.point_names[name]), pp.index(m.point_names["stance_foot"])
-        position = pos[:, i] - pos[:, f]
-        jacobian = (jac[:, i] - jac[:, f]) @ m.A
+        d = pp.incidence[i] - pp.incidence[f]  # (K,)
+        position = np.einsum("k,nki->ni", d, terms)
+        jacobian = (np.swapaxes(perp(terms), 1, 2) * d) @ (pp.angle_rows @ m.A)
         velocity = None
         if dq is not None:
             dqs, _ = as_samples(dq, "dq", 5)
