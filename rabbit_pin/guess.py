@@ -120,11 +120,14 @@ def initial_guess(tr: TimePolynomial, stages: int = 2) -> np.ndarray:
 
 #: The multi-start's deterministic starts: the straight line between the boundary postures with
 #: the swing hip (q4) and swing knee (q5) coefficients bent by (d_hip, d_knee) x sin(pi i / n)
-#: [rad]. Each reached the best known optimum of seven RABBIT problems (the default climb, the
-#: calibration at 41 samples and on the dense grid, 15 and 10 cm rises, a 5 % clearance ramp, a
-#: 3 cm clearance), measured by the solver research of issue #13; starts that fit tau_v first
-#: (:func:`initial_guess`) land in worse basins on the calibration problem.
-BENT_STARTS = ((0.0, 1.6), (-0.9, 1.2), (0.0, 1.2), (-0.3, 1.2))
+#: [rad]; the first two are the default. (0, 1.6) reaches the default climb's optimum in the
+#: fewest iterations; (-0.9, 1.0) and (-0.9, 1.6) reach the best known optimum of the default
+#: climb and of the calibration at 41 samples and on the dense grid, from the start itself and
+#: from 15 (resp. 4) starts perturbed by 1e-12 relative, with BLAS single-threaded as in the
+#: solve. (-0.9, 1.2), the second start before, failed the calibration unperturbed and 1 of 4
+#: perturbed: a last-digit change of the kinematics had flipped its basin. Starts that fit tau_v
+#: first (:func:`initial_guess`) land in worse basins on the calibration problem.
+BENT_STARTS = ((0.0, 1.6), (-0.9, 1.0), (-0.9, 1.6), (-0.3, 1.2))
 #: Starts of the default solve (one per core of a 2-core machine).
 DEFAULT_STARTS = 2
 #: Spread [rad] of the seeded random starts around the straight line (starts beyond
@@ -304,7 +307,7 @@ def multistart(tr: TimePolynomial, points: list, workers: int = 1) -> tuple[dict
         again = [
             (tr.robot, tr.problem, r["start"], r["z0"], r["grid"])
             for r in results
-            if r["outcome"] == "re-solve failed"
+            if r["outcome"] == "re-solve failed" and len(r["grid"]) > len(tr.grid)
         ]
         results += _run_jobs(again, workers)
     good = [r for r in results if r["feasible"]]
