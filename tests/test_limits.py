@@ -260,3 +260,32 @@ def test_dense_check_counts_the_linear_rows_on_the_dense_grid(robot):
     check = dense_check(ph, x, tol)
     assert len(check.linear.values) == 0
     assert check.worst == ph.path_rows(x, ph.dense_grid, jac=False).values.max()
+
+
+@pytest.mark.parametrize("stance", ["left", "right"])
+def test_joint_range_rows_keep_the_zero_posture_offsets(bolt, stance):
+    """Bolt's zero posture is not RABBIT's straight one (its joint angles are A q + angles0
+    with angles0 != 0): the joint-range rows of a motion q = q0 + jq x are those of
+    Pinocchio's joint angles in the configuration, offset included, for either stance."""
+    from rabbit_pin.limits import affine_rows
+
+    p = rp.ClimbProblem(stance=stance, limits=rp.Limits(knee=(0.1, 1.9)))
+    assert np.abs(bolt.stance_map(stance).angles0).max() > 0.1
+    rng = np.random.default_rng(3)
+    n = 6
+    q0, jq, x = 0.4 * rng.normal(size=(n, 5)), 0.1 * rng.normal(size=(n, 5, 3)), rng.normal(size=3)
+    ranges = joint_ranges(bolt, p)
+    zeros = np.zeros_like(q0)
+    G, h, info = affine_rows(p, ranges, np.arange(n) * 0.1, q0, zeros, jq, np.zeros_like(jq))
+    blocks = (G @ x - h).reshape(-1, n)[info.kind.reshape(-1, n)[:, 0] == "joint_range"]
+    q = q0 + jq @ x
+    config = bolt.configuration(q, stance)
+    want = []
+    for *_, name in ranges:
+        if name in ("q2", "q5"):
+            angle, (lo, hi) = q[:, int(name[1]) - 1], (0.1, 1.9)
+        else:
+            angle = config[:, bolt.model.idx_qs[bolt.model.getJointId(name)]]
+            lo, hi = bolt.joint_limits[name].lower, bolt.joint_limits[name].upper
+        want += [(angle - hi) / (hi - lo), (lo - angle) / (hi - lo)]
+    np.testing.assert_allclose(blocks, want, atol=1e-12)
