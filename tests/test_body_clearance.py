@@ -135,6 +135,7 @@ def test_body_rows_jacobian_matches_central_differences(robot):
     r = rows(x, True)
     assert len(r.values) == 5 * 21 and set(r.kind) == {"body"}
     assert np.all(r.values < 0)  # the guess keeps the body clear of the stairs
+    assert np.all(r.scale == problem.limits.clearance)  # the margin (0.02 m > 1 mm)
     h = 1e-6
     num = np.empty_like(r.jacobian)
     for i in range(len(x)):

@@ -289,3 +289,45 @@ def test_joint_range_rows_keep_the_zero_posture_offsets(bolt, stance):
             lo, hi = bolt.joint_limits[name].lower, bolt.joint_limits[name].upper
         want += [(angle - hi) / (hi - lo), (lo - angle) / (hi - lo)]
     np.testing.assert_allclose(blocks, want, atol=1e-12)
+
+
+def test_no_rows_are_empty_rows_that_leave_a_concatenation_unchanged(robot):
+    """path_rows with no kind asked, or only clearance with a zero margin (no clearance rows
+    then: they are normalized by the margin), gives rows of length 0 with a Jacobian of nx
+    columns; they, and empty_rows(nx), concatenate with any rows without changing a field or
+    its type (kind str, slot int)."""
+    from rabbit_pin.limits import Rows, empty_rows, path_rows
+
+    tr, z = _limited(robot)
+    p = tr.problem.with_(limits=dataclasses.replace(tr.problem.limits, clearance=0.0))
+    rows = tr.path_rows(z)
+    s, dyn = tr.dynamics(z)
+    no_clearance = path_rows(robot, p, s, dyn, ("clearance",), True)
+    for empty in (path_rows(robot, p, s, dyn, (), True), no_clearance, empty_rows(tr.size)):
+        assert len(empty.values) == 0 and empty.jacobian.shape == (0, tr.size)
+        for parts in ([empty, rows], [rows, empty]):
+            both = Rows.concatenate(parts)
+            for name in ("values", "jacobian", "kind", "point", "scale", "slot"):
+                np.testing.assert_array_equal(getattr(both, name), getattr(rows, name))
+                assert getattr(both, name).dtype == getattr(rows, name).dtype, name
+    assert empty_rows(0).kind.dtype.kind == "U" and empty_rows(0).slot.dtype.kind == "i"
+
+
+def test_dense_check_exchanges_points_where_only_a_linear_row_exceeds(robot):
+    """Limits the motion keeps by far, but a speed limit below its fastest joint: the points
+    the dense check exchanges are those where a speed row exceeds 0.1 tol, although no
+    nonlinear row comes near its limit."""
+    wide = dict(torque=1e4, mu=50.0, normal_force=1e-3, tau_v=1e4, clearance=0.0)
+    tr, z = _limited(robot, speed=1.0)
+    lin = tr.linear_values(z, tr.dense_grid)
+    fastest = lin.values[lin.kind == "speed"].max() + 1.0  # max |dq_k| on the dense grid
+    tr = TimePolynomial(tr.robot, tr.problem.with_(limits=rp.Limits(speed=0.95 * fastest, **wide)))
+    tol = 1e-2
+    rows = tr.path_rows(z, tr.dense_grid, jac=False)
+    lin = tr.linear_values(z, tr.dense_grid)
+    assert rows.values.max() < 0.0 < lin.values.max() < 0.1
+    want = np.unique(lin.point[lin.values > 0.1 * tol])
+    assert 0 < len(want) < len(tr.dense_grid)
+    check = dense_check(tr, z, tol)
+    np.testing.assert_array_equal(check.bad_points, want)
+    assert check.worst == lin.values.max()
