@@ -82,6 +82,7 @@ def test_each_path_row_is_its_limit_normalized(robot, ref):
     per = len(rows.values) // n
     np.testing.assert_allclose(rows.point, np.repeat(tr.grid, per))
     np.testing.assert_array_equal(rows.slot, np.tile(np.arange(per), n))
+    assert rows.slot.dtype.kind == "i"  # slots are keys (point, slot) across grids
 
     def kind(k):
         sel = rows.kind.reshape(n, per) == k
