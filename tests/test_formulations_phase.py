@@ -134,3 +134,39 @@ def test_speed_and_joint_rows_of_the_phase_motion_are_nonlinear_rows(tr):
                                atol=1e-12)  # fmt: skip
     keys = set(zip(rows.point.tolist(), rows.slot.tolist(), strict=True))
     assert len(keys) == len(rows.values)
+
+
+def test_end_rows_are_the_duration_and_the_strike_of_the_motions_own_end(tr, robot):
+    """equalities: T - duration (T a 20 001-point trapezoid of dt = dtheta / theta_dot) and
+    dq(0) - impact(q(T), dq(T)).dq; inequalities: the strike's impulse (F_z >= MIN_IMPULSE,
+    |F_x| <= mu F_z, per kg) and the old stance foot's lift-off speed, from the impact of the
+    motion's end. Asked again at another x, or at an x changed in place, they follow it; their
+    Jacobians against central differences."""
+    from rabbit_pin.transition import MIN_IMPULSE, MIN_LIFTOFF_SPEED
+
+    p, mass = tr.problem, robot.total_mass
+    s = np.linspace(0.0, 1.0, 20001)
+    x2 = _x(tr, rate=2.5)
+    x2[:-1] += 0.02 * np.sin(np.arange(tr.size - 1))
+    x = _x(tr)
+    for y in (x, x2, x):
+        m = tr.samples(y, s)
+        inv = tr.span / (m.dq @ tr.c)
+        T = np.sum(0.5 * (inv[1:] + inv[:-1]) * np.diff(s))
+        imp = robot.impact(m.q[-1], m.dq[-1], p.stance)
+        (fx, fz), up = imp.impulse / mass, imp.liftoff_velocity[1]
+        eq, ineq = tr.equalities(y)[0], tr.inequalities(y)[0]
+        assert eq[0] == pytest.approx(T - p.duration, abs=1e-8)
+        np.testing.assert_allclose(eq[1:], m.dq[0] - imp.dq, atol=1e-8)
+        want = [MIN_IMPULSE / mass - fz, fx - p.limits.mu * fz, -fx - p.limits.mu * fz,
+                MIN_LIFTOFF_SPEED - up]  # fmt: skip
+        np.testing.assert_allclose(ineq, want, atol=1e-8)
+        y[-1] += 0.1  # changed in place: a new point
+        assert tr.equalities(y)[0][0] != eq[0]
+        y[-1] -= 0.1
+    _, J = tr.equalities(x)
+    num = _fd(lambda y: tr.equalities(y, jac=False)[0], x)
+    np.testing.assert_allclose(J, num, rtol=0, atol=1e-6 * np.abs(num).max())
+    _, J = tr.inequalities(x)
+    num = _fd(lambda y: tr.inequalities(y, jac=False)[0], x)
+    np.testing.assert_allclose(J, num, rtol=0, atol=1e-6 * np.abs(num).max())
