@@ -170,3 +170,38 @@ def test_end_rows_are_the_duration_and_the_strike_of_the_motions_own_end(tr, rob
     _, J = tr.inequalities(x)
     num = _fd(lambda y: tr.inequalities(y, jac=False)[0], x)
     np.testing.assert_allclose(J, num, rtol=0, atol=1e-6 * np.abs(num).max())
+
+
+def test_push_rows_are_the_limits_along_both_pushed_motions(tr, robot):
+    """With a push p on dq1 at lift-off, the rows "push torque / friction / normal /
+    momentum" are the rows of the same step without a push along the motions that start at
+    theta_dot+ +- M[0, 0] p / I(theta+) (sigma changes by M[0, 0] p, I = M[0, :] dq/dtheta at
+    lift-off), one block of slots per sign; the nominal rows are unchanged; the push rows'
+    Jacobian against central differences."""
+    p = tr.problem.with_(push=0.3)
+    pushed = PhaseFormulation(robot, p)
+    x, pts = _x(tr), np.linspace(0.0, 1.0, 6)
+    rows = pushed.path_rows(x, pts)
+    nominal = tr.path_rows(x, pts)
+    own = ~np.char.startswith(rows.kind.astype(str), "push")
+    for name in ("values", "kind", "point", "slot"):
+        np.testing.assert_array_equal(getattr(rows, name)[own], getattr(nominal, name))
+    M = mass_matrix(robot, np.array(p.q_start)[None], p.stance)[0]
+    (_, qp, _), _ = tr.geometry(x, np.array([0.0]))
+    for k, sign in enumerate((1.0, -1.0)):
+        xp = x.copy()
+        xp[-1] += sign * M[0, 0] * 0.3 / (M[0] @ qp[0])
+        ref = tr.path_rows(xp, pts, jac=False)
+        block = (rows.slot >= 30_000 + 100 * k) & (rows.slot < 30_100 + 100 * k)
+        for kind in ("torque", "friction", "normal", "momentum"):
+            if kind == "momentum":
+                sel = (rows.kind == "push momentum") & (rows.slot == 20_001 + k)
+            else:
+                sel = block & (rows.kind == f"push {kind}")
+            want = ref.values[ref.kind == kind]
+            assert sel.sum() == len(want) > 0, (kind, k)
+            np.testing.assert_allclose(rows.values[sel], want, rtol=0, atol=1e-9)
+    push = ~own
+    num = _fd(lambda y: pushed.path_rows(y, pts, jac=False).values[push], x)
+    scale = np.maximum(1.0, np.abs(num).max(axis=1, keepdims=True))
+    assert (np.abs(num - rows.jacobian[push]) / scale).max() < 1e-5
