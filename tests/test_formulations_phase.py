@@ -201,7 +201,61 @@ def test_push_rows_are_the_limits_along_both_pushed_motions(tr, robot):
             want = ref.values[ref.kind == kind]
             assert sel.sum() == len(want) > 0, (kind, k)
             np.testing.assert_allclose(rows.values[sel], want, rtol=0, atol=1e-9)
+    keys = set(zip(rows.point.tolist(), rows.slot.tolist(), strict=True))
+    assert len(keys) == len(rows.values) and rows.slot.dtype.kind == "i"  # rows' identities
     push = ~own
     num = _fd(lambda y: pushed.path_rows(y, pts, jac=False).values[push], x)
     scale = np.maximum(1.0, np.abs(num).max(axis=1, keepdims=True))
     assert (np.abs(num - rows.jacobian[push]) / scale).max() < 1e-5
+
+
+def test_the_phase_is_the_angle_from_the_stance_foot_to_the_hip(tr, robot):
+    """theta = c.q is the angle of the line from the stance foot to the hip, from the
+    vertical (RABBIT's tibia and femur are equally long: exact), at any posture."""
+    q = np.array(tr.problem.q_start) + 0.3 * np.random.default_rng(4).normal(size=(6, 5))
+    st = tr.problem.stance
+    d = robot.point_kinematics("hip", q, None, st).position
+    d = d - robot.point_kinematics("stance_foot", q, None, st).position
+    np.testing.assert_allclose(q @ tr.c, np.arctan2(d[:, 0], d[:, 1]), rtol=0, atol=1e-12)
+
+
+def test_the_grid_is_the_sorted_distinct_phases_the_rows_are_taken_at(tr, robot):
+    """The default grid is problem.samples equally spaced phases; set_grid sorts the points
+    and merges those equal to 12 decimals; the path rows are taken at the grid."""
+    form = PhaseFormulation(robot, tr.problem)
+    x = _x(tr)
+    np.testing.assert_allclose(form.grid, np.linspace(0.0, 1.0, tr.problem.samples), atol=1e-12)
+    np.testing.assert_array_equal(np.unique(form.path_rows(x, jac=False).point), form.grid)
+    form.set_grid([0.7, 0.2, 0.2 + 3e-13, 1.0, 0.0])
+    np.testing.assert_array_equal(form.grid, [0.0, 0.2, 0.7, 1.0])
+    rows = form.path_rows(x, jac=False)
+    np.testing.assert_array_equal(
+        rows.values, form.path_rows(x, [0.0, 0.2, 0.7, 1.0], False).values
+    )
+
+
+def test_momentum_rows_against_a_fine_grid_at_a_slow_start(tr, robot):
+    """A slow start (sigma^2/2 at lift-off below 1): the momentum rows are
+    (MIN_ZETA_FRACTION zeta0 - zeta) / zeta0 with zeta from a 20 001-point trapezoid of
+    -g1 I, and their Jacobian agrees with central differences."""
+    from rabbit_pin.formulations.phase import MIN_ZETA_FRACTION
+
+    x = _x(tr, rate=0.08)
+    s = np.linspace(0.0, 1.0, 20001)
+    (q, qp, _), _ = tr.geometry(x, s)
+    zero = np.zeros_like(q)
+    g1 = robot.inverse_dynamics(q, zero, zero, "left").tau_v
+    inertia = np.einsum("ni,ni->n", mass_matrix(robot, q, "left")[:, 0, :], qp)
+    integrand = -g1 * inertia * tr.span
+    zeta0 = 0.5 * (inertia[0] * x[-1]) ** 2
+    assert zeta0 < 1.0
+    zeta = zeta0 + np.concatenate(
+        ([0.0], np.cumsum(0.5 * (integrand[1:] + integrand[:-1]) * np.diff(s)))
+    )
+    pts = np.linspace(0.0, 1.0, 6)
+    rows = tr.path_rows(x, pts)
+    mom = rows.kind == "momentum"
+    want = (MIN_ZETA_FRACTION * zeta0 - zeta[::4000]) / zeta0
+    np.testing.assert_allclose(rows.values[mom], want, rtol=0, atol=1e-6)
+    num = _fd(lambda y: tr.path_rows(y, pts, jac=False).values[mom], x)
+    np.testing.assert_allclose(rows.jacobian[mom], num, rtol=0, atol=1e-5 * np.abs(num).max())
