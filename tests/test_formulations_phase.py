@@ -237,8 +237,9 @@ def test_the_grid_is_the_sorted_distinct_phases_the_rows_are_taken_at(tr, robot)
 def test_momentum_rows_against_a_fine_grid_at_a_slow_start(tr, robot):
     """A slow start (sigma^2/2 at lift-off below 1): the momentum rows are
     (MIN_ZETA_FRACTION zeta0 - zeta) / zeta0 with zeta from a 20 001-point trapezoid of
-    -g1 I, and their Jacobian agrees with central differences."""
-    from rabbit_pin.formulations.phase import MIN_ZETA_FRACTION
+    -g1 I, and their Jacobian agrees with central differences; where the step stalls, the
+    velocity is the floored one."""
+    from rabbit_pin.formulations.phase import MIN_ZETA_FRACTION, ZETA_FLOOR
 
     x = _x(tr, rate=0.08)
     s = np.linspace(0.0, 1.0, 20001)
@@ -259,3 +260,13 @@ def test_momentum_rows_against_a_fine_grid_at_a_slow_start(tr, robot):
     np.testing.assert_allclose(rows.values[mom], want, rtol=0, atol=1e-6)
     num = _fd(lambda y: tr.path_rows(y, pts, jac=False).values[mom], x)
     np.testing.assert_allclose(rows.jacobian[mom], num, rtol=0, atol=1e-5 * np.abs(num).max())
+    # the step stalls (zeta < 0) midway: there zeta is floored at ZETA_FLOOR zeta0 before its
+    # square root, theta_dot = sqrt(2 ZETA_FLOOR zeta0) / I, and so are its derivatives
+    stalled = zeta[::4000] < -1.0
+    assert stalled.any() and (zeta[::4000] > 1e-3).any()
+    m = tr.samples(x, pts, jac=True)
+    floor = np.sqrt(2.0 * ZETA_FLOOR * zeta0) / inertia[::4000]
+    np.testing.assert_allclose((m.dq @ tr.c)[stalled], floor[stalled], rtol=1e-9, atol=0)
+    num = _fd(lambda y: tr.samples(y, pts).dq[stalled].ravel(), x)
+    jdq = m.jdq[stalled].reshape(len(num), -1)
+    np.testing.assert_allclose(jdq, num, rtol=0, atol=1e-6 * np.abs(num).max())
