@@ -270,3 +270,13 @@ def test_momentum_rows_against_a_fine_grid_at_a_slow_start(tr, robot):
     num = _fd(lambda y: tr.samples(y, pts).dq[stalled].ravel(), x)
     jdq = m.jdq[stalled].reshape(len(num), -1)
     np.testing.assert_allclose(jdq, num, rtol=0, atol=1e-6 * np.abs(num).max())
+
+
+def test_the_motion_starts_at_the_decisions_theta_dot(tr):
+    """theta_dot at lift-off is x's last entry, whether the step starts fast, slowly
+    (sigma0 < 1) or backwards; a forward step's time runs forward."""
+    s = np.array([0.0, 0.5])
+    for rate in (3.0, 0.05, -3.0):
+        m = tr.samples(_x(tr, rate), s)
+        assert (m.dq @ tr.c)[0] == pytest.approx(rate, rel=1e-12)
+        assert np.sign(m.t[1]) == np.sign(rate)
