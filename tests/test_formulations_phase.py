@@ -93,6 +93,8 @@ def test_path_rows_jacobian_against_finite_differences(tr):
     assert clear.sum() == 11 * (5 * 3 + 2)
     live = clear & (np.abs(rows.jacobian).max(axis=1) > 0)
     assert live.sum() == 9 * (5 * 3 + 2)
+    ends = clear & ((rows.point == 0.0) | (rows.point == 1.0))  # fixed by the end postures
+    assert ends.sum() == 2 * (5 * 3 + 2) and np.all(rows.values[ends] == -1.0)
 
 
 def test_cost_against_a_fine_trapezoid_in_time(tr, ref):
@@ -157,6 +159,7 @@ def test_end_rows_are_the_duration_and_the_strike_of_the_motions_own_end(tr, rob
         (fx, fz), up = imp.impulse / mass, imp.liftoff_velocity[1]
         eq, ineq = tr.equalities(y)[0], tr.inequalities(y)[0]
         assert eq[0] == pytest.approx(T - p.duration, abs=1e-8)
+        assert tr.samples(y, s[:16001:4000]).duration == pytest.approx(T, abs=1e-8)
         np.testing.assert_allclose(eq[1:], m.dq[0] - imp.dq, atol=1e-8)
         want = [MIN_IMPULSE / mass - fz, fx - p.limits.mu * fz, -fx - p.limits.mu * fz,
                 MIN_LIFTOFF_SPEED - up]  # fmt: skip
@@ -167,6 +170,9 @@ def test_end_rows_are_the_duration_and_the_strike_of_the_motions_own_end(tr, rob
     _, J = tr.equalities(x)
     num = _fd(lambda y: tr.equalities(y, jac=False)[0], x)
     np.testing.assert_allclose(J, num, rtol=0, atol=1e-6 * np.abs(num).max())
+    inner = np.linspace(0.0, 0.8, 5)  # the duration's derivative from samples short of the end
+    num = _fd(lambda y: np.array([tr.samples(y, inner).duration]), x)
+    np.testing.assert_allclose(tr.samples(x, inner, jac=True).dT_dx, num[0], atol=1e-6)
     _, J = tr.inequalities(x)
     num = _fd(lambda y: tr.inequalities(y, jac=False)[0], x)
     np.testing.assert_allclose(J, num, rtol=0, atol=1e-6 * np.abs(num).max())
