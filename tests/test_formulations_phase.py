@@ -280,9 +280,14 @@ def test_momentum_rows_against_a_fine_grid_at_a_slow_start(tr, robot):
 
 def test_the_motion_starts_at_the_decisions_theta_dot(tr):
     """theta_dot at lift-off is x's last entry, whether the step starts fast, slowly
-    (sigma0 < 1) or backwards; a forward step's time runs forward."""
+    (sigma0 < 1) or backwards; a forward step's time runs forward; a standing start keeps
+    every sample and derivative finite."""
     s = np.array([0.0, 0.5])
     for rate in (3.0, 0.05, -3.0):
         m = tr.samples(_x(tr, rate), s)
         assert (m.dq @ tr.c)[0] == pytest.approx(rate, rel=1e-12)
         assert np.sign(m.t[1]) == np.sign(rate)
+    # a standing start stalls at once: zeta is floored, every quantity stays finite
+    m = tr.samples(_x(tr, 0.0), np.linspace(0.0, 1.0, 5), jac=True)
+    for a in (m.t, m.dq, m.ddq, m.jdq, m.jddq, m.dt_dx, m.dT_dx):
+        assert np.all(np.isfinite(a))
