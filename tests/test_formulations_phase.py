@@ -170,6 +170,8 @@ def test_end_rows_are_the_duration_and_the_strike_of_the_motions_own_end(tr, rob
     _, J = tr.equalities(x)
     num = _fd(lambda y: tr.equalities(y, jac=False)[0], x)
     np.testing.assert_allclose(J, num, rtol=0, atol=1e-6 * np.abs(num).max())
+    single = PhaseFormulation(robot, p.with_(periodic=False))  # no impact: the duration alone
+    assert single.equalities(x)[0].shape == (1,) and single.inequalities(x) is None
     inner = np.linspace(0.0, 0.8, 5)  # the duration's derivative from samples short of the end
     num = _fd(lambda y: np.array([tr.samples(y, inner).duration]), x)
     np.testing.assert_allclose(tr.samples(x, inner, jac=True).dT_dx, num[0], atol=1e-6)
