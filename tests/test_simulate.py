@@ -167,3 +167,18 @@ def test_an_eigenvalue_on_the_unit_circle_is_not_stable():
     st = rp.simulate.stability(_Eigenvalues([0.6 + 0.8j, 0.6 - 0.8j]), [x], "left")
     assert st["max_abs_eigenvalue"] == pytest.approx(1.0, abs=1e-15)
     assert st["stable"] is (st["max_abs_eigenvalue"] < 1.0)
+
+
+def test_a_step_is_the_closed_loop_solution_to_its_tolerance(robot, paper):
+    """The step's samples against an independent, much tighter integration (DOP853 at 1e-12)
+    of the same closed loop from the same state, up to the touch-down it found: they agree to
+    well within the simulator's own tolerance (1e-8 relative and absolute). A step taken
+    without an index is step 0."""
+    sim = rp.Simulator(robot, paper)
+    ts, xs, rep, _ = sim.step(paper.q[0], paper.dq[0], "left")
+    assert rep.step == 0 and rep.stance == "left" and rep.touchdown
+    x0 = np.concatenate((paper.q[0], paper.dq[0]))
+    fine = solve_ivp(lambda t, x: sim.rhs(t, x, "left"), (0.0, ts[-1]), x0, method="DOP853",
+                     rtol=1e-12, atol=1e-12, t_eval=ts)  # fmt: skip
+    assert fine.success
+    assert np.abs(fine.y.T - xs).max() < 1e-6

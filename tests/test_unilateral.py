@@ -95,3 +95,23 @@ def test_a_step_is_clean_only_when_it_touches_down_admissibly(fields, ok, flags)
     rep = rp.simulate.StepReport(step=0, stance="left", touchdown=True, **fields)
     assert rep.ok is ok
     assert rep.flags == flags
+
+
+def test_a_contact_that_fails_at_lift_off_ends_the_step_at_once(robot, periodic):
+    """With almost no friction (mu = 1e-3) the planned lift-off already needs more than the
+    cone gives, and after a +6 rad/s push on dq1 the ground would have to pull (F_z < 0): the
+    step ends at t = 0 as a slip or a flight, with the lift-off state as its only sample, the
+    step's index and stance, no touch-down and no next state."""
+    sol = periodic[1]
+    push = np.array([6.0, 0.0, 0.0, 0.0, 0.0])
+    for mu, dq0, ending in ((1e-3, sol.dq[0], "slip"), (None, sol.dq[0] + push, "flight")):
+        sim = Simulator(robot, sol, mu=mu)
+        x0 = np.concatenate((sol.q[0], dq0))
+        fx, fz = sim.grf(0.0, x0, "left")
+        assert (fz <= 0.0) == (ending == "flight") and abs(fx) > sim.mu * fz
+        ts, xs, rep, nxt = sim.step(sol.q[0], dq0, "left", index=3)
+        assert nxt is None and rep.ending == ending and rep.slipped and not rep.ok
+        assert rep.step == 3 and rep.stance == "left" and not rep.touchdown
+        assert rep.end_time == 0.0 and np.array_equal(ts, [0.0])
+        np.testing.assert_array_equal(xs, [x0])
+        assert rep.end_grf == pytest.approx([fx, fz])
