@@ -93,6 +93,8 @@ def test_path_rows_jacobian_against_finite_differences(tr):
     assert clear.sum() == 11 * (5 * 3 + 2)
     live = clear & (np.abs(rows.jacobian).max(axis=1) > 0)
     assert live.sum() == 9 * (5 * 3 + 2)
+    ends = clear & ((rows.point == 0.0) | (rows.point == 1.0))  # fixed by the end postures
+    assert ends.sum() == 2 * (5 * 3 + 2) and np.all(rows.values[ends] == -1.0)
 
 
 def test_cost_against_a_fine_trapezoid_in_time(tr, ref):
@@ -134,3 +136,160 @@ def test_speed_and_joint_rows_of_the_phase_motion_are_nonlinear_rows(tr):
                                atol=1e-12)  # fmt: skip
     keys = set(zip(rows.point.tolist(), rows.slot.tolist(), strict=True))
     assert len(keys) == len(rows.values)
+
+
+def test_end_rows_are_the_duration_and_the_strike_of_the_motions_own_end(tr, robot):
+    """equalities: T - duration (T a 20 001-point trapezoid of dt = dtheta / theta_dot) and
+    dq(0) - impact(q(T), dq(T)).dq; inequalities: the strike's impulse (F_z >= MIN_IMPULSE,
+    |F_x| <= mu F_z, per kg) and the old stance foot's lift-off speed, from the impact of the
+    motion's end. Asked again at another x, or at an x changed in place, they follow it; their
+    Jacobians against central differences."""
+    from rabbit_pin.transition import MIN_IMPULSE, MIN_LIFTOFF_SPEED
+
+    p, mass = tr.problem, robot.total_mass
+    s = np.linspace(0.0, 1.0, 20001)
+    x2 = _x(tr, rate=2.5)
+    x2[:-1] += 0.02 * np.sin(np.arange(tr.size - 1))
+    x = _x(tr)
+    for y in (x, x2, x):
+        m = tr.samples(y, s)
+        inv = tr.span / (m.dq @ tr.c)
+        T = np.sum(0.5 * (inv[1:] + inv[:-1]) * np.diff(s))
+        imp = robot.impact(m.q[-1], m.dq[-1], p.stance)
+        (fx, fz), up = imp.impulse / mass, imp.liftoff_velocity[1]
+        eq, ineq = tr.equalities(y)[0], tr.inequalities(y)[0]
+        assert eq[0] == pytest.approx(T - p.duration, abs=1e-8)
+        assert tr.samples(y, s[:16001:4000]).duration == pytest.approx(T, abs=1e-8)
+        np.testing.assert_allclose(eq[1:], m.dq[0] - imp.dq, atol=1e-8)
+        want = [MIN_IMPULSE / mass - fz, fx - p.limits.mu * fz, -fx - p.limits.mu * fz,
+                MIN_LIFTOFF_SPEED - up]  # fmt: skip
+        np.testing.assert_allclose(ineq, want, atol=1e-8)
+        y[-1] += 0.1  # changed in place: a new point
+        assert tr.equalities(y)[0][0] != eq[0]
+        y[-1] -= 0.1
+    _, J = tr.equalities(x)
+    num = _fd(lambda y: tr.equalities(y, jac=False)[0], x)
+    np.testing.assert_allclose(J, num, rtol=0, atol=1e-6 * np.abs(num).max())
+    single = PhaseFormulation(robot, p.with_(periodic=False))  # no impact: the duration alone
+    assert single.equalities(x)[0].shape == (1,) and single.inequalities(x) is None
+    inner = np.linspace(0.0, 0.8, 5)  # the duration's derivative from samples short of the end
+    num = _fd(lambda y: np.array([tr.samples(y, inner).duration]), x)
+    np.testing.assert_allclose(tr.samples(x, inner, jac=True).dT_dx, num[0], atol=1e-6)
+    _, J = tr.inequalities(x)
+    num = _fd(lambda y: tr.inequalities(y, jac=False)[0], x)
+    np.testing.assert_allclose(J, num, rtol=0, atol=1e-6 * np.abs(num).max())
+
+
+def test_push_rows_are_the_limits_along_both_pushed_motions(tr, robot):
+    """With a push p on dq1 at lift-off, the rows "push torque / friction / normal /
+    momentum" are the rows of the same step without a push along the motions that start at
+    theta_dot+ +- M[0, 0] p / I(theta+) (sigma changes by M[0, 0] p, I = M[0, :] dq/dtheta at
+    lift-off), one block of slots per sign; the nominal rows are unchanged; the push rows'
+    Jacobian against central differences."""
+    p = tr.problem.with_(push=0.3)
+    pushed = PhaseFormulation(robot, p)
+    x, pts = _x(tr), np.linspace(0.0, 1.0, 6)
+    rows = pushed.path_rows(x, pts)
+    nominal = tr.path_rows(x, pts)
+    own = ~np.char.startswith(rows.kind.astype(str), "push")
+    for name in ("values", "kind", "point", "slot"):
+        np.testing.assert_array_equal(getattr(rows, name)[own], getattr(nominal, name))
+    M = mass_matrix(robot, np.array(p.q_start)[None], p.stance)[0]
+    (_, qp, _), _ = tr.geometry(x, np.array([0.0]))
+    for k, sign in enumerate((1.0, -1.0)):
+        xp = x.copy()
+        xp[-1] += sign * M[0, 0] * 0.3 / (M[0] @ qp[0])
+        ref = tr.path_rows(xp, pts, jac=False)
+        block = (rows.slot >= 30_000 + 100 * k) & (rows.slot < 30_100 + 100 * k)
+        for kind in ("torque", "friction", "normal", "momentum"):
+            if kind == "momentum":
+                sel = (rows.kind == "push momentum") & (rows.slot == 20_001 + k)
+            else:
+                sel = block & (rows.kind == f"push {kind}")
+            want = ref.values[ref.kind == kind]
+            assert sel.sum() == len(want) > 0, (kind, k)
+            np.testing.assert_allclose(rows.values[sel], want, rtol=0, atol=1e-9)
+    keys = set(zip(rows.point.tolist(), rows.slot.tolist(), strict=True))
+    assert len(keys) == len(rows.values) and rows.slot.dtype.kind == "i"  # rows' identities
+    push = ~own
+    num = _fd(lambda y: pushed.path_rows(y, pts, jac=False).values[push], x)
+    scale = np.maximum(1.0, np.abs(num).max(axis=1, keepdims=True))
+    assert (np.abs(num - rows.jacobian[push]) / scale).max() < 1e-5
+
+
+def test_the_phase_is_the_angle_from_the_stance_foot_to_the_hip(tr, robot):
+    """theta = c.q is the angle of the line from the stance foot to the hip, from the
+    vertical (RABBIT's tibia and femur are equally long: exact), at any posture."""
+    q = np.array(tr.problem.q_start) + 0.3 * np.random.default_rng(4).normal(size=(6, 5))
+    st = tr.problem.stance
+    d = robot.point_kinematics("hip", q, None, st).position
+    d = d - robot.point_kinematics("stance_foot", q, None, st).position
+    np.testing.assert_allclose(q @ tr.c, np.arctan2(d[:, 0], d[:, 1]), rtol=0, atol=1e-12)
+
+
+def test_the_grid_is_the_sorted_distinct_phases_the_rows_are_taken_at(tr, robot):
+    """The default grid is problem.samples equally spaced phases; set_grid sorts the points
+    and merges those equal to 12 decimals; the path rows are taken at the grid."""
+    form = PhaseFormulation(robot, tr.problem)
+    x = _x(tr)
+    np.testing.assert_allclose(form.grid, np.linspace(0.0, 1.0, tr.problem.samples), atol=1e-12)
+    np.testing.assert_array_equal(np.unique(form.path_rows(x, jac=False).point), form.grid)
+    form.set_grid([0.7, 0.2, 0.2 + 3e-13, 1.0, 0.0])
+    np.testing.assert_array_equal(form.grid, [0.0, 0.2, 0.7, 1.0])
+    rows = form.path_rows(x, jac=False)
+    np.testing.assert_array_equal(
+        rows.values, form.path_rows(x, [0.0, 0.2, 0.7, 1.0], False).values
+    )
+
+
+def test_momentum_rows_against_a_fine_grid_at_a_slow_start(tr, robot):
+    """A slow start (sigma^2/2 at lift-off below 1): the momentum rows are
+    (MIN_ZETA_FRACTION zeta0 - zeta) / zeta0 with zeta from a 20 001-point trapezoid of
+    -g1 I, and their Jacobian agrees with central differences; where the step stalls, the
+    velocity is the floored one."""
+    from rabbit_pin.formulations.phase import MIN_ZETA_FRACTION, ZETA_FLOOR
+
+    x = _x(tr, rate=0.08)
+    s = np.linspace(0.0, 1.0, 20001)
+    (q, qp, _), _ = tr.geometry(x, s)
+    zero = np.zeros_like(q)
+    g1 = robot.inverse_dynamics(q, zero, zero, "left").tau_v
+    inertia = np.einsum("ni,ni->n", mass_matrix(robot, q, "left")[:, 0, :], qp)
+    integrand = -g1 * inertia * tr.span
+    zeta0 = 0.5 * (inertia[0] * x[-1]) ** 2
+    assert zeta0 < 1.0
+    zeta = zeta0 + np.concatenate(
+        ([0.0], np.cumsum(0.5 * (integrand[1:] + integrand[:-1]) * np.diff(s)))
+    )
+    pts = np.linspace(0.0, 1.0, 6)
+    rows = tr.path_rows(x, pts)
+    mom = rows.kind == "momentum"
+    want = (MIN_ZETA_FRACTION * zeta0 - zeta[::4000]) / zeta0
+    np.testing.assert_allclose(rows.values[mom], want, rtol=0, atol=1e-6)
+    num = _fd(lambda y: tr.path_rows(y, pts, jac=False).values[mom], x)
+    np.testing.assert_allclose(rows.jacobian[mom], num, rtol=0, atol=1e-5 * np.abs(num).max())
+    # the step stalls (zeta < 0) midway: there zeta is floored at ZETA_FLOOR zeta0 before its
+    # square root, theta_dot = sqrt(2 ZETA_FLOOR zeta0) / I, and so are its derivatives
+    stalled = zeta[::4000] < -1.0
+    assert stalled.any() and (zeta[::4000] > 1e-3).any()
+    m = tr.samples(x, pts, jac=True)
+    floor = np.sqrt(2.0 * ZETA_FLOOR * zeta0) / inertia[::4000]
+    np.testing.assert_allclose((m.dq @ tr.c)[stalled], floor[stalled], rtol=1e-9, atol=0)
+    num = _fd(lambda y: tr.samples(y, pts).dq[stalled].ravel(), x)
+    jdq = m.jdq[stalled].reshape(len(num), -1)
+    np.testing.assert_allclose(jdq, num, rtol=0, atol=1e-6 * np.abs(num).max())
+
+
+def test_the_motion_starts_at_the_decisions_theta_dot(tr):
+    """theta_dot at lift-off is x's last entry, whether the step starts fast, slowly
+    (sigma0 < 1) or backwards; a forward step's time runs forward; a standing start keeps
+    every sample and derivative finite."""
+    s = np.array([0.0, 0.5])
+    for rate in (3.0, 0.05, -3.0):
+        m = tr.samples(_x(tr, rate), s)
+        assert (m.dq @ tr.c)[0] == pytest.approx(rate, rel=1e-12)
+        assert np.sign(m.t[1]) == np.sign(rate)
+    # a standing start stalls at once: zeta is floored, every quantity stays finite
+    m = tr.samples(_x(tr, 0.0), np.linspace(0.0, 1.0, 5), jac=True)
+    for a in (m.t, m.dq, m.ddq, m.jdq, m.jddq, m.dt_dx, m.dT_dx):
+        assert np.all(np.isfinite(a))

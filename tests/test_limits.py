@@ -82,6 +82,7 @@ def test_each_path_row_is_its_limit_normalized(robot, ref):
     per = len(rows.values) // n
     np.testing.assert_allclose(rows.point, np.repeat(tr.grid, per))
     np.testing.assert_array_equal(rows.slot, np.tile(np.arange(per), n))
+    assert rows.slot.dtype.kind == "i"  # slots are keys (point, slot) across grids
 
     def kind(k):
         sel = rows.kind.reshape(n, per) == k
@@ -260,3 +261,74 @@ def test_dense_check_counts_the_linear_rows_on_the_dense_grid(robot):
     check = dense_check(ph, x, tol)
     assert len(check.linear.values) == 0
     assert check.worst == ph.path_rows(x, ph.dense_grid, jac=False).values.max()
+
+
+@pytest.mark.parametrize("stance", ["left", "right"])
+def test_joint_range_rows_keep_the_zero_posture_offsets(bolt, stance):
+    """Bolt's zero posture is not RABBIT's straight one (its joint angles are A q + angles0
+    with angles0 != 0): the joint-range rows of a motion q = q0 + jq x are those of
+    Pinocchio's joint angles in the configuration, offset included, for either stance."""
+    from rabbit_pin.limits import affine_rows
+
+    p = rp.ClimbProblem(stance=stance, limits=rp.Limits(knee=(0.1, 1.9)))
+    assert np.abs(bolt.stance_map(stance).angles0).max() > 0.1
+    rng = np.random.default_rng(3)
+    n = 6
+    q0, jq, x = 0.4 * rng.normal(size=(n, 5)), 0.1 * rng.normal(size=(n, 5, 3)), rng.normal(size=3)
+    ranges = joint_ranges(bolt, p)
+    zeros = np.zeros_like(q0)
+    G, h, info = affine_rows(p, ranges, np.arange(n) * 0.1, q0, zeros, jq, np.zeros_like(jq))
+    blocks = (G @ x - h).reshape(-1, n)[info.kind.reshape(-1, n)[:, 0] == "joint_range"]
+    q = q0 + jq @ x
+    config = bolt.configuration(q, stance)
+    want = []
+    for *_, name in ranges:
+        if name in ("q2", "q5"):
+            angle, (lo, hi) = q[:, int(name[1]) - 1], (0.1, 1.9)
+        else:
+            angle = config[:, bolt.model.idx_qs[bolt.model.getJointId(name)]]
+            lo, hi = bolt.joint_limits[name].lower, bolt.joint_limits[name].upper
+        want += [(angle - hi) / (hi - lo), (lo - angle) / (hi - lo)]
+    np.testing.assert_allclose(blocks, want, atol=1e-12)
+
+
+def test_no_rows_are_empty_rows_that_leave_a_concatenation_unchanged(robot):
+    """path_rows with no kind asked, or only clearance with a zero margin (no clearance rows
+    then: they are normalized by the margin), gives rows of length 0 with a Jacobian of nx
+    columns; they, and empty_rows(nx), concatenate with any rows without changing a field or
+    its type (kind str, slot int)."""
+    from rabbit_pin.limits import Rows, empty_rows, path_rows
+
+    tr, z = _limited(robot)
+    p = tr.problem.with_(limits=dataclasses.replace(tr.problem.limits, clearance=0.0))
+    rows = tr.path_rows(z)
+    s, dyn = tr.dynamics(z)
+    no_clearance = path_rows(robot, p, s, dyn, ("clearance",), True)
+    for empty in (path_rows(robot, p, s, dyn, (), True), no_clearance, empty_rows(tr.size)):
+        assert len(empty.values) == 0 and empty.jacobian.shape == (0, tr.size)
+        for parts in ([empty, rows], [rows, empty]):
+            both = Rows.concatenate(parts)
+            for name in ("values", "jacobian", "kind", "point", "scale", "slot"):
+                np.testing.assert_array_equal(getattr(both, name), getattr(rows, name))
+                assert getattr(both, name).dtype == getattr(rows, name).dtype, name
+    assert empty_rows(0).kind.dtype.kind == "U" and empty_rows(0).slot.dtype.kind == "i"
+
+
+def test_dense_check_exchanges_points_where_only_a_linear_row_exceeds(robot):
+    """Limits the motion keeps by far, but a speed limit below its fastest joint: the points
+    the dense check exchanges are those where a speed row exceeds 0.1 tol, although no
+    nonlinear row comes near its limit."""
+    wide = dict(torque=1e4, mu=50.0, normal_force=1e-3, tau_v=1e4, clearance=0.0)
+    tr, z = _limited(robot, speed=1.0)
+    lin = tr.linear_values(z, tr.dense_grid)
+    fastest = lin.values[lin.kind == "speed"].max() + 1.0  # max |dq_k| on the dense grid
+    tr = TimePolynomial(tr.robot, tr.problem.with_(limits=rp.Limits(speed=0.95 * fastest, **wide)))
+    tol = 1e-2
+    rows = tr.path_rows(z, tr.dense_grid, jac=False)
+    lin = tr.linear_values(z, tr.dense_grid)
+    assert rows.values.max() < 0.0 < lin.values.max() < 0.1
+    want = np.unique(lin.point[lin.values > 0.1 * tol])
+    assert 0 < len(want) < len(tr.dense_grid)
+    check = dense_check(tr, z, tol)
+    np.testing.assert_array_equal(check.bad_points, want)
+    assert check.worst == lin.values.max()
