@@ -115,3 +115,24 @@ def test_a_contact_that_fails_at_lift_off_ends_the_step_at_once(robot, periodic)
         assert rep.end_time == 0.0 and np.array_equal(ts, [0.0])
         np.testing.assert_array_equal(xs, [x0])
         assert rep.end_grf == pytest.approx([fx, fz])
+
+
+def test_the_friction_a_step_reports_is_the_most_its_samples_need(robot, periodic):
+    """``max_friction`` is the largest |F_x| / F_z of the closed loop's contact force (here
+    from its forward dynamics) over the step's samples: within mu for the planned step, mu
+    itself where a step ends in a slip, even as the foot unloads (mu = 1000, a +1 rad/s push:
+    F_z below 1 N at the end), and inf where the ground never pushes (a +6 rad/s push)."""
+    sol = periodic[1]
+    sim = Simulator(robot, sol)
+    ts, xs, rep, _ = sim.step(sol.q[0], sol.dq[0], "left")
+    fx, fz = np.array([sim.grf(t, x, "left") for t, x in zip(ts, xs, strict=True)]).T
+    assert rep.ok and fz.min() > 0.0
+    assert rep.max_friction == pytest.approx(np.max(np.abs(fx) / fz), rel=1e-6)
+    assert rep.max_friction <= sim.mu
+    sim = Simulator(robot, sol, mu=1000.0)
+    ts, xs, rep, _ = sim.step(sol.q[0], sol.dq[0] + np.array([1.0, 0, 0, 0, 0]), "left")
+    assert rep.ending == "slip" and 0.0 < rep.end_grf[1] < 1.0
+    assert rep.max_friction == pytest.approx(1000.0, rel=1e-6)
+    ts, xs, rep, _ = sim.step(sol.q[0], sol.dq[0] + np.array([6.0, 0, 0, 0, 0]), "left")
+    assert rep.ending == "flight" and rep.min_fz < 0.0
+    assert rep.max_friction == float("inf")
