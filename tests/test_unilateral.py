@@ -136,3 +136,27 @@ def test_the_friction_a_step_reports_is_the_most_its_samples_need(robot, periodi
     ts, xs, rep, _ = sim.step(sol.q[0], sol.dq[0] + np.array([6.0, 0, 0, 0, 0]), "left")
     assert rep.ending == "flight" and rep.min_fz < 0.0
     assert rep.max_friction == float("inf")
+
+
+def test_a_steps_report_is_what_its_samples_show(robot, periodic):
+    """The planned step tracks its plan: its least F_z is the least of the closed loop's
+    contact forces at its samples, its torques stay within the limit unsaturated, and its swing
+    tibia clears the stairs by the planned margin away from lift-off and touch-down (the plan's
+    own least clearance). With the torque limit cut to 50 N m the controller saturates: the
+    report says so and its largest torque is that limit, its tracking error is the largest
+    |y| (angles) of the outputs at its samples, and a step that did not touch down has no
+    touch-down time."""
+    sol = periodic[1]
+    sim = Simulator(robot, sol)
+    ts, xs, rep, _ = sim.step(sol.q[0], sol.dq[0], "left")
+    fz = np.array([sim.grf(t, x, "left")[1] for t, x in zip(ts, xs, strict=True)])
+    assert rep.ok and rep.min_fz == pytest.approx(fz.min(), rel=1e-6)
+    assert 0.0 < rep.max_torque <= sim.limit and rep.saturated is False
+    assert rep.min_clearance == pytest.approx(sol.metrics["min_clearance"], abs=1e-4)
+    sim = Simulator(robot, sol, torque_limit=50.0)
+    ts, xs, rep, _ = sim.step(sol.q[0], sol.dq[0], "left")
+    assert rep.saturated is True and "saturated" in rep.flags
+    assert rep.max_torque == pytest.approx(50.0)
+    y = [np.abs(sim.ref.outputs(t, x[:5], x[5:])[0]).max() for t, x in zip(ts, xs, strict=True)]
+    assert rep.max_tracking_error == pytest.approx(max(y)) and rep.max_tracking_error > 1e-3
+    assert not rep.touchdown and np.isnan(rep.touchdown_time)
