@@ -160,3 +160,15 @@ def test_a_steps_report_is_what_its_samples_show(robot, periodic):
     y = [np.abs(sim.ref.outputs(t, x[:5], x[5:])[0]).max() for t, x in zip(ts, xs, strict=True)]
     assert rep.max_tracking_error == pytest.approx(max(y)) and rep.max_tracking_error > 1e-3
     assert not rep.touchdown and np.isnan(rep.touchdown_time)
+
+
+def test_saturation_is_a_torque_beyond_the_limit(robot, periodic):
+    """The planned step's torques, under a limit just above their peak, are the same
+    unsaturated torques; under a limit 10 % below the peak, the step is saturated."""
+    sol = periodic[1]
+    peak = Simulator(robot, sol).step(sol.q[0], sol.dq[0], "left")[2].max_torque
+    for factor, saturated in ((1.0 + 1e-4, False), (0.9, True)):
+        sim = Simulator(robot, sol, torque_limit=factor * peak)
+        rep = sim.step(sol.q[0], sol.dq[0], "left")[2]
+        assert rep.saturated is saturated and ("saturated" in rep.flags) is saturated
+        assert rep.max_torque == pytest.approx(min(peak, sim.limit), rel=1e-9)
