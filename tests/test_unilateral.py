@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import rabbit_pin as rp
+from rabbit_pin.body import body_clearance
 from rabbit_pin.cli import main
 from rabbit_pin.simulate import Simulator
 
@@ -172,3 +173,27 @@ def test_saturation_is_a_torque_beyond_the_limit(robot, periodic):
         rep = sim.step(sol.q[0], sol.dq[0], "left")[2]
         assert rep.saturated is saturated and ("saturated" in rep.flags) is saturated
         assert rep.max_torque == pytest.approx(min(peak, sim.limit), rel=1e-9)
+
+
+def test_a_push_into_the_stairs_is_a_scuff(robot, periodic):
+    """Pushes on dq3 (mu 10 and a 1000 N m limit, so the contact and the torques hold): -4
+    rad/s drives the swing femur 2 cm into the stairs while the swing tibia stays within a
+    millimetre of them away from the step's ends; -2 rad/s drives the swing tibia 2 cm in and
+    still touches down; +2 rad/s brushes the stairs (under a millimetre in), which is no
+    scuff. The least body clearance is the deepest of them."""
+    sol = periodic[1]
+    sim = Simulator(robot, sol, mu=10.0, torque_limit=1e3)
+
+    def pushed(rate):
+        ts, xs, rep, _ = sim.step(sol.q[0], sol.dq[0] + np.array([0, 0, rate, 0, 0]), "left")
+        return rep, body_clearance(robot, sol.problem, xs[:, :5], stance="left")
+
+    rep, body = pushed(-4.0)
+    assert rep.scuffed and "scuff" in rep.flags and not rep.ok
+    assert abs(rep.min_clearance) < 1e-3 and body["swing femur"].min() < -0.01
+    assert rep.min_body_clearance == pytest.approx(body["swing femur"].min())
+    rep, body = pushed(-2.0)
+    assert rep.ending == "touchdown" and rep.scuffed and "scuff" in rep.flags and not rep.ok
+    assert rep.min_clearance < -0.01 and rep.min_body_clearance == rep.min_clearance
+    rep, body = pushed(2.0)
+    assert -1e-3 < rep.min_clearance < 0.0 and not rep.scuffed and "scuff" not in rep.flags
