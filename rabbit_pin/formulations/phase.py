@@ -139,7 +139,7 @@ class PhaseFormulation(Formulation):
         self.cost_s, self.cost_w = 0.5 * (x + 1.0), 0.5 * w
         self.nodes = cheb_nodes()
         self._integrals: dict[bytes, np.ndarray] = {}
-        self._zd_cache: dict[bytes, tuple] = {}  # the nominal and the pushed x (push rows)
+        self._zd_cache: dict[bytes, dict] = {}  # the nominal and the pushed x (push rows)
         self._ends_cache: tuple | None = None
         self.set_grid(np.linspace(0.0, 1.0, problem.samples))
         #: the change of sigma a push of problem.push on dq1 at lift-off makes [kg m^2 / s]
@@ -212,36 +212,35 @@ class PhaseFormulation(Formulation):
     # ---------------------------------------------------------------- zero dynamics
     def zero_dynamics(self, x: np.ndarray, jac: bool = False) -> dict:
         """Node values of zeta and of dt/ds = span I / sigma, with zeta0 and their d/dx
-        (cached per x)."""
-        hit = self._zd_cache.get(np.asarray(x, dtype=float).tobytes())
-        if hit is not None:
-            return hit[1]
-        # always with d/dx: the optimizer asks for the path rows' Jacobian at every x it tries
-        jac = True
+        (cached per x). The d/dx are computed whatever ``jac`` says: the optimizer asks for
+        the path rows' Jacobian at every x it tries, so computing them later cost a second
+        evaluation of the same x."""
+        key = np.asarray(x, dtype=float).tobytes()
+        if (hit := self._zd_cache.get(key)) is not None:
+            return hit
         ends = np.concatenate((self.nodes, [0.0]))
         (q, qp, _), (jq, jqp, _) = self.geometry(x, ends)
-        inertia, g1, dI, dg1 = self._inertia(q, qp, jq, jqp, jac)
+        inertia, g1, dI, dg1 = self._inertia(q, qp, jq, jqp, True)
         i0, inertia, g1 = inertia[-1], inertia[:-1], g1[:-1]
         sigma0 = i0 * float(x[-1])
         zeta0 = 0.5 * sigma0**2
         sign = 1.0 if sigma0 >= 0.0 else -1.0
         Wn = self._integral(self.nodes)
         f = g1 * inertia
-        dzeta0 = df = None
-        if jac:
-            e = np.zeros(self.size)
-            e[-1] = 1.0
-            dzeta0 = sigma0 * (dI[-1] * float(x[-1]) + i0 * e)
-            df = dg1[:-1] * inertia[:, None] + g1[:, None] * dI[:-1]
+        e = np.zeros(self.size)
+        e[-1] = 1.0
+        dzeta0 = sigma0 * (dI[-1] * float(x[-1]) + i0 * e)
+        df = dg1[:-1] * inertia[:, None] + g1[:, None] * dI[:-1]
         zeta, dzeta = _zeta(zeta0, f, Wn, self.span, dzeta0, df)
         sigma, dsigma = _sigma(sign, zeta0, zeta, dzeta0, dzeta)
-        out = {"zeta0": zeta0, "sign": sign, "f": f, "rate": inertia / sigma}
-        if jac:
-            drate = dI[:-1] / sigma[:, None] - (inertia / sigma**2)[:, None] * dsigma
-            out.update(dzeta0=dzeta0, df=df, drate=drate)
+        drate = dI[:-1] / sigma[:, None] - (inertia / sigma**2)[:, None] * dsigma
+        out = {
+            "zeta0": zeta0, "sign": sign, "f": f, "rate": inertia / sigma,
+            "dzeta0": dzeta0, "df": df, "drate": drate,
+        }  # fmt: skip
         if len(self._zd_cache) > 3:
             self._zd_cache.clear()
-        self._zd_cache[np.asarray(x, dtype=float).tobytes()] = (True, out)
+        self._zd_cache[key] = out
         return out
 
     def samples(self, x, points=None, jac=False) -> Samples:
