@@ -33,19 +33,26 @@ def test_virtual_constraints_meet_the_boundary_configurations(tr):
     assert np.allclose(q @ tr.c, [tr.theta_plus, tr.theta_minus], atol=1e-12)
 
 
-def test_zero_dynamics_quadratures_against_a_fine_grid(tr, robot):
-    """zeta = sigma^2/2 and t(theta) from the Chebyshev interpolants against a 20 001-point
-    trapezoid of -g1 I and 1/theta_dot."""
-    x = _x(tr)
-    s = np.linspace(0.0, 1.0, 20001)
+def _zeta_by_trapezoid(tr, robot, x, s):
+    """zeta = sigma^2/2 at the phases s (fine, from 0) by the trapezoid rule on -g1 I, from
+    zeta0 = (I(0) theta_dot+)^2 / 2, with g1 and I from the dynamics (not the formulation's
+    Chebyshev interpolants); and I at s."""
     (q, qp, _), _ = tr.geometry(x, s)
     zero = np.zeros_like(q)
     g1 = robot.inverse_dynamics(q, zero, zero, "left").tau_v
     inertia = np.einsum("ni,ni->n", mass_matrix(robot, q, "left")[:, 0, :], qp)
     integrand = -g1 * inertia * tr.span
-    zeta_ref = 0.5 * (inertia[0] * x[-1]) ** 2 + np.concatenate(
-        ([0.0], np.cumsum(0.5 * (integrand[1:] + integrand[:-1]) * np.diff(s)))
-    )
+    zeta0 = 0.5 * (inertia[0] * x[-1]) ** 2
+    steps = 0.5 * (integrand[1:] + integrand[:-1]) * np.diff(s)
+    return zeta0 + np.concatenate(([0.0], np.cumsum(steps))), inertia
+
+
+def test_zero_dynamics_quadratures_against_a_fine_grid(tr, robot):
+    """zeta = sigma^2/2 and t(theta) from the Chebyshev interpolants against a 20 001-point
+    trapezoid of -g1 I and 1/theta_dot."""
+    x = _x(tr)
+    s = np.linspace(0.0, 1.0, 20001)
+    zeta_ref, inertia = _zeta_by_trapezoid(tr, robot, x, s)
     m = tr.samples(x, s)
     t, dq = m.t, m.dq
     zeta = 0.5 * (inertia * (dq @ tr.c)) ** 2
@@ -251,16 +258,9 @@ def test_momentum_rows_against_a_fine_grid_at_a_slow_start(tr, robot):
 
     x = _x(tr, rate=0.08)
     s = np.linspace(0.0, 1.0, 20001)
-    (q, qp, _), _ = tr.geometry(x, s)
-    zero = np.zeros_like(q)
-    g1 = robot.inverse_dynamics(q, zero, zero, "left").tau_v
-    inertia = np.einsum("ni,ni->n", mass_matrix(robot, q, "left")[:, 0, :], qp)
-    integrand = -g1 * inertia * tr.span
-    zeta0 = 0.5 * (inertia[0] * x[-1]) ** 2
+    zeta, inertia = _zeta_by_trapezoid(tr, robot, x, s)
+    zeta0 = zeta[0]
     assert zeta0 < 1.0
-    zeta = zeta0 + np.concatenate(
-        ([0.0], np.cumsum(0.5 * (integrand[1:] + integrand[:-1]) * np.diff(s)))
-    )
     pts = np.linspace(0.0, 1.0, 6)
     rows = tr.path_rows(x, pts)
     mom = rows.kind == "momentum"

@@ -69,6 +69,23 @@ def _limited(robot, **kw):
     return tr, z
 
 
+def _joint_range_rows(robot, ranges, q, stance, knee):
+    """The joint-range rows (upper, lower per range) of configurations q, normalized by the
+    range's width, from the paper's knee angles (range ``knee``) and, for every other joint,
+    Pinocchio's joint angle in the configuration against the URDF limits; and the widths."""
+    config = robot.configuration(q, stance)
+    want, widths = [], []
+    for *_, name in ranges:
+        if name in ("q2", "q5"):
+            angle, (lo, hi) = q[:, int(name[1]) - 1], knee
+        else:
+            angle = config[:, robot.model.idx_qs[robot.model.getJointId(name)]]
+            lo, hi = robot.joint_limits[name].lower, robot.joint_limits[name].upper
+        want += [(angle - hi) / (hi - lo), (lo - angle) / (hi - lo)]
+        widths += [hi - lo, hi - lo]
+    return want, widths
+
+
 def test_each_path_row_is_its_limit_normalized(robot, ref):
     """Friction, normal force, tau_v and clearance rows against the independent model's ground
     force, tau_v and tibia points and the stairs' own distances: value, scale, sample and slot
@@ -150,17 +167,9 @@ def test_linear_rows_are_every_speed_and_joint_range(robot):
     want = np.concatenate([[(s * dq[:, k] - 9.0) / 9.0 for s in (1.0, -1.0)] for k in range(5)])
     np.testing.assert_allclose(speed, want, atol=1e-12)
     assert np.all(lin.scale[lin.kind == "speed"] == 9.0)
-    x = robot.configuration(q, p.stance)
-    names = [name for *_, name in joint_ranges(robot, p)]
-    want, widths = [], []
-    for name in names:
-        if name in ("q2", "q5"):
-            angle, (lo, hi) = q[:, int(name[1]) - 1], (0.1, 1.9)
-        else:
-            angle = x[:, robot.model.idx_qs[robot.model.getJointId(name)]]
-            lo, hi = robot.joint_limits[name].lower, robot.joint_limits[name].upper
-        want += [(angle - hi) / (hi - lo), (lo - angle) / (hi - lo)]
-        widths += [hi - lo, hi - lo]
+    ranges = joint_ranges(robot, p)
+    names = [name for *_, name in ranges]
+    want, widths = _joint_range_rows(robot, ranges, q, p.stance, (0.1, 1.9))
     legs = [robot.legs[leg] for leg in ("left", "right")]
     joints = {j for leg in legs for j in (leg.hip_joint, leg.knee_joint)}
     assert set(names) == joints | {"q2", "q5"} and len(names) == 6
@@ -279,16 +288,7 @@ def test_joint_range_rows_keep_the_zero_posture_offsets(bolt, stance):
     zeros = np.zeros_like(q0)
     G, h, info = affine_rows(p, ranges, np.arange(n) * 0.1, q0, zeros, jq, np.zeros_like(jq))
     blocks = (G @ x - h).reshape(-1, n)[info.kind.reshape(-1, n)[:, 0] == "joint_range"]
-    q = q0 + jq @ x
-    config = bolt.configuration(q, stance)
-    want = []
-    for *_, name in ranges:
-        if name in ("q2", "q5"):
-            angle, (lo, hi) = q[:, int(name[1]) - 1], (0.1, 1.9)
-        else:
-            angle = config[:, bolt.model.idx_qs[bolt.model.getJointId(name)]]
-            lo, hi = bolt.joint_limits[name].lower, bolt.joint_limits[name].upper
-        want += [(angle - hi) / (hi - lo), (lo - angle) / (hi - lo)]
+    want, _ = _joint_range_rows(bolt, ranges, q0 + jq @ x, stance, (0.1, 1.9))
     np.testing.assert_allclose(blocks, want, atol=1e-12)
 
 
