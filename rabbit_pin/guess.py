@@ -16,7 +16,8 @@ while one it left out is violated, then with dense-grid exchange (:func:`local_s
 from __future__ import annotations
 
 import time
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from multiprocessing import current_process, get_context
 
 import numpy as np
@@ -289,7 +290,9 @@ def _run_start(job) -> dict:
     }
 
 
-def multistart(tr: TimePolynomial, points: list, workers: int = 1) -> tuple[dict | None, list]:
+def multistart(
+    tr: TimePolynomial, points: list, workers: int = 1, early: Callable[[dict], None] | None = None
+) -> tuple[dict | None, list]:
     """Solve every start (:func:`local_solve`) and return the best converged one and a record
     per start (``start``, ``cost``, ``violation``, ``feasible``, ``iterations``, ``time``,
     ``retry``).
@@ -300,9 +303,14 @@ def multistart(tr: TimePolynomial, points: list, workers: int = 1) -> tuple[dict
     converges, the starts whose warm re-solve failed after a dense-grid exchange (SLSQP far
     outside the rows the exchange added) are solved once more from their starting points on
     the grids they grew (records with ``retry`` True).
+
+    ``early`` (optional) is called here, in this process, with the first feasible result that
+    arrives while other starts are still running on the workers and a core is idle, before
+    they end: a solve certifies that candidate meanwhile (the best is often the first to
+    finish). It never changes which start is best.
     """
     jobs = [(tr.robot, tr.problem, k, z, None) for k, z in enumerate(points)]
-    results = _run_jobs(jobs, workers)
+    results = _run_jobs(jobs, workers, early)
     if not any(r["feasible"] for r in results):
         again = [
             (tr.robot, tr.problem, r["start"], r["z0"], r["grid"])
@@ -317,13 +325,22 @@ def multistart(tr: TimePolynomial, points: list, workers: int = 1) -> tuple[dict
     return best, records
 
 
-def _run_jobs(jobs: list, workers: int) -> list[dict]:
-    """:func:`_run_start` of every job, on ``workers`` forked processes (in order)."""
+def _run_jobs(jobs: list, workers: int, early: Callable[[dict], None] | None = None) -> list[dict]:
+    """:func:`_run_start` of every job, on ``workers`` forked processes (results in job order);
+    ``early`` as in :func:`multistart` (called at most once, and only while jobs still run)."""
     # a daemonic process (a pool's or a Dask worker) may not start processes of its own
-    if workers > 1 and len(jobs) > 1 and not current_process().daemon:
-        pool = ProcessPoolExecutor(
-            min(workers, len(jobs)), mp_context=get_context("fork"), initializer=die_with_parent
-        )
-        with pool as ex:
-            return list(ex.map(_run_start, jobs))
-    return [_run_start(j) for j in jobs]
+    if not (workers > 1 and len(jobs) > 1 and not current_process().daemon):
+        return [_run_start(j) for j in jobs]
+    n = min(workers, len(jobs))
+    pool = ProcessPoolExecutor(n, mp_context=get_context("fork"), initializer=die_with_parent)
+    with pool as ex:
+        futures = [ex.submit(_run_start, j) for j in jobs]
+        pending = set(futures)
+        while pending and early is not None:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            feasible = [f.result() for f in futures if f in done and f.result()["feasible"]]
+            # a worker is idle once fewer jobs are left than workers: certify meanwhile
+            if feasible and pending and len(pending) < n:
+                early(feasible[0])
+                early = None
+        return [f.result() for f in futures]

@@ -37,6 +37,7 @@ class Rounds:
         self.status, self.message, self.converged = -1, "not started", False
         self.kept: set = set()  # rows that joined a round stay in the later ones
         self.margins: dict[str, float] = {}  # kind -> normalized tightening of its rows
+        self.certified_early = False  # the certificate ran while other starts were solving
 
     def rounds(self, x: np.ndarray, max_rounds: int) -> np.ndarray:
         """The rounds from x (see the module docstring)."""
@@ -77,7 +78,28 @@ class Rounds:
         Tries :data:`~rabbit_pin.scipy_adapters.CERTIFY` options, then the more forgiving
         ``CERTIFY_FALLBACK``; if neither converges, trust-constr's usual rounds start from x
         (slower, but they converged from far worse starts), and the verdict is theirs."""
-        found = f"SLSQP's optimum J = {self.form.cost(x):.6g} ({self.message})"
+        start_grid = self.form.grid
+        found = self._found(x)
+        certified, tried = self.certificate(x)
+        if certified is not None:
+            return certified
+        self.form.set_grid(start_grid)
+        x = self.rounds(x, max_rounds)
+        self.message = (
+            f"trust-constr's rounds from {found}, after its certificate failed ("
+            + "; ".join(tried)
+            + f"): {self.message}"
+        )
+        return x
+
+    def _found(self, x: np.ndarray) -> str:
+        return f"SLSQP's optimum J = {self.form.cost(x):.6g} ({self.message})"
+
+    def certificate(self, x: np.ndarray) -> tuple[np.ndarray | None, list[str]]:
+        """:meth:`certify`'s attempts alone: (the certified x, or None if none converged
+        feasible, and what each failed attempt reported). On None the grid is the one
+        of the last attempt."""
+        found = self._found(x)
         tried = []
         start_grid = self.form.grid
         for options in CERTIFY_ATTEMPTS:
@@ -94,7 +116,7 @@ class Rounds:
                         else f"started at {found}, converged to J = {J:.6g}"
                     )
                     self.message = f"trust-constr {what}: {result.message}"
-                    return result.x
+                    return result.x, tried
                 if not converged:
                     break
                 self.form.set_grid(np.concatenate((self.form.grid, check.bad_points)))
@@ -103,14 +125,7 @@ class Rounds:
                 f"{result.message} after {result.nit} iterations"
                 + ("" if not converged else f", violated on the dense grid by {check.worst:.2g}")
             )
-        self.form.set_grid(start_grid)
-        x = self.rounds(x, max_rounds)
-        self.message = (
-            f"trust-constr's rounds from {found}, after its certificate failed ("
-            + "; ".join(tried)
-            + f"): {self.message}"
-        )
-        return x
+        return None, tried
 
     def _certify_once(self, x: np.ndarray, options: dict):
         setup = self._setup(x, len(self.records))

@@ -85,10 +85,22 @@ def _project(form: Formulation, x: np.ndarray) -> np.ndarray:
 
 
 def _start(
-    form, problem, robot, initial, starts, seed, maxiter, workers, sqp_first=True, fallback=True
+    form,
+    problem,
+    robot,
+    initial,
+    starts,
+    seed,
+    maxiter,
+    workers,
+    sqp_first=True,
+    fallback=True,
+    early=None,
 ):
     """The first x, the multi-start's records and its best start (None: none converged, or
-    a single start), and what the seed solve of a seeded formulation reported."""
+    a single start), and what the seed solve of a seeded formulation reported. ``early``
+    (an :class:`_EarlyCertificate`, optional) certifies the first feasible start while the
+    others run."""
     records: list[dict] = []
     seed_info: dict = {}
     x = None
@@ -134,7 +146,8 @@ def _start(
     else:
         points = start_points(form, DEFAULT_STARTS if starts is None else starts, seed, x)
     points = [_project(form, z) for z in points]
-    best, records = multistart(form, points, workers)
+    hook = None if early is None else (lambda r: early(r, len(points)))
+    best, records = multistart(form, points, workers, hook)
     if best is None and not fallback:
         return points[0], records, None, seed_info
     if best is None:  # no start converged: the least-squares guess as one more start
@@ -219,15 +232,16 @@ def solve(
     start = time.perf_counter()
     form = formulation_for(robot, problem)
     workers = workers or os.cpu_count() or 1
+    early = _EarlyCertificate(form, derivatives, maxiter) if solver == "trust-constr" else None
     x, records, best, seed_info = _start(
-        form, problem, robot, initial, starts, seed, maxiter, workers, sqp_first, fallback
+        form, problem, robot, initial, starts, seed, maxiter, workers, sqp_first, fallback, early
     )
     guess_time = time.perf_counter() - start
     run = Rounds(form, solver, derivatives, maxiter, progress)
     if best is None and records and not fallback:
         run.message = f"none of the {len(records)} starts converged (no fallback asked)"
     else:
-        x = _optimize(run, x, best, records, seed_info, max_rounds, sqp_first)
+        x = _optimize(run, x, best, records, seed_info, max_rounds, sqp_first, early)
     wall = time.perf_counter() - start
     return _make_solution(
         form, x, robot, solver, derivatives, run, wall, guess_time, records, seed_info
@@ -235,7 +249,14 @@ def solve(
 
 
 def _optimize(
-    run: Rounds, x, best, records, seed_info: dict, max_rounds: int, sqp_first: bool = True
+    run: Rounds,
+    x,
+    best,
+    records,
+    seed_info: dict,
+    max_rounds: int,
+    sqp_first: bool = True,
+    early: _EarlyCertificate | None = None,
 ) -> np.ndarray:
     """From the start to the reported x: the multi-start's best (certified by trust-constr),
     the phase formulation's SLSQP rounds (then certified), or the rounds from one start."""
@@ -247,14 +268,18 @@ def _optimize(
             f"at the samples), failed: {seed_info['seed_message']}"
         )
     elif best is not None:  # the multi-start's best: SLSQP converged, feasible on the dense grid
-        run.iterations, run.converged, run.status = best["iterations"], True, 0
-        run.message = (
-            f"multi-start: start {best['start']} of {_start_count(records)}"
-            + (", solved again on the grid it grew" if best.get("retry") else "")
-            + ", SLSQP converged and feasible on the dense grid"
-        )
+        _found_by_multistart(run, best, _start_count(records))
         if solver == "trust-constr":
-            x = run.certify(x, max_rounds)
+            done = None if early is None else early.result(best)
+            if done is not None:  # certified while the other starts ran
+                x = done
+                run.adopt(early.run)
+                run.certified_early = True
+                form.set_grid(early.grid)
+                for entry in early.run.history if run.progress is not None else ():
+                    run.progress(entry)
+            else:
+                x = run.certify(x, max_rounds)
     elif solver == "trust-constr" and seed_info and sqp_first:  # phase: find, then certify
         finder = Rounds(form, "SLSQP", run.derivatives, run.maxiter, run.progress)
         x = finder.rounds(x, max_rounds)
@@ -264,6 +289,45 @@ def _optimize(
     else:  # one start through the rounds
         x = run.rounds(x, max_rounds)
     return x
+
+
+def _found_by_multistart(run: Rounds, best: dict, count: int) -> None:
+    """The run's state after the multi-start found ``best`` (of ``count`` starts)."""
+    run.iterations, run.converged, run.status = best["iterations"], True, 0
+    run.message = (
+        f"multi-start: start {best['start']} of {count}"
+        + (", solved again on the grid it grew" if best.get("retry") else "")
+        + ", SLSQP converged and feasible on the dense grid"
+    )
+
+
+class _EarlyCertificate:
+    """trust-constr's certificate of the first feasible start, run while the other starts are
+    still solving on the workers (:func:`~rabbit_pin.guess.multistart`'s ``early``). The
+    solve adopts it if that start turns out the best; it is the same computation
+    :meth:`~rabbit_pin.rounds.Rounds.certify` would make afterwards (same x, grid and
+    message), so the result does not depend on whether it ran. Only the certificate's own
+    attempts run here; if they fail, the solve certifies (and falls back) as usual."""
+
+    def __init__(self, form: Formulation, derivatives: str, maxiter: int) -> None:
+        self.form, self.derivatives, self.maxiter = form, derivatives, maxiter
+        self.start: int | None = None
+        self.run: Rounds | None = None
+        self.x: np.ndarray | None = None
+        self.grid: np.ndarray | None = None
+
+    def __call__(self, candidate: dict, count: int) -> None:
+        self.form.set_grid(candidate["grid"])
+        run = Rounds(self.form, "trust-constr", self.derivatives, self.maxiter, None)
+        _found_by_multistart(run, candidate, count)
+        self.x, _ = run.certificate(candidate["z"])
+        self.start, self.run, self.grid = candidate["start"], run, self.form.grid
+
+    def result(self, best: dict) -> np.ndarray | None:
+        """The certified x if ``best`` is the start certified early (and it converged)."""
+        if self.x is None or best.get("retry") or best["start"] != self.start:
+            return None
+        return self.x
 
 
 def _start_count(records: list[dict]) -> int:
@@ -298,6 +362,7 @@ def _make_solution(
             "hessian": hessian_name(solver, derivatives),
             "initial_guess_time": guess_time,
             "starts": list(records),
+            "certified_early": run.certified_early,
             "rounds": run.records,
             **form.info(x),
             **seed_info,

@@ -228,3 +228,40 @@ def test_the_level_walk_is_solved_by_the_multistart(robot):
     sol = rp.solve(rp.stair_problem(robot, rise=0.0), robot)
     assert sol.success and "multi-start" in sol.message
     assert sol.cost == pytest.approx(571.837, rel=1e-4)
+
+
+def test_the_early_certificate_is_the_certificate_the_solve_would_make(robot):
+    """The first feasible start is certified while the others run: the same trust-constr
+    computation as :meth:`Rounds.certify` afterwards (x, iterations, records, message)."""
+    from rabbit_pin.rounds import Rounds
+    from rabbit_pin.solve import _EarlyCertificate, _found_by_multistart
+
+    form = formulation_for(robot, rp.ClimbProblem())
+    best, _ = multistart(form, start_points(form, 1, 0), 1)
+    early = _EarlyCertificate(form, "analytic", 2000)
+    early(best, 2)
+    assert early.result(best) is not None
+    assert early.result({**best, "start": best["start"] + 1}) is None  # another start
+    assert early.result({**best, "retry": True}) is None  # a start solved again
+    form.set_grid(best["grid"])
+    run = Rounds(form, "trust-constr", "analytic", 2000, None)
+    _found_by_multistart(run, best, 2)
+    x = run.certify(best["z"])
+    np.testing.assert_array_equal(early.result(best), x)
+    np.testing.assert_array_equal(early.grid, form.grid)
+    assert early.run.iterations == run.iterations > best["iterations"]
+    assert early.run.message == run.message and "start 0 of 2" in run.message
+    assert [h["cost"] for h in early.run.history] == [h["cost"] for h in run.history]
+
+
+def test_a_solve_is_the_same_whether_or_not_it_certified_early(robot):
+    """Two workers (the first start certified while the second runs) against one (certified
+    after both): the same optimum, counts and message; progress sees every iteration."""
+    seen = []
+    two = rp.solve(workers=2, progress=seen.append)
+    one = rp.solve(workers=1)
+    assert two.success and one.success
+    assert not one.solver["certified_early"]
+    np.testing.assert_array_equal(two.q, one.q)
+    assert (two.iterations, two.message) == (one.iterations, one.message)
+    assert len(seen) == len(two.history) > 0
