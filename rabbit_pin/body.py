@@ -118,8 +118,7 @@ def body_rows(robot: Biped, problem, s: Samples, jac: bool, scale: float):
         out.append((-dmin / scale, dd))
     # the swing tibia against the treads beyond -1, 0, 1 (its clearance rows see those three)
     far, _ = flight_beyond(robot, problem)
-    foot = robot.point_kinematics("swing_foot", s.q, None, problem.stance)
-    knee = robot.point_kinematics("swing_knee", s.q, None, problem.stance)
+    foot, knee = robot.points_kinematics(("swing_foot", "swing_knee"), s.q, problem.stance)
     f = np.array(TIBIA_POINTS)
     pos = foot.position[:, None] + f[None, :, None] * (knee.position - foot.position)[:, None]
     d, g = problem.stairs.box_distances(pos, far)

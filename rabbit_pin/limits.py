@@ -275,8 +275,7 @@ def _clearance_rows(robot: Biped, problem: ClimbProblem, s: Samples, jac: bool):
     edge)."""
     stairs, m = problem.stairs, problem.limits.clearance
     q, T = s.q, s.duration
-    foot = robot.point_kinematics("swing_foot", q, None, problem.stance)
-    knee = robot.point_kinematics("swing_knee", q, None, problem.stance)
+    foot, knee = robot.points_kinematics(("swing_foot", "swing_knee"), q, problem.stance)
     need = required_clearance(problem, s.t, T)
     timed = jac and s.dt_dx is not None
     if timed:  # the phase formulation: t and T depend on x
@@ -292,7 +291,9 @@ def _clearance_rows(robot: Biped, problem: ClimbProblem, s: Samples, jac: bool):
     dd = None
     if jac:
         jp = foot.jacobian[None] + f[..., None] * (knee.jacobian - foot.jacobian)[None]
-        dp = -np.einsum("pnbi,pnik->npbk", g, jp).reshape(n, nf * d.shape[-1], -1) / m
+        # d d / d q = g . jp per (point, sample, box), written out: 3x einsum's speed here
+        dp = g[..., 0, None] * jp[:, :, None, 0, :] + g[..., 1, None] * jp[:, :, None, 1, :]
+        dp = dp.transpose(1, 0, 2, 3).reshape(n, nf * d.shape[-1], -1) * (-1.0 / m)
         dd = chain_position(dp, s)
         if timed:
             dd = dd + dneed[:, None, :]
@@ -304,13 +305,7 @@ def _clearance_rows(robot: Biped, problem: ClimbProblem, s: Samples, jac: bool):
         val[~s.interior] = -1.0
         dd = None
         if jac:
-            dq_ = (
-                -(
-                    np.einsum("nci,nik->nck", da, foot.jacobian)
-                    + np.einsum("nci,nik->nck", db, knee.jacobian)
-                )
-                / m
-            )
+            dq_ = (da @ foot.jacobian + db @ knee.jacobian) * (-1.0 / m)
             dd = chain_position(dq_, s)
             if timed:
                 dd = dd + dneed[:, None, :]

@@ -250,26 +250,39 @@ class Biped:
         self, name: str, q: object, dq: object | None = None, stance: str = "left"
     ) -> PointKinematics:
         """Position, velocity and Jacobian (w.r.t. paper q) of one of :data:`PAPER_POINTS`."""
-        if name not in PAPER_POINTS:
-            raise InvalidArgumentError(f"point {name!r}; expected one of {PAPER_POINTS}")
         qs, single = as_samples(q, "q", 5)
-        m = self.stance_map(stance)
-        pp = self.planar_points
-        terms = pp.terms(self.joint_angles(qs, stance))  # (N, K, 2)
-        # the point minus the stance foot: one signed incidence row over the terms
-        i, f = pp.index(m.point_names[name]), pp.index(m.point_names["stance_foot"])
-        d = pp.incidence[i] - pp.incidence[f]  # (K,)
-        position = np.einsum("k,nki->ni", d, terms)
-        jacobian = (np.swapaxes(perp(terms), 1, 2) * d) @ (pp.angle_rows @ m.A)
+        (out,) = self.points_kinematics((name,), qs, stance)
         velocity = None
         if dq is not None:
             dqs, _ = as_samples(dq, "dq", 5)
-            velocity = np.einsum("nij,nj->ni", jacobian, dqs)
+            velocity = np.einsum("nij,nj->ni", out.jacobian, dqs)
         if single:
             return PointKinematics(
-                position[0], None if velocity is None else velocity[0], jacobian[0]
+                out.position[0], None if velocity is None else velocity[0], out.jacobian[0]
             )
-        return PointKinematics(position, velocity, jacobian)
+        return PointKinematics(out.position, velocity, out.jacobian)
+
+    def points_kinematics(
+        self, names: tuple[str, ...], q: np.ndarray, stance: str = "left"
+    ) -> tuple[PointKinematics, ...]:
+        """Position and Jacobian of several of :data:`PAPER_POINTS` at samples q (N, 5), from
+        one evaluation of the chain's terms (no velocity)."""
+        for name in names:
+            if name not in PAPER_POINTS:
+                raise InvalidArgumentError(f"point {name!r}; expected one of {PAPER_POINTS}")
+        m = self.stance_map(stance)
+        pp = self.planar_points
+        terms = pp.terms(self.joint_angles(q, stance))  # (N, K, 2)
+        pterms = np.swapaxes(perp(terms), 1, 2)  # (N, 2, K)
+        rows = pp.angle_rows @ m.A  # (K, 5)
+        f = pp.index(m.point_names["stance_foot"])
+        out = []
+        for name in names:
+            # the point minus the stance foot: one signed incidence row over the terms
+            d = pp.incidence[pp.index(m.point_names[name])] - pp.incidence[f]  # (K,)
+            position = np.einsum("k,nki->ni", d, terms)
+            out.append(PointKinematics(position, None, (pterms * d) @ rows))
+        return tuple(out)
 
     def swing_foot(self, q: object, dq: object | None = None, stance: str = "left"):
         """Swing-foot position, velocity and Jacobian in the stance frame."""

@@ -121,6 +121,17 @@ class _FootTerms:
         )
 
 
+class _Upper(dict):
+    """nv -> the (nv, nv) mask of the upper triangle, diagonal included (built once)."""
+
+    def __missing__(self, nv: int) -> np.ndarray:
+        self[nv] = mask = np.triu(np.ones((nv, nv), dtype=bool))
+        return mask
+
+
+_UPPER = _Upper()
+
+
 def inverse_dynamics(
     robot: Biped,
     q: object,
@@ -157,20 +168,23 @@ def inverse_dynamics(
     v = np.concatenate((ft.base_velocity(), dth), axis=1)
     a = np.concatenate((ft.base_acceleration(), ddth), axis=1)
     model, data = robot.model, robot.data
-    tau_pin = np.empty((n, nv))
     if not derivatives:
-        for i in range(n):
-            tau_pin[i] = pin.rnea(model, data, x[i], v[i], a[i])
+        tau_pin = np.empty((n, nv))
+        for i, (xi, vi, ai) in enumerate(zip(list(x), list(v), list(a))):
+            tau_pin[i] = pin.rnea(model, data, xi, vi, ai)
     else:
-        d_dx = np.empty((n, nv, nv))  # d tau_pin / d x_pin, d v_pin, d a_pin (= mass matrix)
-        d_dv = np.empty((n, nv, nv))
-        mass = np.empty((n, nv, nv))
-        for i in range(n):
-            dq_, dv_, da_ = pin.computeRNEADerivatives(model, data, x[i], v[i], a[i])
-            d_dx[i], d_dv[i], mass[i] = dq_, dv_, da_
-            tau_pin[i] = data.tau
+        # d tau_pin / d x_pin, d v_pin, d a_pin (= the mass matrix), and tau_pin in the
+        # first row of a fourth block: one preallocated array, rows of Python lists (the
+        # per-sample overhead is most of the loop's time next to Pinocchio's)
+        buf = np.empty((n, 4, nv, nv))
+        rnea_derivatives = pin.computeRNEADerivatives
+        for i, (xi, vi, ai) in enumerate(zip(list(x), list(v), list(a))):
+            o = buf[i]
+            o[0], o[1], o[2] = rnea_derivatives(model, data, xi, vi, ai)
+            o[3, 0] = data.tau
+        d_dx, d_dv, mass, tau_pin = buf[:, 0], buf[:, 1], buf[:, 2], buf[:, 3, 0]
         # computeRNEADerivatives fills only the upper triangle of the mass matrix.
-        mass = np.triu(mass) + np.swapaxes(np.triu(mass, 1), 1, 2)
+        mass = np.where(_UPPER[nv], mass, np.swapaxes(mass, 1, 2))
     grf = tau_pin[:, :2]
     tau = (tau_pin[:, 2:] - np.einsum("nij,ni->nj", ft.J, grf)) @ A
     if not derivatives:
@@ -187,32 +201,43 @@ def inverse_dynamics(
 
 def _paper_derivatives(ft: _FootTerms, A: np.ndarray, grf, d_dx, d_dv, mass) -> tuple:
     """d tau / d (q, dq, ddq) and d grf / d (q, dq, ddq) in paper coordinates, from RNEA's
-    derivatives in Pinocchio's and the foot's closed-form kinematics (module docstring)."""
+    derivatives in Pinocchio's and the foot's closed-form kinematics (module docstring).
+
+    The three partials are computed side by side, as the column blocks of one (N, nv, 3n)
+    array, and the constant maps A by 2-D products (stacks of small matrices multiply slowly)."""
     J = ft.J
+    N, n = J.shape[0], J.shape[2]
     rT = np.swapaxes(ft.r, 1, 2)  # (N, 2, k)
-    rc = (rT * ft.w[:, None, :]) @ ft.c  # sum r w c^T
-    dvb_dth = rc
+    rc = (rT * ft.w[:, None, :]) @ ft.c  # sum r w c^T = d v_b / d angles
     dab_dth = (rT * ft.b[:, None, :]) @ ft.c + (
         np.swapaxes(ft.pr, 1, 2) * (ft.w**2)[:, None, :]
     ) @ ft.c
-    dab_ddth = 2.0 * rc
-    Vb, Mb = d_dv[:, :, :2], mass[:, :, :2]
-    T_th = d_dx[:, :, 2:] + Vb @ dvb_dth + Mb @ dab_dth
-    T_dth = d_dv[:, :, 2:] - Vb @ J + Mb @ dab_ddth
-    T_ddth = mass[:, :, 2:] - Mb @ J
-    JT = np.swapaxes(J, 1, 2)
-
-    def paper(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return A.T @ (T[:, 2:] - JT @ T[:, :2]) @ A, T[:, :2] @ A
-
+    # T = d tau_pin / d (angles, dangles, ddangles) with the base's dependence on them:
+    # the joint blocks plus [Vb Mb] @ [[dvb_dth, -J, 0], [dab_dth, 2 rc, -J]]
+    T = np.concatenate((d_dx[:, :, 2:], d_dv[:, :, 2:], mass[:, :, 2:]), axis=2)
+    base = np.empty((N, 4, 3 * n))
+    base[:, :2, :n], base[:, :2, n : 2 * n], base[:, :2, 2 * n :] = rc, -J, 0.0
+    base[:, 2:, :n], base[:, 2:, n : 2 * n], base[:, 2:, 2 * n :] = dab_dth, 2.0 * rc, -J
+    T += np.concatenate((d_dv[:, :, :2], mass[:, :, :2]), axis=2) @ base
+    # paper: tau = A^T (tau_pin[2:] - J^T grf), grf = tau_pin[:2]; right-multiplied by A
+    inner = T[:, 2:] - np.swapaxes(J, 1, 2) @ T[:, :2]  # (N, n, 3n)
+    right = (inner.reshape(-1, n) @ A).reshape(N, n, 3 * n)
+    dtau = (np.swapaxes(right, 1, 2).reshape(-1, n) @ A).reshape(N, 3 * n, n)
+    dtau = np.swapaxes(dtau, 1, 2)  # A^T right
+    dgrf = (T[:, :2].reshape(-1, n) @ A).reshape(N, 2, 3 * n)
+    # d (J^T g) / d angles = -sum_k (g . r_k) c_k c_k^T, in paper coordinates
     gr = np.einsum("ni,nki->nk", grf, ft.r)  # g . r_k
-    nk = ft.c.shape[1]
-    hess = (gr @ (ft.c[:, :, None] * ft.c[:, None, :]).reshape(len(ft.c), -1)).reshape(-1, nk, nk)
-    dtau_dq, dgrf_dq = paper(T_th)
-    dtau_dq = dtau_dq + A.T @ hess @ A
-    dtau_dv, dgrf_dv = paper(T_dth)
-    dtau_da, dgrf_da = paper(T_ddth)
-    return dtau_dq, dtau_dv, dtau_da, dgrf_dq, dgrf_dv, dgrf_da
+    ca = ft.c @ A  # (k, n)
+    hess = (gr @ (ca[:, :, None] * ca[:, None, :]).reshape(len(ca), -1)).reshape(N, n, n)
+    dtau_dq = dtau[:, :, :n] + hess
+    return (
+        dtau_dq,
+        dtau[:, :, n : 2 * n],
+        dtau[:, :, 2 * n :],
+        dgrf[:, :, :n],
+        dgrf[:, :, n : 2 * n],
+        dgrf[:, :, 2 * n :],
+    )
 
 
 def mass_matrix(robot: Biped, q: np.ndarray, stance: str = "left") -> np.ndarray:
