@@ -243,8 +243,9 @@ def solve(
     else:
         x = _optimize(run, x, best, records, seed_info, max_rounds, sqp_first, early)
     wall = time.perf_counter() - start
+    report = early.report(x) if early is not None else None
     return _make_solution(
-        form, x, robot, solver, derivatives, run, wall, guess_time, records, seed_info
+        form, x, robot, solver, derivatives, run, wall, guess_time, records, seed_info, report
     )
 
 
@@ -315,6 +316,7 @@ class _EarlyCertificate:
         self.run: Rounds | None = None
         self.x: np.ndarray | None = None
         self.grid: np.ndarray | None = None
+        self._report: tuple | None = None
 
     def __call__(self, candidate: dict, count: int) -> None:
         self.form.set_grid(candidate["grid"])
@@ -322,6 +324,15 @@ class _EarlyCertificate:
         _found_by_multistart(run, candidate, count)
         self.x, _ = run.certificate(candidate["z"])
         self.start, self.run, self.grid = candidate["start"], run, self.form.grid
+        # the dense-grid report too, while the other starts still run (it is the same
+        # computation the solve makes for the x it returns)
+        self._report = None if self.x is None else _dense_report(self.form, self.x)
+
+    def report(self, x: np.ndarray) -> tuple | None:
+        """:func:`_dense_report` of x if x is the early certificate's."""
+        if self.x is None or not np.array_equal(x, self.x):
+            return None
+        return self._report
 
     def result(self, best: dict) -> np.ndarray | None:
         """The certified x if ``best`` is the start certified early (and it converged)."""
@@ -335,14 +346,21 @@ def _start_count(records: list[dict]) -> int:
     return sum(not r.get("retry", False) for r in records)
 
 
-def _make_solution(
-    form, x, robot, solver, derivatives, run, wall, guess_time, records, seed_info
-) -> Solution:
-    p = form.problem
+def _dense_report(form: Formulation, x: np.ndarray) -> tuple:
+    """The motion at x on the dense grid, its inverse dynamics and its metrics."""
+    p, robot = form.problem, form.robot
     s = form.motion(x, form.dense_grid)
     idd = robot.inverse_dynamics(s.q, s.dq, s.ddq, p.stance)
     met = metrics(robot, p, s.t, s.q, s.dq, s.ddq, form.extra_metrics(x))
     met["cost_quadrature"] = form.cost(x)
+    return s, idd, met
+
+
+def _make_solution(
+    form, x, robot, solver, derivatives, run, wall, guess_time, records, seed_info, report=None
+) -> Solution:
+    p = form.problem
+    s, idd, met = _dense_report(form, x) if report is None else report
     feasible = met["max_violation"] <= FEASIBILITY_TOL
     where = f" after {len(run.records)} rounds"
     msg = verdict(run.converged, feasible, run.status, run.message, met, where)

@@ -234,7 +234,7 @@ def test_the_early_certificate_is_the_certificate_the_solve_would_make(robot):
     """The first feasible start is certified while the others run: the same trust-constr
     computation as :meth:`Rounds.certify` afterwards (x, iterations, records, message)."""
     from rabbit_pin.rounds import Rounds
-    from rabbit_pin.solve import _EarlyCertificate, _found_by_multistart
+    from rabbit_pin.solve import _dense_report, _EarlyCertificate, _found_by_multistart
 
     form = formulation_for(robot, rp.ClimbProblem())
     best, _ = multistart(form, start_points(form, 1, 0), 1)
@@ -252,6 +252,11 @@ def test_the_early_certificate_is_the_certificate_the_solve_would_make(robot):
     assert early.run.iterations == run.iterations > best["iterations"]
     assert early.run.message == run.message and "start 0 of 2" in run.message
     assert [h["cost"] for h in early.run.history] == [h["cost"] for h in run.history]
+    s, idd, met = early.report(x)  # the dense-grid report, computed early too
+    s2, idd2, met2 = _dense_report(form, x)
+    np.testing.assert_array_equal(idd.tau, idd2.tau)
+    assert met == met2
+    assert early.report(x + 1e-9) is None
 
 
 def test_a_solve_is_the_same_whether_or_not_it_certified_early(robot):
@@ -263,5 +268,7 @@ def test_a_solve_is_the_same_whether_or_not_it_certified_early(robot):
     assert two.success and one.success
     assert not one.solver["certified_early"]
     np.testing.assert_array_equal(two.q, one.q)
+    np.testing.assert_array_equal(two.u, one.u)
+    assert two.metrics == one.metrics
     assert (two.iterations, two.message) == (one.iterations, one.message)
     assert len(seen) == len(two.history) > 0

@@ -170,7 +170,7 @@ def inverse_dynamics(
     model, data = robot.model, robot.data
     if not derivatives:
         tau_pin = np.empty((n, nv))
-        for i, (xi, vi, ai) in enumerate(zip(list(x), list(v), list(a))):
+        for i, (xi, vi, ai) in enumerate(zip(list(x), list(v), list(a), strict=True)):
             tau_pin[i] = pin.rnea(model, data, xi, vi, ai)
     else:
         # d tau_pin / d x_pin, d v_pin, d a_pin (= the mass matrix), and tau_pin in the
@@ -178,7 +178,7 @@ def inverse_dynamics(
         # per-sample overhead is most of the loop's time next to Pinocchio's)
         buf = np.empty((n, 4, nv, nv))
         rnea_derivatives = pin.computeRNEADerivatives
-        for i, (xi, vi, ai) in enumerate(zip(list(x), list(v), list(a))):
+        for i, (xi, vi, ai) in enumerate(zip(list(x), list(v), list(a), strict=True)):
             o = buf[i]
             o[0], o[1], o[2] = rnea_derivatives(model, data, xi, vi, ai)
             o[3, 0] = data.tau
