@@ -129,10 +129,16 @@ def initial_guess(tr: TimePolynomial, stages: int = 2) -> np.ndarray:
 #: perturbed: a last-digit change of the kinematics had flipped its basin. Starts that fit tau_v
 #: first (:func:`initial_guess`) land in worse basins on the calibration problem.
 BENT_STARTS = ((0.0, 1.6), (-0.9, 1.0), (-0.9, 1.6), (-0.3, 1.2))
+#: The deterministic starts of a descent (rise < 0): the swing hip bent forward. Of the climb's
+#: starts none reaches a descent's best known optimum (that of the least-squares guess): on the
+#: README's 20 cm descent both default starts fail and the fallback took 4.6 s. (0.6, 0.8)
+#: reaches it on the 10, 15 and 20 cm descents (964.535 at 20 cm from itself and from 5 starts
+#: perturbed by 1e-12 relative); (0.3, 0.4), the cheapest, reaches it at 10 and 15 cm.
+DESCENT_STARTS = ((0.6, 0.8), (0.3, 0.4), (0.6, 1.2), (0.3, 0.8))
 #: Starts of the default solve (one per core of a 2-core machine).
 DEFAULT_STARTS = 2
-#: Spread [rad] of the seeded random starts around the straight line (starts beyond
-#: ``BENT_STARTS``).
+#: Spread [rad] of the seeded random starts around the straight line (starts beyond the
+#: deterministic ones, :func:`bent_starts`).
 START_SPREAD = 0.5
 #: Dense-grid exchange rounds of one start.
 EXCHANGE_ROUNDS = 10
@@ -151,11 +157,18 @@ def bent_line(tr: TimePolynomial, d_hip: float, d_knee: float) -> np.ndarray:
     return z.ravel()
 
 
+def bent_starts(tr: TimePolynomial) -> tuple[tuple[float, float], ...]:
+    """The (d_hip, d_knee) of the deterministic starts: :data:`DESCENT_STARTS` for a descent,
+    :data:`BENT_STARTS` otherwise."""
+    return DESCENT_STARTS if tr.problem.stairs.rise < 0.0 else BENT_STARTS
+
+
 def start_points(tr: TimePolynomial, starts: int, seed: int, first=None) -> list:
-    """The multi-start's starting points: ``first`` (if given), then the bent lines, then
-    seeded random ones around the straight line, ``starts`` in all (plus ``first``)."""
+    """The multi-start's starting points: ``first`` (if given), then the bent lines
+    (:func:`bent_starts`), then seeded random ones around the straight line, ``starts`` in all
+    (plus ``first``)."""
     out = [] if first is None else [np.asarray(first, dtype=float)]
-    out += [bent_line(tr, *d) for d in BENT_STARTS[:starts]]
+    out += [bent_line(tr, *d) for d in bent_starts(tr)[:starts]]
     rng = np.random.default_rng(seed)
     line = tr.straight_line()
     while len(out) < starts + (first is not None):

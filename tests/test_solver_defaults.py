@@ -272,3 +272,20 @@ def test_a_solve_is_the_same_whether_or_not_it_certified_early(robot):
     assert two.metrics == one.metrics
     assert (two.iterations, two.message) == (one.iterations, one.message)
     assert len(seen) == len(two.history) > 0
+
+
+def test_a_descent_starts_from_its_own_bent_lines_and_reaches_its_best_optimum(robot):
+    """Descents bend the swing hip forward (the climb's starts all failed there, and the
+    least-squares fallback found the optimum in 4.6 s): the first descent start alone reaches
+    the README descent's best known optimum (the fallback's, 964.535) and is feasible on the
+    dense grid."""
+    from rabbit_pin.guess import BENT_STARTS, DESCENT_STARTS, bent_starts
+
+    down = formulation_for(robot, rp.stair_problem(robot, rise=-0.2))
+    assert bent_starts(down) == DESCENT_STARTS
+    for rise in (0.0, 0.2):
+        level_or_up = formulation_for(robot, rp.stair_problem(robot, rise=rise))
+        assert bent_starts(level_or_up) == BENT_STARTS
+    best, records = multistart(down, start_points(down, 1, 0), 1)
+    assert best is not None and best["start"] == 0 and records[0]["feasible"]
+    assert best["cost"] == pytest.approx(964.535, abs=5e-3)
