@@ -218,12 +218,14 @@ def solve_rows(robot, quick: bool) -> list[dict]:
     cases = solve_cases(robot)[: 1 if quick else None]
     repeats = 1 if quick else 3
     walls: dict[int, list] = {i: [] for i in range(len(cases))}
+    solve_walls: dict[int, list] = {i: [] for i in range(len(cases))}
     sols: dict[int, object] = {}
     for _ in range(repeats):
         for i, (name, problem, kwargs) in enumerate(cases):
             start = time.perf_counter()
             sols[i] = solve(problem, robot, **kwargs)
             walls[i].append(time.perf_counter() - start)
+            solve_walls[i].append(sols[i].wall_time)
             print(f"  {name}: {walls[i][-1]:.2f} s", file=sys.stderr, flush=True)
     out = []
     for i, (name, _, kwargs) in enumerate(cases):
@@ -238,6 +240,12 @@ def solve_rows(robot, quick: bool) -> list[dict]:
                 "wall_median_s": float(np.median(walls[i])),
                 "wall_min_s": float(min(walls[i])),
                 "wall_max_s": float(max(walls[i])),
+                # the solve alone (Solution.wall_time: starts, optimizer, certificate), without
+                # the dense-grid report the call then computes (unless computed meanwhile)
+                "solve_median_s": float(np.median(solve_walls[i])),
+                "solve_min_s": float(min(solve_walls[i])),
+                "solve_max_s": float(max(solve_walls[i])),
+                "certified_early": bool(sol.solver.get("certified_early", False)),
                 "initial_guess_s": float(sol.solver.get("initial_guess_time", 0.0)),
                 "success": bool(sol.success),
                 "message": sol.message,
@@ -332,15 +340,20 @@ def main(argv=None) -> int:
     solves = solve_rows(robot, args.quick)
     print("\n4. Whole solves (median of the alternating repetitions; min-max spread)")
     print(
-        f"{'case':<52} {'wall (median)':>13} {'spread':>15} {'starts+guess':>12} "
-        f"{'success':>8} {'iter':>9} {'cost J':>10}"
+        f"{'case':<52} {'call (median)':>13} {'spread':>15} {'solve':>8} {'spread':>13} "
+        f"{'starts':>7} {'success':>8} {'iter':>9} {'cost J':>10}"
     )
     for r in solves:
         print(
             f"{r['case']:<52} {r['wall_median_s']:>11.2f} s "
-            f"{r['wall_min_s']:>6.2f}-{r['wall_max_s']:<6.2f} s {r['initial_guess_s']:>10.2f} s "
+            f"{r['wall_min_s']:>6.2f}-{r['wall_max_s']:<6.2f} s {r['solve_median_s']:>6.2f} s "
+            f"{r['solve_min_s']:>5.2f}-{r['solve_max_s']:<5.2f} s {r['initial_guess_s']:>5.2f} s "
             f"{str(r['success']):>8} {_iterations(r):>9} {r['cost']:>10.2f}"
         )
+    print(
+        "call: the whole rp.solve() call; solve: its Solution.wall_time (starts, optimizer and "
+        "certificate, without the dense-grid report); starts: the multi-start (and guesses)"
+    )
     by = {r["case"]: r for r in solves}
     ratio = None
     fd = "climb --starts 1, finite differences"

@@ -30,6 +30,8 @@ def test_benchmark_quick_run(tmp_path):
     assert single["PinnedStance.forward (ddq, grf)"]["target"] == 10.0
     assert single["PinnedStance.forward (ddq, grf)"]["ratio_to_rnea"] > 0
     assert "PinnedStance.forward (ddq, grf)" in proc.stdout
+    (climb,) = data["solves"]  # --quick: the default climb once
+    assert climb["success"] and 0.0 < climb["solve_median_s"] <= climb["wall_median_s"]
 
 
 def test_single_sample_benchmark_writes_its_table_and_json(tmp_path):
