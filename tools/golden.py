@@ -32,8 +32,9 @@ COMMANDS = {
     "rounds": ["climb", "--starts", "1", "--no-sqp-first"],
 }
 
-#: Keys whose values are timings (differ from run to run).
-TIMING_KEYS = {"wall_time", "time", "initial_guess_time"}
+#: Keys whose values are timings or depend on them (differ from run to run): whether the
+#: certificate ran while the other starts solved depends on which start ends first.
+TIMING_KEYS = {"wall_time", "time", "initial_guess_time", "certified_early"}
 
 
 def run(name: str, directory: Path) -> dict:
