@@ -338,16 +338,30 @@ def multistart(
     return best, records
 
 
+#: The jobs of the pool being started (:func:`_run_jobs`): forked workers inherit them, so
+#: the robot and the problem are not pickled to each (about 40 ms of a default solve's 80 ms
+#: of pool overhead).
+_FORKED_JOBS: list | None = None
+
+
+def _run_forked(i: int) -> dict:
+    """:func:`_run_start` of job i of the pool's :data:`_FORKED_JOBS` (in a forked worker)."""
+    return _run_start(_FORKED_JOBS[i])
+
+
 def _run_jobs(jobs: list, workers: int, early: Callable[[dict], None] | None = None) -> list[dict]:
     """:func:`_run_start` of every job, on ``workers`` forked processes (results in job order);
     ``early`` as in :func:`multistart` (called at most once, and only while jobs still run)."""
+    global _FORKED_JOBS
     # a daemonic process (a pool's or a Dask worker) may not start processes of its own
     if not (workers > 1 and len(jobs) > 1 and not current_process().daemon):
         return [_run_start(j) for j in jobs]
     n = min(workers, len(jobs))
-    pool = ProcessPoolExecutor(n, mp_context=get_context("fork"), initializer=die_with_parent)
-    with pool as ex:
-        futures = [ex.submit(_run_start, j) for j in jobs]
+    ex = ProcessPoolExecutor(n, mp_context=get_context("fork"), initializer=die_with_parent)
+    _FORKED_JOBS = jobs  # every worker forks at the first submit (the fork start method)
+    finished = False
+    try:
+        futures = [ex.submit(_run_forked, i) for i in range(len(jobs))]
         pending = set(futures)
         while pending and early is not None:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -356,4 +370,11 @@ def _run_jobs(jobs: list, workers: int, early: Callable[[dict], None] | None = N
             if feasible and pending and len(pending) < n:
                 early(feasible[0])
                 early = None
-        return [f.result() for f in futures]
+        results = [f.result() for f in futures]
+        finished = True
+        return results
+    finally:
+        _FORKED_JOBS = None
+        # every job done: the idle workers exit by themselves (joining them cost ~12 ms);
+        # otherwise (an error) cancel what is queued and wait for them
+        ex.shutdown(wait=not finished, cancel_futures=not finished)
