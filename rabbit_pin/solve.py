@@ -243,9 +243,8 @@ def solve(
     else:
         x = _optimize(run, x, best, records, seed_info, max_rounds, sqp_first, early)
     wall = time.perf_counter() - start
-    report = early.report(x) if early is not None else None
     return _make_solution(
-        form, x, robot, solver, derivatives, run, wall, guess_time, records, seed_info, report
+        form, x, robot, solver, derivatives, run, wall, guess_time, records, seed_info, early
     )
 
 
@@ -357,9 +356,10 @@ def _dense_report(form: Formulation, x: np.ndarray) -> tuple:
 
 
 def _make_solution(
-    form, x, robot, solver, derivatives, run, wall, guess_time, records, seed_info, report=None
+    form, x, robot, solver, derivatives, run, wall, guess_time, records, seed_info, early=None
 ) -> Solution:
     p = form.problem
+    report = None if early is None else early.report(x)  # computed while the starts ran
     s, idd, met = _dense_report(form, x) if report is None else report
     feasible = met["max_violation"] <= FEASIBILITY_TOL
     where = f" after {len(run.records)} rounds"
