@@ -183,22 +183,62 @@ def test_without_fallback_a_failed_start_ends_the_solve(robot):
 
 
 @pytest.mark.slow
-def test_a_start_whose_warm_resolve_fails_is_solved_again_on_its_grown_grid(robot):
-    """With a 5 % clearance ramp both default starts meet their limits at the 41 samples but
-    dip the swing tibia 1 margin into the stairs between them, and SLSQP's warm re-solve with
-    the dense points fails; solved again from their starts on the grids they grew, they end
-    feasible on the dense grid (before: the least-squares fallback, twice the time)."""
+def test_the_5_percent_clearance_ramp_ends_feasible_at_the_fallbacks_optimum(robot):
+    """With a 5 % clearance ramp a start may meet its limits at the 41 samples but dip the
+    swing tibia a margin into the stairs between them, and SLSQP's warm re-solve with the
+    dense points then fails (start 1 does in 4 of 5 runs perturbed by 1e-12, start 0 at the
+    last digit of the kinematics): either way the multi-start ends feasible on the dense grid
+    at the least-squares fallback's optimum, solved again on a grown grid when no first pass
+    converged."""
     from rabbit_pin.limits import dense_check
 
     form = formulation_for(robot, rp.ClimbProblem(limits=rp.Limits(clearance_ramp=0.05)))
     best, records = multistart(form, start_points(form, 2, 0), 1)
     first = [r for r in records if not r["retry"]]
-    assert len(first) == 2 and not any(r["feasible"] for r in first)
-    assert all(r["violation"] > 0.5 for r in first)  # the first pass: ~1 margin inside
-    assert best is not None and best["retry"]
+    assert len(first) == 2
+    assert any(r["retry"] for r in records) == (not any(r["feasible"] for r in first))
+    assert best is not None
     form.set_grid(best["grid"])
     assert dense_check(form, best["z"], 1e-6).worst <= 1e-6
     assert best["cost"] == pytest.approx(778.07, rel=5e-3)  # the fallback's optimum
+
+
+def test_only_starts_whose_re_solve_failed_on_a_grown_grid_are_solved_again(robot, monkeypatch):
+    """The retry rule itself, on stand-in starts: when no start converged, a start whose warm
+    re-solve failed after its grid grew is solved once more from its own starting point on
+    that grid; one that failed on the first grid is not; if any start converged, none is."""
+    import rabbit_pin.guess as guess
+
+    form = formulation_for(robot, rp.ClimbProblem())
+    n = len(form.grid)
+    grown = np.linspace(0.0, form.end, n + 7)
+    calls = []
+
+    def stand_in(job):
+        _, _, k, z0, grid = job
+        calls.append((k, None if grid is None else len(grid)))
+        outcome = ("re-solve failed", "failed", "re-solve failed")[k] if grid is None else "done"
+        feasible = grid is not None or (k == 2 and converged_third)
+        return {"start": k, "cost": 10.0 - k, "violation": 0.0 if feasible else 1.0,
+                "feasible": feasible, "iterations": 5, "time": 0.0, "retry": grid is not None,
+                "z": z0 + 1.0, "z0": z0, "outcome": outcome,
+                "grid": grown if k == 0 else form.grid}  # fmt: skip
+
+    monkeypatch.setattr(guess, "_run_start", stand_in)
+    points = [np.full(form.size, float(k)) for k in range(3)]
+    converged_third = False
+    best, records = multistart(form, points, 1)
+    # start 0 grew its grid and failed its re-solve: retried; start 1 failed on the first
+    # grid, start 2 failed a re-solve on a grid that did not grow: not retried
+    assert calls == [(0, None), (1, None), (2, None), (0, n + 7)]
+    assert [(r["start"], r["retry"]) for r in records] == [(0, False), (1, False), (2, False),
+                                                           (0, True)]  # fmt: skip
+    assert best["start"] == 0 and best["retry"]
+    np.testing.assert_array_equal(best["z"], points[0] + 1.0)  # solved from its own start
+    calls.clear()
+    converged_third = True  # a start converged: nothing is solved again
+    best, records = multistart(form, points, 1)
+    assert calls == [(0, None), (1, None), (2, None)] and best["start"] == 2
 
 
 def test_rows_the_boundary_posture_fixes_are_not_carried(robot):
