@@ -220,8 +220,10 @@ def solve_rows(robot, quick: bool) -> list[dict]:
     walls: dict[int, list] = {i: [] for i in range(len(cases))}
     solve_walls: dict[int, list] = {i: [] for i in range(len(cases))}
     sols: dict[int, object] = {}
-    for _ in range(repeats):
+    for rep in range(repeats):
         for i, (name, problem, kwargs) in enumerate(cases):
+            if rep and kwargs.get("derivatives") == "fd":
+                continue  # the finite-difference comparison (~2 min a solve) runs once
             start = time.perf_counter()
             sols[i] = solve(problem, robot, **kwargs)
             walls[i].append(time.perf_counter() - start)
@@ -236,7 +238,7 @@ def solve_rows(robot, quick: bool) -> list[dict]:
                 "solver": sol.solver["method"],
                 "derivatives": sol.solver["derivatives"],
                 "starts": kwargs.get("starts", "default"),
-                "repeat": repeats,
+                "repeat": len(walls[i]),
                 "wall_median_s": float(np.median(walls[i])),
                 "wall_min_s": float(min(walls[i])),
                 "wall_max_s": float(max(walls[i])),
