@@ -187,6 +187,20 @@ def test_end_rows_are_the_duration_and_the_strike_of_the_motions_own_end(tr, rob
     np.testing.assert_allclose(J, num, rtol=0, atol=1e-6 * np.abs(num).max())
 
 
+def test_end_rows_not_asked_for_their_jacobian_have_none_and_the_same_values(tr, robot):
+    """equalities and inequalities with jac=False (what the optimizers call for the values
+    alone): the values of jac=True and no Jacobian, periodic or not (a single step has the
+    duration row alone and no inequalities)."""
+    x = _x(tr)
+    single = PhaseFormulation(robot, tr.problem.with_(periodic=False))
+    for rows in (tr.equalities, tr.inequalities, single.equalities):
+        want = rows(x)
+        values, J = rows(x, jac=False)
+        assert J is None and want[1].shape == (len(values), tr.size)
+        np.testing.assert_array_equal(values, want[0])
+    assert single.inequalities(x, jac=False) is None
+
+
 def test_push_rows_are_the_limits_along_both_pushed_motions(tr, robot):
     """With a push p on dq1 at lift-off, the rows "push torque / friction / normal /
     momentum" are the rows of the same step without a push along the motions that start at
