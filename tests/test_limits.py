@@ -332,3 +332,62 @@ def test_dense_check_exchanges_points_where_only_a_linear_row_exceeds(robot):
     check = dense_check(tr, z, tol)
     np.testing.assert_array_equal(check.bad_points, want)
     assert check.worst == lin.values.max()
+
+
+def test_near_rows_are_those_within_their_kinds_threshold_and_those_carried_before():
+    """The rows an optimizer run carries: a row within ROW_THRESHOLDS[kind] of its limit (a
+    kind not listed, tau_v, body or a push row, at any distance), nonlinear or linear; a
+    clearance or joint-range row at lift-off or touch-down never (the boundary posture fixes
+    it), other kinds there as anywhere. A row that joined a run joins every later one, found
+    by its point and slot (not its index: the grid grows between runs), and the linear rows'
+    slots are apart from the nonlinear ones'."""
+    from types import SimpleNamespace
+
+    from rabbit_pin.limits import ROW_THRESHOLDS, Rows, near_rows
+
+    end = 0.5
+    form = SimpleNamespace(end=end)  # as a time polynomial of T = 0.5 s
+    thr = {**ROW_THRESHOLDS, "tau_v": np.inf, "body": np.inf, "push friction": np.inf}
+    kind, point, value, lin_value = [], [], [], []
+    for k, limit in thr.items():
+        t = limit if np.isfinite(limit) else 1e6
+        # at an inner point: violated, just inside the threshold, 10 % beyond it (the linear
+        # rows of the same slots the other way round)
+        for v, lv in ((0.5, 0.5), (-0.9 * t, -1.1 * t), (-1.1 * t, -0.9 * t)):
+            kind.append(k), point.append(0.2), value.append(v), lin_value.append(lv)
+        for p in (0.0, end, 1e-9, end - 1e-9):  # at the limit, at the ends and just inside
+            kind.append(k), point.append(p), value.append(0.0), lin_value.append(0.0)
+    kind, point, value, lin_value = map(np.array, (kind, point, value, lin_value))
+    n = len(kind)
+    fixed = np.isin(kind, ("clearance", "joint_range")) & ((point == 0.0) | (point == end))
+    limit = np.array([thr[k] for k in kind])
+
+    def rows(idx, values):
+        return Rows(values[idx], None, kind[idx], point[idx], np.ones(len(idx)),
+                    np.arange(n)[idx])  # fmt: skip
+
+    everything = np.arange(n)
+    kept = set()
+    mask, lmask = near_rows(form, rows(everything, value), lin_value,
+                            rows(everything, lin_value), kept)  # fmt: skip
+    np.testing.assert_array_equal(mask, (value > -limit) & ~fixed)
+    np.testing.assert_array_equal(lmask, (lin_value > -limit) & ~fixed)
+    assert mask.any() and lmask.any() and (mask != lmask).any()
+    assert len(kept) == mask.sum() + lmask.sum()
+
+    # the next run: every row far from its limit, the grid grown by a point (new slots there),
+    # the rows in another order; only those that joined before (and the unlisted kinds) join
+    new = dict(kind=kind, point=point)
+    order = np.random.default_rng(5).permutation(2 * n)
+    kind = np.concatenate((new["kind"], new["kind"]))[order]
+    point = np.concatenate((new["point"], np.full(n, 0.3)))[order]
+    far = -10.0 * np.where(np.isfinite(limit), limit, 1.0)
+    far = np.concatenate((far, far))[order]
+    before, lbefore = np.concatenate((mask, [False] * n)), np.concatenate((lmask, [False] * n))
+    inf = np.concatenate((~np.isfinite(limit), ~np.isfinite(limit)))[order]
+    fixed = np.concatenate((fixed, [False] * n))[order]
+    slots = np.concatenate((everything, everything))[order]
+    both = Rows(far, None, kind, point, np.ones(2 * n), slots)
+    mask2, lmask2 = near_rows(form, both, far, both, kept)
+    np.testing.assert_array_equal(mask2, (before[order] | inf) & ~fixed)
+    np.testing.assert_array_equal(lmask2, (lbefore[order] | inf) & ~fixed)
