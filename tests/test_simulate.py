@@ -182,3 +182,47 @@ def test_a_step_is_the_closed_loop_solution_to_its_tolerance(robot, paper):
                      rtol=1e-12, atol=1e-12, t_eval=ts)  # fmt: skip
     assert fine.success
     assert np.abs(fine.y.T - xs).max() < 1e-6
+
+
+class _CubicReturnMap(_LinearReturnMap):
+    """x -> x* + A (x - x*) + (x - x*)**3 (elementwise), None for a push of more than
+    ``reach`` to the ``side`` of x* (+1 or -1) in some coordinate: its linearization at x*
+    is A, and a perturbation beyond reach does not touch down."""
+
+    def __init__(self, A, x_star, reach=np.inf, side=1.0):
+        super().__init__(A, x_star)
+        self.reach, self.side = reach, side
+
+    def return_map(self, x, stance):
+        d = x - self.x_star
+        if np.max(self.side * d) > self.reach:
+            return None
+        return super().return_map(x, stance) + d**3
+
+
+def test_the_poincare_map_is_the_local_linearization_of_the_return_map():
+    """Central differences of the return map about x* (10 columns, a small step): a cubic
+    term of the map does not enter them, and a perturbed step that does not return (on
+    either side) is an error, not a column."""
+    x_star = np.linspace(-0.5, 0.5, 10)
+    A = _rotation_block(0.8, 0.7, 0.4) + 0.05 * np.arange(100).reshape(10, 10) / 100
+    J, eig = rp.Simulator.poincare(_CubicReturnMap(A, x_star), x_star, "left")
+    np.testing.assert_allclose(J, A, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(np.sort_complex(eig), np.sort_complex(np.linalg.eigvals(A)),
+                               atol=1e-7)  # fmt: skip
+    J, _ = rp.Simulator.poincare(_CubicReturnMap(A, x_star, reach=0.5), x_star, "left", eps=0.1)
+    np.testing.assert_allclose(J, A + 0.01 * np.eye(10), atol=1e-12)  # (eps**3 + eps**3) / 2 eps
+    for side in (1.0, -1.0):
+        sim = _CubicReturnMap(A, x_star, reach=1e-6, side=side)
+        with pytest.raises(rp.errors.InvalidArgumentError,
+                           match="^a perturbed step did not touch down$"):  # fmt: skip
+            rp.Simulator.poincare(sim, x_star, "left")
+
+
+def test_a_run_stops_at_an_inadmissible_impact(robot, paper):
+    """The paper's step touches down with an impulse outside the friction cone: a run (of
+    ten stairs unless told, as the CLI's) stops after it, with no state beyond the start."""
+    calls = []
+    reports, samples, states = rp.Simulator(robot, paper).run(progress=lambda *a: calls.append(a))
+    assert [r.ending for r in reports] == ["bad-impact"] and reports[0].touchdown
+    assert len(samples) == 1 and len(states) == 1 and calls == [(1, 10)]
