@@ -8,6 +8,7 @@ import pytest
 import rabbit_pin as rp
 from rabbit_pin.body import body_clearance
 from rabbit_pin.cli import main
+from rabbit_pin.errors import InvalidArgumentError
 from rabbit_pin.simulate import Simulator
 
 
@@ -197,3 +198,66 @@ def test_a_push_into_the_stairs_is_a_scuff(robot, periodic):
     assert rep.min_clearance < -0.01 and rep.min_body_clearance == rep.min_clearance
     rep, body = pushed(2.0)
     assert -1e-3 < rep.min_clearance < 0.0 and not rep.scuffed and "scuff" not in rep.flags
+
+
+def _relabel(v: np.ndarray) -> np.ndarray:
+    """The legs' swap of CONVENTIONS.md, on q or dq: (phi5, q5, -q4, -q3, q2)."""
+    phi5 = v[0] - v[1] - v[2] - v[3] + v[4]
+    return np.array([phi5, v[4], -v[3], -v[2], v[1]])
+
+
+def test_a_run_chains_each_steps_impact_into_the_next_step(robot, periodic, ref):
+    """Three planned steps: each starts where the last ended, at the independent model's
+    impact of its end state relabeled (the legs swap, so the stance alternates), its times
+    continue the last step's, its stance foot is where the last swing foot landed (one
+    stair up and ahead each step); progress is told after each step. The return map of a
+    post-impact state is the next one, and the periodic plan is (nearly) its fixed point."""
+    sol = periodic[1]
+    sim = Simulator(robot, sol)
+    calls = []
+    reports, samples, states = sim.run(3, progress=lambda k, n: calls.append((k, n)))
+    assert calls == [(1, 3), (2, 3), (3, 3)]
+    assert [r.step for r in reports] == [0, 1, 2] and all(r.ok for r in reports)
+    stances = ["left", "right", "left"]
+    assert [r.stance for r in reports] == [s["stance"] for s in samples] == stances
+    assert len(states) == 4
+    np.testing.assert_array_equal(states[0][0], sol.q[0])
+    np.testing.assert_array_equal(states[0][1], sol.dq[0])
+    foot = np.zeros(2)
+    assert samples[0]["t"][0] == 0.0
+    for k, (rep, smp) in enumerate(zip(reports, samples, strict=True)):
+        np.testing.assert_allclose(smp["foot"], foot, atol=1e-12)
+        np.testing.assert_allclose(foot, [0.4 * k, 0.2 * k], atol=1e-3 * (k + 1))
+        np.testing.assert_allclose(smp["q"][0], states[k][0], atol=1e-12)
+        assert smp["t"][-1] - smp["t"][0] == pytest.approx(rep.touchdown_time, abs=1e-12)
+        if k:
+            assert smp["t"][0] == samples[k - 1]["t"][-1]
+        foot = foot + np.array(rep.touchdown_position)
+        x = np.array(rep.end_state)
+        dq7, _ = ref.impact(x[:5], x[5:])
+        np.testing.assert_allclose(states[k + 1][0], _relabel(x[:5]), atol=1e-9)
+        np.testing.assert_allclose(states[k + 1][1], _relabel(dq7[2:]), atol=1e-7)
+        x_next = sim.return_map(np.concatenate(states[k]), rep.stance)
+        np.testing.assert_array_equal(x_next, np.concatenate(states[k + 1]))
+    assert np.abs(np.concatenate(states[1]) - np.concatenate(states[0])).max() < 5e-3
+    push = [6.0, 0.0, 0.0, 0.0, 0.0]  # no touch-down: the ground would have to pull
+    assert sim.return_map(np.concatenate((sol.q[0], sol.dq[0] + push)), "left") is None
+
+
+def test_a_run_starts_from_the_plan_plus_the_push_and_refuses_nonsense(robot, periodic):
+    """dq_push (any sequence of 5 finite rates) adds to the plan's start; a run of stairs
+    that is not an integer >= 1, or a push that is not 5 finite rates, is refused."""
+    sol = periodic[1]
+    sim = Simulator(robot, sol)
+    push = [0.0, 0.0, 0.0, 0.0, 0.05]
+    reports, samples, states = sim.run(1, push)
+    assert len(reports) == len(samples) == 1 and reports[0].ok and len(states) == 2
+    np.testing.assert_array_equal(states[0][0], sol.q[0])
+    np.testing.assert_array_equal(states[0][1], sol.dq[0] + push)
+    assert samples[0]["q"][0] == pytest.approx(sol.q[0].tolist(), abs=0)
+    for bad in (0, -1, True, 1.0, "2", None):
+        with pytest.raises(InvalidArgumentError, match=f"^stairs={bad!r}; expected an integer"):
+            sim.run(bad)
+    for bad in ([0.0] * 4, [0.0] * 6, [np.nan, 0, 0, 0, 0], [0, 0, np.inf, 0, 0]):
+        with pytest.raises(InvalidArgumentError, match=r"^dq_push=\[.*\]; expected 5 finite"):
+            sim.run(1, bad)
