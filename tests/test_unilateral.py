@@ -261,3 +261,33 @@ def test_a_run_starts_from_the_plan_plus_the_push_and_refuses_nonsense(robot, pe
     for bad in ([0.0] * 4, [0.0] * 6, [np.nan, 0, 0, 0, 0], [0, 0, np.inf, 0, 0]):
         with pytest.raises(InvalidArgumentError, match=r"^dq_push=\[.*\]; expected 5 finite"):
             sim.run(1, bad)
+
+
+def test_the_closed_loop_makes_each_output_a_critically_damped_error(robot, periodic, ref):
+    """Input-output linearization with PD gains (omega^2, 2 omega): unsaturated, every output
+    obeys y'' = -omega^2 y - 2 omega y', so after a push d on the actuated rates at lift-off
+    (y(0) = 0, y'(0) = d) it is y(t) = d t exp(-omega t) up to T. At each sample the accelerations
+    are the independent model's forward dynamics under (0, u), u the controller's torques,
+    and the contact force is that model's (F = m a_com - m g) along them."""
+    sol = periodic[1]
+    omega = 15.0
+    sim = Simulator(robot, sol, omega=omega, mu=10.0, torque_limit=1e3)
+    push = np.array([0.0, 0.3, -0.2, 0.25, -0.3])
+    ts, xs, rep, _ = sim.step(sol.q[0], sol.dq[0] + push, "left")
+    assert rep.touchdown and not rep.saturated
+    y = np.array([sim.ref.outputs(t, x[:5], x[5:])[0] for t, x in zip(ts, xs, strict=True)])
+    plan = ts <= sol.problem.duration  # beyond T the reference holds its last posture
+    t = ts[plan][:, None]
+    np.testing.assert_allclose(y[plan], push[1:] * t * np.exp(-omega * t), rtol=0, atol=1e-6)
+    assert np.abs(y).max() > 5e-3  # the push did move the outputs
+    for t, x in zip(ts[::15], xs[::15], strict=True):
+        q, dq = x[:5], x[5:]
+        M, H = ref.mass_matrix(q), ref.bias(q, dq)
+        u = sim.control(t, q, dq, M, H)
+        dx = sim.rhs(t, x, "left")
+        np.testing.assert_allclose(dx[:5], dq, rtol=0, atol=0)
+        np.testing.assert_allclose(dx[5:], ref.forward_dynamics(q, dq, np.r_[0.0, u]), atol=1e-8)
+        yt, dy, L, extra = sim.ref.outputs(t, q, dq)
+        np.testing.assert_allclose(L @ dx[5:] + extra, -(omega**2) * yt - 2 * omega * dy,
+                                   atol=1e-7)  # fmt: skip
+        np.testing.assert_allclose(sim.grf(t, x, "left"), ref.grf(q, dq, dx[5:]), atol=1e-7)
