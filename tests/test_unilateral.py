@@ -210,8 +210,9 @@ def test_a_run_chains_each_steps_impact_into_the_next_step(robot, periodic, ref)
     """Three planned steps: each starts where the last ended, at the independent model's
     impact of its end state relabeled (the legs swap, so the stance alternates), its times
     continue the last step's, its stance foot is where the last swing foot landed (one
-    stair up and ahead each step); progress is told after each step. The return map of a
-    post-impact state is the next one, and the periodic plan is (nearly) its fixed point."""
+    stair up and ahead each step), its report's impulse and lift-off speed are that
+    model's; progress is told after each step. The return map of a post-impact state is
+    the next one, and the periodic plan is (nearly) its fixed point."""
     sol = periodic[1]
     sim = Simulator(robot, sol)
     calls = []
@@ -234,9 +235,14 @@ def test_a_run_chains_each_steps_impact_into_the_next_step(robot, periodic, ref)
             assert smp["t"][0] == samples[k - 1]["t"][-1]
         foot = foot + np.array(rep.touchdown_position)
         x = np.array(rep.end_state)
-        dq7, _ = ref.impact(x[:5], x[5:])
+        dq7, impulse = ref.impact(x[:5], x[5:])
         np.testing.assert_allclose(states[k + 1][0], _relabel(x[:5]), atol=1e-9)
         np.testing.assert_allclose(states[k + 1][1], _relabel(dq7[2:]), atol=1e-7)
+        (fx, fz), lift = impulse, dq7[1]  # the old stance foot's vertical speed after it
+        assert rep.impact_normal == pytest.approx(fz, rel=1e-7)
+        assert rep.impact_friction == pytest.approx(abs(fx) / fz, rel=1e-6)
+        assert rep.liftoff_speed == pytest.approx(lift, rel=1e-6)
+        assert rep.valid_impact is bool(fz > 0 and abs(fx) <= sim.mu * fz and lift > 0)
         x_next = sim.return_map(np.concatenate(states[k]), rep.stance)
         np.testing.assert_array_equal(x_next, np.concatenate(states[k + 1]))
     assert np.abs(np.concatenate(states[1]) - np.concatenate(states[0])).max() < 5e-3
