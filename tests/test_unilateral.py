@@ -297,3 +297,50 @@ def test_the_closed_loop_makes_each_output_a_critically_damped_error(robot, peri
         np.testing.assert_allclose(L @ dx[5:] + extra, -(omega**2) * yt - 2 * omega * dy,
                                    atol=1e-7)  # fmt: skip
         np.testing.assert_allclose(sim.grf(t, x, "left"), ref.grf(q, dq, dx[5:]), atol=1e-7)
+
+
+def test_a_contact_that_fails_early_in_the_step_ends_it_there(robot, periodic):
+    """A +3 rad/s push on dq1 (mu = 1000) unloads the foot within the first half of the step
+    (before touch-down is looked for): the step ends there as a slip, |F_x| = mu F_z, its
+    samples the closed loop's (an independent 1e-12 integration) up to that instant and its
+    last sample the end state."""
+    from scipy.integrate import solve_ivp
+
+    from rabbit_pin.simulate import ARM_FRACTION
+
+    sol = periodic[1]
+    sim = Simulator(robot, sol, mu=1000.0)
+    dq0 = sol.dq[0] + np.array([3.0, 0.0, 0.0, 0.0, 0.0])
+    ts, xs, rep, nxt = sim.step(sol.q[0], dq0, "left")
+    assert rep.ending == "slip" and rep.slipped and nxt is None and not rep.touchdown
+    assert 0.0 < rep.end_time < ARM_FRACTION * sol.problem.duration
+    fx, fz = rep.end_grf
+    assert 0.0 < fz and abs(fx) == pytest.approx(1000.0 * fz, rel=1e-6)
+    assert ts[0] == 0.0 and ts[-1] == rep.end_time and len(ts) > 2
+    np.testing.assert_array_equal(xs[-1], rep.end_state)
+    x0 = np.concatenate((sol.q[0], dq0))
+    fine = solve_ivp(lambda t, x: sim.rhs(t, x, "left"), (0.0, ts[-1]), x0, method="DOP853",
+                     rtol=1e-12, atol=1e-12, t_eval=ts)  # fmt: skip
+    assert np.abs(fine.y.T - xs).max() < 1e-6
+
+
+def test_a_barely_loaded_foot_still_holds_at_lift_off(robot, periodic):
+    """At a lift-off state with F_z = 0.5 N (a push on dq1 found by root finding) the contact
+    holds if the friction cone does (mu = 1000): the step goes on until the cone fails, a
+    slip just after lift-off, not at t = 0. With mu = 1e-3 it fails at once, and since the
+    ground still pushes (F_z > 0) that is a slip, not a flight."""
+    from scipy.optimize import brentq
+
+    sol = periodic[1]
+    sim = Simulator(robot, sol, mu=1000.0)
+
+    def start(p):
+        return np.concatenate((sol.q[0], sol.dq[0] + np.array([p, 0.0, 0.0, 0.0, 0.0])))
+
+    p = brentq(lambda p: sim.grf(0.0, start(p), "left")[1] - 0.5, 3.0, 6.0, xtol=1e-12)
+    fx, fz = sim.grf(0.0, start(p), "left")
+    assert fz == pytest.approx(0.5, abs=1e-6) and abs(fx) < 1000.0 * fz
+    rep = sim.step(sol.q[0], start(p)[5:], "left")[2]
+    assert rep.ending == "slip" and rep.end_time > 0.0
+    rep = Simulator(robot, sol, mu=1e-3).step(sol.q[0], start(p)[5:], "left")[2]
+    assert rep.ending == "slip" and rep.end_time == 0.0
