@@ -344,3 +344,27 @@ def test_a_barely_loaded_foot_still_holds_at_lift_off(robot, periodic):
     assert rep.ending == "slip" and rep.end_time > 0.0
     rep = Simulator(robot, sol, mu=1e-3).step(sol.q[0], start(p)[5:], "left")[2]
     assert rep.ending == "slip" and rep.end_time == 0.0
+
+
+def test_a_step_that_never_reaches_the_next_tread_ends_at_the_time_limit(robot, periodic):
+    """With the next tread out of reach (its rise set to 0.5 m after planning) and the contact
+    and the torques holding (mu 1000, 1000 N m), the swing foot never touches down: the step
+    ends "no-touchdown" at MAX_STEP_FACTOR nominal durations, in the closed loop's state then
+    (an independent 1e-12 integration), with no next state."""
+    import dataclasses
+
+    from scipy.integrate import solve_ivp
+
+    from rabbit_pin.simulate.rigid import MAX_STEP_FACTOR
+
+    sol = periodic[1]
+    sim = Simulator(robot, sol, mu=1000.0, torque_limit=1e3)
+    sim.stairs = dataclasses.replace(sim.stairs, rise=0.5)
+    ts, xs, rep, nxt = sim.step(sol.q[0], sol.dq[0], "left")
+    assert rep.ending == "no-touchdown" and nxt is None and not rep.touchdown and not rep.ok
+    assert rep.end_time == MAX_STEP_FACTOR * sol.problem.duration == ts[-1]
+    np.testing.assert_array_equal(xs[-1], rep.end_state)
+    x0 = np.concatenate((sol.q[0], sol.dq[0]))
+    fine = solve_ivp(lambda t, x: sim.rhs(t, x, "left"), (0.0, ts[-1]), x0, method="DOP853",
+                     rtol=1e-12, atol=1e-12)  # fmt: skip
+    assert fine.success and np.abs(fine.y[:, -1] - xs[-1]).max() < 1e-6
