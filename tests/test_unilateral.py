@@ -8,6 +8,7 @@ import pytest
 import rabbit_pin as rp
 from rabbit_pin.body import body_clearance
 from rabbit_pin.cli import main
+from rabbit_pin.errors import InvalidArgumentError
 from rabbit_pin.simulate import Simulator
 
 
@@ -197,3 +198,173 @@ def test_a_push_into_the_stairs_is_a_scuff(robot, periodic):
     assert rep.min_clearance < -0.01 and rep.min_body_clearance == rep.min_clearance
     rep, body = pushed(2.0)
     assert -1e-3 < rep.min_clearance < 0.0 and not rep.scuffed and "scuff" not in rep.flags
+
+
+def _relabel(v: np.ndarray) -> np.ndarray:
+    """The legs' swap of CONVENTIONS.md, on q or dq: (phi5, q5, -q4, -q3, q2)."""
+    phi5 = v[0] - v[1] - v[2] - v[3] + v[4]
+    return np.array([phi5, v[4], -v[3], -v[2], v[1]])
+
+
+def test_a_run_chains_each_steps_impact_into_the_next_step(robot, periodic, ref):
+    """Three planned steps: each starts where the last ended, at the independent model's
+    impact of its end state relabeled (the legs swap, so the stance alternates), its times
+    continue the last step's, its stance foot is where the last swing foot landed (one
+    stair up and ahead each step), its report's impulse and lift-off speed are that
+    model's; progress is told after each step. The return map of a post-impact state is
+    the next one, and the periodic plan is (nearly) its fixed point."""
+    sol = periodic[1]
+    sim = Simulator(robot, sol)
+    calls = []
+    reports, samples, states = sim.run(3, progress=lambda k, n: calls.append((k, n)))
+    assert calls == [(1, 3), (2, 3), (3, 3)]
+    assert [r.step for r in reports] == [0, 1, 2] and all(r.ok for r in reports)
+    stances = ["left", "right", "left"]
+    assert [r.stance for r in reports] == [s["stance"] for s in samples] == stances
+    assert len(states) == 4
+    np.testing.assert_array_equal(states[0][0], sol.q[0])
+    np.testing.assert_array_equal(states[0][1], sol.dq[0])
+    foot = np.zeros(2)
+    assert samples[0]["t"][0] == 0.0
+    for k, (rep, smp) in enumerate(zip(reports, samples, strict=True)):
+        np.testing.assert_allclose(smp["foot"], foot, atol=1e-12)
+        np.testing.assert_allclose(foot, [0.4 * k, 0.2 * k], atol=1e-3 * (k + 1))
+        np.testing.assert_allclose(smp["q"][0], states[k][0], atol=1e-12)
+        assert smp["t"][-1] - smp["t"][0] == pytest.approx(rep.touchdown_time, abs=1e-12)
+        if k:
+            assert smp["t"][0] == samples[k - 1]["t"][-1]
+        foot = foot + np.array(rep.touchdown_position)
+        x = np.array(rep.end_state)
+        dq7, impulse = ref.impact(x[:5], x[5:])
+        np.testing.assert_allclose(states[k + 1][0], _relabel(x[:5]), atol=1e-9)
+        np.testing.assert_allclose(states[k + 1][1], _relabel(dq7[2:]), atol=1e-7)
+        (fx, fz), lift = impulse, dq7[1]  # the old stance foot's vertical speed after it
+        assert rep.impact_normal == pytest.approx(fz, rel=1e-7)
+        assert rep.impact_friction == pytest.approx(abs(fx) / fz, rel=1e-6)
+        assert rep.liftoff_speed == pytest.approx(lift, rel=1e-6)
+        assert rep.valid_impact is bool(fz > 0 and abs(fx) <= sim.mu * fz and lift > 0)
+        x_next = sim.return_map(np.concatenate(states[k]), rep.stance)
+        np.testing.assert_array_equal(x_next, np.concatenate(states[k + 1]))
+    assert np.abs(np.concatenate(states[1]) - np.concatenate(states[0])).max() < 5e-3
+    push = [6.0, 0.0, 0.0, 0.0, 0.0]  # no touch-down: the ground would have to pull
+    assert sim.return_map(np.concatenate((sol.q[0], sol.dq[0] + push)), "left") is None
+
+
+def test_a_run_starts_from_the_plan_plus_the_push_and_refuses_nonsense(robot, periodic):
+    """dq_push (any sequence of 5 finite rates) adds to the plan's start; a run of stairs
+    that is not an integer >= 1, or a push that is not 5 finite rates, is refused."""
+    sol = periodic[1]
+    sim = Simulator(robot, sol)
+    push = [0.0, 0.0, 0.0, 0.0, 0.05]
+    reports, samples, states = sim.run(1, push)
+    assert len(reports) == len(samples) == 1 and reports[0].ok and len(states) == 2
+    np.testing.assert_array_equal(states[0][0], sol.q[0])
+    np.testing.assert_array_equal(states[0][1], sol.dq[0] + push)
+    assert samples[0]["q"][0] == pytest.approx(sol.q[0].tolist(), abs=0)
+    for bad in (0, -1, True, 1.0, "2", None):
+        with pytest.raises(InvalidArgumentError, match=f"^stairs={bad!r}; expected an integer"):
+            sim.run(bad)
+    for bad in ([0.0] * 4, [0.0] * 6, [np.nan, 0, 0, 0, 0], [0, 0, np.inf, 0, 0]):
+        with pytest.raises(InvalidArgumentError, match=r"^dq_push=\[.*\]; expected 5 finite"):
+            sim.run(1, bad)
+
+
+def test_the_closed_loop_makes_each_output_a_critically_damped_error(robot, periodic, ref):
+    """Input-output linearization with PD gains (omega^2, 2 omega): unsaturated, every output
+    obeys y'' = -omega^2 y - 2 omega y', so after a push d on the actuated rates at lift-off
+    (y(0) = 0, y'(0) = d) it is y(t) = d t exp(-omega t) up to T. At each sample the accelerations
+    are the independent model's forward dynamics under (0, u), u the controller's torques,
+    and the contact force is that model's (F = m a_com - m g) along them."""
+    sol = periodic[1]
+    omega = 15.0
+    sim = Simulator(robot, sol, omega=omega, mu=10.0, torque_limit=1e3)
+    push = np.array([0.0, 0.3, -0.2, 0.25, -0.3])
+    ts, xs, rep, _ = sim.step(sol.q[0], sol.dq[0] + push, "left")
+    assert rep.touchdown and not rep.saturated
+    y = np.array([sim.ref.outputs(t, x[:5], x[5:])[0] for t, x in zip(ts, xs, strict=True)])
+    plan = ts <= sol.problem.duration  # beyond T the reference holds its last posture
+    t = ts[plan][:, None]
+    np.testing.assert_allclose(y[plan], push[1:] * t * np.exp(-omega * t), rtol=0, atol=1e-6)
+    assert np.abs(y).max() > 5e-3  # the push did move the outputs
+    for t, x in zip(ts[::15], xs[::15], strict=True):
+        q, dq = x[:5], x[5:]
+        M, H = ref.mass_matrix(q), ref.bias(q, dq)
+        u = sim.control(t, q, dq, M, H)
+        dx = sim.rhs(t, x, "left")
+        np.testing.assert_allclose(dx[:5], dq, rtol=0, atol=0)
+        np.testing.assert_allclose(dx[5:], ref.forward_dynamics(q, dq, np.r_[0.0, u]), atol=1e-8)
+        yt, dy, L, extra = sim.ref.outputs(t, q, dq)
+        np.testing.assert_allclose(L @ dx[5:] + extra, -(omega**2) * yt - 2 * omega * dy,
+                                   atol=1e-7)  # fmt: skip
+        np.testing.assert_allclose(sim.grf(t, x, "left"), ref.grf(q, dq, dx[5:]), atol=1e-7)
+
+
+def test_a_contact_that_fails_early_in_the_step_ends_it_there(robot, periodic):
+    """A +3 rad/s push on dq1 (mu = 1000) unloads the foot within the first half of the step
+    (before touch-down is looked for): the step ends there as a slip, |F_x| = mu F_z, its
+    samples the closed loop's (an independent 1e-12 integration) up to that instant and its
+    last sample the end state."""
+    from scipy.integrate import solve_ivp
+
+    from rabbit_pin.simulate import ARM_FRACTION
+
+    sol = periodic[1]
+    sim = Simulator(robot, sol, mu=1000.0)
+    dq0 = sol.dq[0] + np.array([3.0, 0.0, 0.0, 0.0, 0.0])
+    ts, xs, rep, nxt = sim.step(sol.q[0], dq0, "left")
+    assert rep.ending == "slip" and rep.slipped and nxt is None and not rep.touchdown
+    assert 0.0 < rep.end_time < ARM_FRACTION * sol.problem.duration
+    fx, fz = rep.end_grf
+    assert 0.0 < fz and abs(fx) == pytest.approx(1000.0 * fz, rel=1e-6)
+    assert ts[0] == 0.0 and ts[-1] == rep.end_time and len(ts) > 2
+    np.testing.assert_array_equal(xs[-1], rep.end_state)
+    x0 = np.concatenate((sol.q[0], dq0))
+    fine = solve_ivp(lambda t, x: sim.rhs(t, x, "left"), (0.0, ts[-1]), x0, method="DOP853",
+                     rtol=1e-12, atol=1e-12, t_eval=ts)  # fmt: skip
+    assert np.abs(fine.y.T - xs).max() < 1e-6
+
+
+def test_a_barely_loaded_foot_still_holds_at_lift_off(robot, periodic):
+    """At a lift-off state with F_z = 0.5 N (a push on dq1 found by root finding) the contact
+    holds if the friction cone does (mu = 1000): the step goes on until the cone fails, a
+    slip just after lift-off, not at t = 0. With mu = 1e-3 it fails at once, and since the
+    ground still pushes (F_z > 0) that is a slip, not a flight."""
+    from scipy.optimize import brentq
+
+    sol = periodic[1]
+    sim = Simulator(robot, sol, mu=1000.0)
+
+    def start(p):
+        return np.concatenate((sol.q[0], sol.dq[0] + np.array([p, 0.0, 0.0, 0.0, 0.0])))
+
+    p = brentq(lambda p: sim.grf(0.0, start(p), "left")[1] - 0.5, 3.0, 6.0, xtol=1e-12)
+    fx, fz = sim.grf(0.0, start(p), "left")
+    assert fz == pytest.approx(0.5, abs=1e-6) and abs(fx) < 1000.0 * fz
+    rep = sim.step(sol.q[0], start(p)[5:], "left")[2]
+    assert rep.ending == "slip" and rep.end_time > 0.0
+    rep = Simulator(robot, sol, mu=1e-3).step(sol.q[0], start(p)[5:], "left")[2]
+    assert rep.ending == "slip" and rep.end_time == 0.0
+
+
+def test_a_step_that_never_reaches_the_next_tread_ends_at_the_time_limit(robot, periodic):
+    """With the next tread out of reach (its rise set to 0.5 m after planning) and the contact
+    and the torques holding (mu 1000, 1000 N m), the swing foot never touches down: the step
+    ends "no-touchdown" at MAX_STEP_FACTOR nominal durations, in the closed loop's state then
+    (an independent 1e-12 integration), with no next state."""
+    import dataclasses
+
+    from scipy.integrate import solve_ivp
+
+    from rabbit_pin.simulate.rigid import MAX_STEP_FACTOR
+
+    sol = periodic[1]
+    sim = Simulator(robot, sol, mu=1000.0, torque_limit=1e3)
+    sim.stairs = dataclasses.replace(sim.stairs, rise=0.5)
+    ts, xs, rep, nxt = sim.step(sol.q[0], sol.dq[0], "left")
+    assert rep.ending == "no-touchdown" and nxt is None and not rep.touchdown and not rep.ok
+    assert rep.end_time == MAX_STEP_FACTOR * sol.problem.duration == ts[-1]
+    np.testing.assert_array_equal(xs[-1], rep.end_state)
+    x0 = np.concatenate((sol.q[0], sol.dq[0]))
+    fine = solve_ivp(lambda t, x: sim.rhs(t, x, "left"), (0.0, ts[-1]), x0, method="DOP853",
+                     rtol=1e-12, atol=1e-12)  # fmt: skip
+    assert fine.success and np.abs(fine.y[:, -1] - xs[-1]).max() < 1e-6
