@@ -213,9 +213,41 @@ def _slsqp_rows(tr: TimePolynomial, z: np.ndarray, mask=None, lmask=None, maxite
             method="SLSQP",
             constraints=cons,
             options={"maxiter": maxiter, "ftol": START_FTOL},
+            callback=_settled(lambda y: tr.cost(T @ y), cons),
         )
+    if res.status == 99:  # stopped by _settled: converged in this project's sense
+        res.status, res.message = 0, "cost settled, every carried row within the tolerance"
     res.x = T @ res.x
     return res
+
+
+#: SLSQP stops (:func:`_settled`) once its cost has moved less than this, relative, over two
+#: iterations while every row it carries is within ``FEASIBILITY_TOL``.
+SETTLED_COST = 1e-7
+
+
+def _settled(cost: Callable, cons: list) -> Callable:
+    """SLSQP's callback that ends a solve whose cost has settled and whose carried rows are
+    within the feasibility tolerance. SLSQP's own test asks the *sum* of the violations
+    below ftol (1e-9 here): on the default climb's second start it spent 35 of a re-solve's
+    55 evaluations in line searches polishing a 5e-7 tau_v violation at a settled cost."""
+    history: list[float] = []
+
+    def stop(y: np.ndarray) -> None:
+        history.append(cost(y))
+        if len(history) < 3:
+            return
+        a, b, c = history[-3:]
+        if max(abs(c - b), abs(b - a)) > SETTLED_COST * max(abs(c), 1.0):
+            return
+        worst = 0.0
+        for con in cons:
+            v = np.asarray(con["fun"](y))
+            worst = max(worst, float(np.max(np.abs(v) if con["type"] == "eq" else -v, initial=0.0)))
+        if worst <= FEASIBILITY_TOL:
+            raise StopIteration
+
+    return stop
 
 
 #: Re-solves of one start when a row it did not carry ends up violated at the samples.

@@ -329,3 +329,31 @@ def test_a_descent_starts_from_its_own_bent_lines_and_reaches_its_best_optimum(r
     best, records = multistart(down, start_points(down, 1, 0), 1)
     assert best is not None and best["start"] == 0 and records[0]["feasible"]
     assert best["cost"] == pytest.approx(964.535, abs=5e-3)
+
+
+def test_slsqp_stops_once_its_cost_settled_within_the_feasibility_tolerance():
+    """SLSQP's own test asks the sum of the violations below ftol (1e-9); the multi-start
+    stops it once the cost has settled over two iterations and every carried row (equalities
+    by their absolute value) is within FEASIBILITY_TOL, and not before."""
+    from rabbit_pin.guess import SETTLED_COST, _settled
+    from rabbit_pin.solution import FEASIBILITY_TOL
+
+    rows = {"ineq": np.array([-1.0, -0.5 * FEASIBILITY_TOL]), "eq": np.array([0.0])}
+    cons = [{"type": t, "fun": lambda y, t=t: -rows[t] if t == "ineq" else rows[t]}
+            for t in ("ineq", "eq")]  # fmt: skip
+    costs = iter([10.0, 5.0, 5.0, 5.0 * (1 + 0.1 * SETTLED_COST), 5.0])
+    stop = _settled(lambda y: next(costs), cons)
+    y = np.zeros(2)
+    stop(y)
+    stop(y)
+    stop(y)  # 10 -> 5 -> 5: not settled over two iterations yet
+    with pytest.raises(StopIteration):
+        stop(y)  # 5 -> 5 -> 5 (1 + 1e-8): settled, rows within the tolerance
+    # a row over the tolerance, or an equality residual: never stopped
+    for key, value in (("ineq", np.array([2.0 * FEASIBILITY_TOL])), ("eq", np.array([-2e-6]))):
+        saved = rows[key]
+        rows[key] = value
+        stop = _settled(lambda y: 5.0, cons)
+        for _ in range(5):
+            stop(y)
+        rows[key] = saved
