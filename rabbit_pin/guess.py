@@ -17,8 +17,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from multiprocessing import current_process, get_context
 
 import numpy as np
 from scipy.optimize import least_squares, minimize
@@ -28,7 +26,7 @@ from .formulations import TimePolynomial
 from .formulations.base import Formulation, RowCache
 from .limits import dense_check, near_rows
 from .motion import Dynamics
-from .processes import die_with_parent
+from .processes import forked_map
 from .scipy_adapters import scaling
 from .solution import FEASIBILITY_TOL
 
@@ -370,43 +368,7 @@ def multistart(
     return best, records
 
 
-#: The jobs of the pool being started (:func:`_run_jobs`): forked workers inherit them, so
-#: the robot and the problem are not pickled to each (about 40 ms of a default solve's 80 ms
-#: of pool overhead).
-_FORKED_JOBS: list | None = None
-
-
-def _run_forked(i: int) -> dict:
-    """:func:`_run_start` of job i of the pool's :data:`_FORKED_JOBS` (in a forked worker)."""
-    return _run_start(_FORKED_JOBS[i])
-
-
 def _run_jobs(jobs: list, workers: int, early: Callable[[dict], None] | None = None) -> list[dict]:
     """:func:`_run_start` of every job, on ``workers`` forked processes (results in job order);
-    ``early`` as in :func:`multistart` (called at most once, and only while jobs still run)."""
-    global _FORKED_JOBS
-    # a daemonic process (a pool's or a Dask worker) may not start processes of its own
-    if not (workers > 1 and len(jobs) > 1 and not current_process().daemon):
-        return [_run_start(j) for j in jobs]
-    n = min(workers, len(jobs))
-    ex = ProcessPoolExecutor(n, mp_context=get_context("fork"), initializer=die_with_parent)
-    _FORKED_JOBS = jobs  # every worker forks at the first submit (the fork start method)
-    finished = False
-    try:
-        futures = [ex.submit(_run_forked, i) for i in range(len(jobs))]
-        pending = set(futures)
-        while pending and early is not None:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            feasible = [f.result() for f in futures if f in done and f.result()["feasible"]]
-            # a worker is idle once fewer jobs are left than workers: certify meanwhile
-            if feasible and pending and len(pending) < n:
-                early(feasible[0])
-                early = None
-        results = [f.result() for f in futures]
-        finished = True
-        return results
-    finally:
-        _FORKED_JOBS = None
-        # every job done: the idle workers exit by themselves (joining them cost ~12 ms);
-        # otherwise (an error) cancel what is queued and wait for them
-        ex.shutdown(wait=not finished, cancel_futures=not finished)
+    ``early`` as in :func:`multistart`."""
+    return forked_map(_run_start, jobs, workers, early)

@@ -1,10 +1,12 @@
-"""Processes that end with their parent: the initializer of every local process pool.
+"""Processes that end with their parent: the initializer of every local process pool, and the
+forked map of the multi-start.
 
 A process pool's workers outlive a parent killed by SIGKILL (``kill -9``, the OOM killer): they
 go on solving for nobody. :func:`die_with_parent` ties a worker to its parent:
 PR_SET_PDEATHSIG on Linux, and a watchdog thread polling ``os.getppid()`` elsewhere (and for a
 parent that dies while the initializer runs). Use it as
-``ProcessPoolExecutor(..., initializer=die_with_parent)``.
+``ProcessPoolExecutor(..., initializer=die_with_parent)``. :func:`forked_map` runs jobs on such
+a pool of forked workers.
 """
 
 from __future__ import annotations
@@ -15,6 +17,9 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from multiprocessing import current_process, get_context
 
 #: Seconds between the watchdog's checks that the parent process is alive.
 WATCHDOG_PERIOD = 1.0
@@ -42,3 +47,55 @@ def die_with_parent() -> None:
                 os._exit(1)
 
     threading.Thread(target=watch, name="rabbit-pin-parent-watchdog", daemon=True).start()
+
+
+#: The function and jobs of the pool being started (:func:`forked_map`): forked workers inherit
+#: them, so the jobs (a robot, a problem) are not pickled to each (about 40 ms of a default
+#: solve's 80 ms of pool overhead).
+_FORKED: tuple[Callable, list] | None = None
+
+
+def _run_forked(i: int):
+    """Job i of the pool's :data:`_FORKED` (in a forked worker)."""
+    fn, jobs = _FORKED
+    return fn(jobs[i])
+
+
+def forked_map(
+    fn: Callable[[object], dict],
+    jobs: list,
+    workers: int,
+    early: Callable[[dict], None] | None = None,
+) -> list[dict]:
+    """``fn`` of every job, on ``workers`` forked processes (results in job order), or here
+    when one worker or one job is asked or this process is daemonic (a pool's or a Dask
+    worker, which may not start processes of its own).
+
+    ``early`` (optional) is called here, at most once, with the first result whose
+    ``"feasible"`` is true that arrives while other jobs still run and a worker is idle.
+    """
+    global _FORKED
+    if not (workers > 1 and len(jobs) > 1 and not current_process().daemon):
+        return [fn(j) for j in jobs]
+    n = min(workers, len(jobs))
+    ex = ProcessPoolExecutor(n, mp_context=get_context("fork"), initializer=die_with_parent)
+    _FORKED = (fn, jobs)  # every worker forks at the first submit (the fork start method)
+    finished = False
+    try:
+        futures = [ex.submit(_run_forked, i) for i in range(len(jobs))]
+        pending = set(futures)
+        while pending and early is not None:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            feasible = [f.result() for f in futures if f in done and f.result()["feasible"]]
+            # a worker is idle once fewer jobs are left than workers
+            if feasible and pending and len(pending) < n:
+                early(feasible[0])
+                early = None
+        results = [f.result() for f in futures]
+        finished = True
+        return results
+    finally:
+        _FORKED = None
+        # every job done: the idle workers exit by themselves (joining them cost ~12 ms);
+        # otherwise (an error) cancel what is queued and wait for them
+        ex.shutdown(wait=not finished, cancel_futures=not finished)

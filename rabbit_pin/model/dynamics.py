@@ -24,6 +24,7 @@ sum_k R(c_k . angles) r_k,
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -121,15 +122,10 @@ class _FootTerms:
         )
 
 
-class _Upper(dict):
-    """nv -> the (nv, nv) mask of the upper triangle, diagonal included (built once)."""
-
-    def __missing__(self, nv: int) -> np.ndarray:
-        self[nv] = mask = np.triu(np.ones((nv, nv), dtype=bool))
-        return mask
-
-
-_UPPER = _Upper()
+@functools.cache
+def _upper(nv: int) -> np.ndarray:
+    """The (nv, nv) mask of the upper triangle, diagonal included (built once per nv)."""
+    return np.triu(np.ones((nv, nv), dtype=bool))
 
 
 def inverse_dynamics(
@@ -184,7 +180,7 @@ def inverse_dynamics(
             o[3, 0] = data.tau
         d_dx, d_dv, mass, tau_pin = buf[:, 0], buf[:, 1], buf[:, 2], buf[:, 3, 0]
         # computeRNEADerivatives fills only the upper triangle of the mass matrix.
-        mass = np.where(_UPPER[nv], mass, np.swapaxes(mass, 1, 2))
+        mass = np.where(_upper(nv), mass, np.swapaxes(mass, 1, 2))
     grf = tau_pin[:, :2]
     tau = (tau_pin[:, 2:] - np.einsum("nij,ni->nj", ft.J, grf)) @ A
     if not derivatives:
