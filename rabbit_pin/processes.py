@@ -53,6 +53,9 @@ def die_with_parent() -> None:
 #: them, so the jobs (a robot, a problem) are not pickled to each (about 40 ms of a default
 #: solve's 80 ms of pool overhead).
 _FORKED: tuple[Callable, list] | None = None
+#: The last :func:`forked_map` pool, its workers idle: it is shut down (fully, joined) once
+#: the next pool's workers have forked, while they run, or at exit by concurrent.futures.
+_IDLE: ProcessPoolExecutor | None = None
 
 
 def _run_forked(i: int):
@@ -74,7 +77,7 @@ def forked_map(
     ``early`` (optional) is called here, at most once, with the first result whose
     ``"feasible"`` is true that arrives while other jobs still run and a worker is idle.
     """
-    global _FORKED
+    global _FORKED, _IDLE
     if not (workers > 1 and len(jobs) > 1 and not current_process().daemon):
         return [fn(j) for j in jobs]
     n = min(workers, len(jobs))
@@ -83,6 +86,7 @@ def forked_map(
     finished = False
     try:
         futures = [ex.submit(_run_forked, i) for i in range(len(jobs))]
+        _retire_idle()  # the new workers have forked (at the first submit): the last pool goes
         pending = set(futures)
         while pending and early is not None:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -96,6 +100,19 @@ def forked_map(
         return results
     finally:
         _FORKED = None
-        # every job done: the idle workers exit by themselves (joining them cost ~12 ms);
-        # otherwise (an error) cancel what is queued and wait for them
-        ex.shutdown(wait=not finished, cancel_futures=not finished)
+        if finished:  # kept, idle, to be shut down off a later solve (joining costs ~12 ms)
+            _IDLE = ex
+        else:  # an error: cancel what is queued and wait for the workers
+            ex.shutdown(wait=True, cancel_futures=True)
+
+
+def _retire_idle() -> None:
+    """Shut the idle pool down and join it. Not ``shutdown(wait=False)`` at the end of
+    :func:`forked_map`: that pool would still be closing its pipes when the interpreter
+    exits, and concurrent.futures' exit hook (CPython 3.11) writes to them unlocked: a process
+    that exited right after a few solves sometimes printed ``OSError: [Errno 9] Bad file
+    descriptor``. An idle pool is woken and joined cleanly by that hook."""
+    global _IDLE
+    if _IDLE is not None:
+        _IDLE.shutdown(wait=True)
+        _IDLE = None

@@ -357,3 +357,47 @@ def test_slsqp_stops_once_its_cost_settled_within_the_feasibility_tolerance():
         for _ in range(5):
             stop(y)
         rows[key] = saved
+
+
+def _pid(job):
+    import os
+
+    return {"feasible": False, "pid": os.getpid()}
+
+
+def test_a_forked_pool_is_shut_down_whole_by_the_next_one():
+    """forked_map leaves its pool idle, never half shut down (``shutdown(wait=False)`` was,
+    and a process exiting then sometimes printed ``OSError: [Errno 9] Bad file descriptor``
+    from concurrent.futures' exit hook): its workers are alive after the call, and joined
+    (gone, not zombies) once the next call's workers have started."""
+    import os
+    import time
+
+    from rabbit_pin.processes import forked_map
+
+    first = {r["pid"] for r in forked_map(_pid, [0, 1], 2)}
+    assert os.getpid() not in first
+    time.sleep(0.5)  # a pool shutting down on its own would be gone by now
+    for pid in first:
+        os.kill(pid, 0)  # alive, idle
+    second = {r["pid"] for r in forked_map(_pid, [0, 1], 2)}
+    assert not first & second
+    for pid in first:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+
+
+def test_a_process_that_solved_several_times_exits_cleanly():
+    """A user's script of several solves exits with nothing on stderr (see above)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import rabbit_pin as rp\n"
+        "robot = rp.load_rabbit()\n"
+        "for _ in range(5):\n"
+        "    assert rp.solve(robot=robot, workers=2).success\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0
+    assert done.stderr == ""
