@@ -23,7 +23,7 @@ from scipy.optimize import least_squares, minimize
 from threadpoolctl import threadpool_limits
 
 from .formulations import TimePolynomial
-from .formulations.base import Formulation, RowCache
+from .formulations.base import Formulation, RowCache, merge_grid
 from .limits import dense_check, near_rows
 from .motion import Dynamics
 from .processes import forked_map
@@ -283,6 +283,11 @@ def local_solve(tr: TimePolynomial, z: np.ndarray) -> tuple[np.ndarray, bool, in
     return z, outcome == "converged", nit
 
 
+def _solved(tr: TimePolynomial, res) -> bool:
+    """Whether a re-solve of the exchange ended converged at a finite cost."""
+    return res.status == 0 and bool(np.isfinite(tr.cost(res.x)))
+
+
 def _exchange(tr: TimePolynomial, z: np.ndarray) -> tuple[np.ndarray, str, int]:
     """:func:`local_solve`'s solve and dense-grid exchange from z: (z, outcome, iterations),
     outcome "converged", "failed" (the first solve) or "re-solve failed" (after an
@@ -296,10 +301,16 @@ def _exchange(tr: TimePolynomial, z: np.ndarray) -> tuple[np.ndarray, str, int]:
         check = dense_check(tr, z, FEASIBILITY_TOL)
         if check.worst <= FEASIBILITY_TOL:
             return z, "converged", nit
-        tr.set_grid(np.concatenate((tr.grid, check.bad_points)))
+        # the runs' ends and peaks first; the whole runs if that re-solve fails
+        every = merge_grid(np.concatenate((tr.grid, check.bad_points)), tr.end)
+        tr.set_grid(np.concatenate((tr.grid, check.run_points())))
         res, more = _pruned_solve(tr, z, kept)
         nit += more
-        if res.status != 0 or not np.isfinite(tr.cost(res.x)):
+        if not _solved(tr, res) and len(every) > len(tr.grid):
+            tr.set_grid(every)
+            res, more = _pruned_solve(tr, z, kept)
+            nit += more
+        if not _solved(tr, res):
             return z, "re-solve failed", nit
         z = res.x
     return z, "failed", nit

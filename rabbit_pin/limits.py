@@ -375,17 +375,34 @@ class DenseCheck:
         Sorted unique grid points where a row exceeds ``EXCHANGE_FRACTION * tol``.
     rows, linear : Rows
         The nonlinear and the linear (affine) rows there.
+    grid : (M,) array
+        The dense grid (sorted).
     """
 
     worst: float
     bad_points: np.ndarray
     rows: Rows
     linear: Rows
+    grid: np.ndarray
 
     def worst_at(self, point: float) -> float:
         a = self.rows.values[self.rows.point == point]
         b = self.linear.values[self.linear.point == point]
         return float(max(a.max(initial=-np.inf), b.max(initial=-np.inf)))
+
+    def run_points(self) -> np.ndarray:
+        """Three points of each run of consecutive bad points of the dense grid: its first,
+        its last and its worst (sorted, unique). A violation between samples spans a run;
+        these bracket it and hold its peak, a few points in place of the whole run."""
+        worst = np.full(len(self.grid), -np.inf)
+        for rows in (self.rows, self.linear):
+            np.maximum.at(worst, np.searchsorted(self.grid, rows.point), rows.values)
+        bad = np.isin(self.grid, self.bad_points)
+        edges = np.diff(np.concatenate(([0], bad.astype(int), [0])))
+        out = []
+        for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
+            out += [a, b - 1, a + int(np.argmax(worst[a:b]))]
+        return self.grid[np.unique(np.array(out, dtype=int))]
 
 
 def dense_check(form, x: np.ndarray, tol: float) -> DenseCheck:
@@ -403,4 +420,4 @@ def dense_check(form, x: np.ndarray, tol: float) -> DenseCheck:
         )
     )
     worst = max(float(rows.values.max(initial=-np.inf)), float(lin.values.max(initial=-np.inf)))
-    return DenseCheck(worst, bad, rows, lin)
+    return DenseCheck(worst, bad, rows, lin, np.asarray(dense))

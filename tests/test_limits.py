@@ -196,6 +196,42 @@ def test_dense_check_reports_the_worst_row_and_where_rows_exceed_the_exchange_sh
     assert check.worst_at(-1.0) == -np.inf
 
 
+def test_run_points_are_each_runs_ends_and_peak():
+    """DenseCheck.run_points: of each run of consecutive bad dense points, its first, its
+    last and its worst point (over the nonlinear and the linear rows), sorted and unique; a
+    run of one or two points gives those points; good points never appear."""
+    from rabbit_pin.limits import DenseCheck, Rows
+
+    grid = np.linspace(0.0, 1.0, 21)
+    # two nonlinear rows per point and one linear row; runs at 2-7, 10, 14-15, 19-20
+    a = np.full(21, -1.0)
+    b = np.full(21, -1.0)
+    lin = np.full(21, -1.0)
+    a[2:8] = [0.1, 0.2, 0.3, 0.2, 0.1, 0.05]
+    b[4] = 0.9  # the first run's peak is in the second row, at point 4
+    lin[10] = 0.4
+    a[14:16] = [0.2, 0.1]
+    lin[19:21] = [0.3, 0.6]  # a run at the end, peaked at its last point
+    rows = Rows(
+        np.column_stack((a, b)).ravel(),
+        None,
+        np.full(42, "tau_v"),
+        np.repeat(grid, 2),
+        np.ones(42),
+        np.tile([0, 1], 21),
+    )
+    linear = Rows(lin, None, np.full(21, "speed"), grid, np.ones(21), np.zeros(21, dtype=int))
+    bad = grid[np.maximum(np.maximum(a, b), lin) > 0.0]
+    check = DenseCheck(0.9, bad, rows, linear, grid)
+    np.testing.assert_array_equal(check.run_points(), grid[[2, 4, 7, 10, 14, 15, 19, 20]])
+    # a peak inside a run of its linear row
+    lin[5] = 2.0
+    check = DenseCheck(2.0, bad, rows, linear, grid)
+    np.testing.assert_array_equal(check.run_points(), grid[[2, 5, 7, 10, 14, 15, 19, 20]])
+    empty = DenseCheck(-1.0, grid[:0], rows, linear, grid)
+    assert len(empty.run_points()) == 0
+
+
 def test_clearance_rows_follow_the_phase_formulations_moving_times(robot):
     """In the phase formulation t and T depend on x, so the required clearance does too
     (where its ramp is not clipped): the clearance rows' Jacobian against central

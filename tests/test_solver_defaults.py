@@ -241,6 +241,59 @@ def test_only_starts_whose_re_solve_failed_on_a_grown_grid_are_solved_again(robo
     assert calls == [(0, None), (1, None), (2, None)] and best["start"] == 2
 
 
+def test_the_exchange_adds_each_runs_ends_and_peak_then_the_whole_run_if_that_fails(
+    robot, monkeypatch
+):
+    """The dense-grid exchange of one start, on a stand-in solve and check: the points of a
+    violated run of the dense grid join the grid as the run's ends and peak; only if that
+    re-solve fails does the whole run join and the start re-solve once more; a run the first
+    re-solve already holds whole is not solved twice."""
+    import types
+
+    import rabbit_pin.guess as guess
+    from rabbit_pin.limits import DenseCheck, Rows
+
+    form = formulation_for(robot, rp.ClimbProblem())
+    dense = form.dense_grid
+    base = set(form.grid)
+    grids = []
+
+    def check_with(run):
+        values = np.full(len(dense), -1.0)
+        values[run] = np.linspace(0.1, 0.5, len(run))[::-1]  # peak at the run's start
+        rows = Rows(values, None, np.full(len(dense), "tau_v"), dense, np.ones(len(dense)),
+                    np.zeros(len(dense), dtype=int))  # fmt: skip
+        none = Rows(np.zeros(0), None, np.zeros(0, str), np.zeros(0), np.zeros(0), np.zeros(0))
+        return DenseCheck(float(values.max()), dense[run], rows, none, dense)
+
+    def run_exchange(run, fail_thinned, fail_whole=False):
+        checks = [check_with(run), check_with([])]
+
+        def solve(tr, z, kept):
+            grids.append(set(tr.grid) - base)
+            whole = set(dense[run]) <= set(tr.grid)
+            ok = len(grids) == 1 or (whole and not fail_whole) or not fail_thinned
+            return types.SimpleNamespace(status=0 if ok else 8, x=z + 0.01), 3
+
+        monkeypatch.setattr(guess, "_pruned_solve", solve)
+        monkeypatch.setattr(guess, "dense_check", lambda tr, z, tol: checks.pop(0))
+        grids.clear()
+        return guess._exchange(formulation_for(robot, rp.ClimbProblem()), form.straight_line())
+
+    run = np.arange(101, 108)  # seven dense points, none on the 41-sample grid
+    assert not set(dense[run]) & base
+    z, outcome, nit = run_exchange(run, fail_thinned=False)
+    assert outcome == "converged" and nit == 6
+    assert grids[1] == set(dense[[101, 107]])  # ends; the peak is the first point
+    z, outcome, nit = run_exchange(run, fail_thinned=True)
+    assert outcome == "converged" and nit == 9
+    assert grids[1] == set(dense[[101, 107]]) and grids[2] == set(dense[run])
+    short = np.arange(101, 103)  # two points: the ends are the whole run
+    z, outcome, nit = run_exchange(short, fail_thinned=True, fail_whole=True)
+    assert grids[1] == set(dense[short]) and len(grids) == 2  # not solved again
+    assert outcome == "re-solve failed" and nit == 6
+
+
 def test_rows_the_boundary_posture_fixes_are_not_carried(robot):
     """On level ground both knees are straight (at their range's limit) at lift-off and
     touch-down: those joint-range rows are constant, one of them 2e-17 over its limit by
