@@ -61,6 +61,28 @@ def body_clearance(robot: Biped, problem, q: np.ndarray, t=None, stance: str | N
     return out
 
 
+def least_body_clearance(robot: Biped, problem, q: np.ndarray, t: np.ndarray) -> tuple:
+    """Each body segment's least signed distance to the flight over the samples, as
+    :func:`body_clearance` would give it (the swing tibia strictly between 0 and T; 0.0 for a
+    segment with no sample), and the swing tibia's distance at every sample (NaN at the ends).
+
+    Exact, and cheaper: only the swing tibia (the clearance metric needs every sample) is
+    measured everywhere; the other segments only where their least can be
+    (:meth:`~rabbit_pin.stairs.Stairs.least_segment_clearance`)."""
+    pts = robot.points(q, problem.stance)
+    stairs, t = problem.stairs, np.asarray(t, float)
+    least = {}
+    for name, lo, hi in BODY_SEGMENTS:
+        if name == "swing tibia":
+            swing = stairs.segment_clearance(pts[lo], pts[hi])
+            swing = np.where((t <= 0.0) | (t >= problem.duration), np.nan, swing)
+            finite = np.isfinite(swing)
+            least[name] = float(swing[finite].min()) if finite.any() else 0.0
+        else:
+            least[name] = stairs.least_segment_clearance(pts[lo], pts[hi]) if len(t) else 0.0
+    return least, swing
+
+
 def body_flight(robot: Biped, problem) -> np.ndarray:
     """The tread boxes the robot can reach from its stance foot (the body rows' stairs): treads
     -n .. n with n w beyond the longest leg plus the torso, the outer ones unbounded."""

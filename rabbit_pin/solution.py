@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .body import body_clearance, body_scale
+from .body import body_scale, least_body_clearance
 from .errors import RabbitPinError, SolutionFileError
 from .limits import joint_ranges, required_clearance
 from .model import Biped
@@ -61,13 +61,12 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
     idd = robot.inverse_dynamics(q, dq, ddq, problem.stance)
     u, tau_v, fx, fz = idd.u, idd.tau_v, idd.grf[:, 0], idd.grf[:, 1]
     friction = np.abs(fx) / np.where(fz > 0.0, fz, np.nan)
-    segments = body_clearance(robot, problem, q, t)
-    clear = segments["swing tibia"]  # NaN at lift-off and touch-down, outside both masks
+    least, clear = least_body_clearance(robot, problem, q, t)  # clear: NaN at t = 0 and T
     ramp = lim.clearance_ramp * T
     need = required_clearance(problem, t, T)
     interior = (t > 0.0) & (t < T)
     full = (t >= ramp) & (t <= T - ramp)
-    body = _body_metrics(segments)
+    body = _body_metrics(least)
     range_slack, range_violation = _joint_range_margins(robot, problem, q)
     violations = {
         "torque": max(0.0, float(np.abs(u).max() - lim.torque)),
@@ -143,13 +142,12 @@ def _joint_range_margins(robot: Biped, problem: ClimbProblem, q) -> tuple[float,
     return range_slack, range_violation
 
 
-def _body_metrics(segments: dict) -> dict:
+def _body_metrics(least: dict) -> dict:
     """``min_body_clearance`` [m]: the least exact signed distance of the body segments to the
-    whole flight of stairs (``segments``, from :func:`~rabbit_pin.body.body_clearance` with
-    the times given; negative = a segment inside the stairs, 0 when fine: the stance foot
-    stands on its tread), the segment where it is least (``min_body_clearance_segment``) and
-    each segment's least (``body_clearance``)."""
-    least = {k: float(np.nanmin(v)) if np.isfinite(v).any() else 0.0 for k, v in segments.items()}
+    whole flight of stairs (``least``, each segment's, from
+    :func:`~rabbit_pin.body.least_body_clearance`; negative = a segment inside the stairs, 0
+    when fine: the stance foot stands on its tread), the segment where it is least
+    (``min_body_clearance_segment``) and each segment's least (``body_clearance``)."""
     worst = min(least, key=least.get)
     return {
         "min_body_clearance": least[worst],

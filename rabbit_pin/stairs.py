@@ -229,6 +229,24 @@ class Stairs:
             out[i : i + _CHUNK] = self._segment_chunk(a[i : i + _CHUNK], b[i : i + _CHUNK])
         return out.reshape(shape)
 
+    def least_segment_clearance(self, a: np.ndarray, b: np.ndarray) -> float:
+        """The least :meth:`segment_clearance` of segments [a, b] (N, 2) (inf for none), exact,
+        with the exact computation only where the least can be.
+
+        The signed distance is 1-Lipschitz, so over a segment it is at least its value at the
+        nearest of :data:`LEAST_PIECES` + 1 evenly spaced points minus half their spacing, and at
+        most the least of those values: the segments whose lower bound exceeds the least upper
+        bound of all cannot hold the least."""
+        a, b = np.asarray(a, float).reshape(-1, 2), np.asarray(b, float).reshape(-1, 2)
+        if not len(a):
+            return float("inf")
+        f = np.linspace(0.0, 1.0, LEAST_PIECES + 1)
+        d = self.distance(a[:, None] + f[None, :, None] * (b - a)[:, None])  # (N, P + 1)
+        half = 0.5 * np.hypot(*(b - a).T) / LEAST_PIECES
+        lower = d.min(axis=1) - half - 1e-12
+        near = lower <= d.min()
+        return float(self.segment_clearance(a[near], b[near]).min())
+
     def _segment_chunk(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         w = self.tread
         ends = np.concatenate((a, b))
@@ -255,22 +273,40 @@ class Stairs:
             for line, axis in ((lo, 0), (hi, 0), (top, 1)):
                 cross = (line[None] - a[:, axis, None]) / u[:, axis, None]
                 cands.append(np.where(own, cross, np.nan))
-        cands.append(_switch_points(a, u, box, own))
-        s = np.concatenate(cands, axis=1)  # (N, C), NaN: no candidate
-        seg, col = np.nonzero(np.isfinite(s))
-        s = np.clip(s[seg, col], 0.0, 1.0)
-        pts = a[seg] + s[:, None] * u[seg]
         out = np.full(len(a), np.inf)
-        step = max(1, _POINTS // len(box))
-        for i in range(0, len(pts), step):
-            np.minimum.at(out, seg[i : i + step], _point_sd(pts[i : i + step], box))
+        _min_at(out, np.concatenate(cands, axis=1), a, u, box)
+        # the inside candidates only for the segments that reach the solid: one that stays
+        # outside has its minimum among the others (a crossing into the solid is a candidate
+        # at distance 0, within rounding)
+        inside = np.flatnonzero(out <= _INSIDE_TOL)
+        if len(inside):
+            part = out[inside]
+            switch = _switch_points(a[inside], u[inside], box, own[inside])
+            _min_at(part, switch, a[inside], u[inside], box)
+            out[inside] = part
         return out
 
 
+def _min_at(out: np.ndarray, s: np.ndarray, a: np.ndarray, u: np.ndarray, box) -> None:
+    """out[n] = min(out[n], signed distance at a[n] + s[n, c] u[n]) over the finite candidates
+    s (N, C), clipped to the segment."""
+    seg, col = np.nonzero(np.isfinite(s))
+    s = np.clip(s[seg, col], 0.0, 1.0)
+    pts = a[seg] + s[:, None] * u[seg]
+    step = max(1, _POINTS // len(box))
+    for i in range(0, len(pts), step):
+        np.minimum.at(out, seg[i : i + step], _point_sd(pts[i : i + step], box))
+
+
+#: Pieces of each segment whose points bound :meth:`Stairs.least_segment_clearance`.
+LEAST_PIECES = 8
 #: Segments handled at once by :meth:`Stairs.segment_clearance` (bounds its memory).
 _CHUNK = 64
 #: Point-box pairs evaluated at once (bounds the memory of the candidates' distances).
 _POINTS = 4_000_000
+#: Segments whose other candidates come this close to the stairs [m] get the inside candidates
+#: too (a crossing into the solid is a candidate at distance 0 up to rounding).
+_INSIDE_TOL = 1e-9
 #: Air columns up to this many treads apart are paired for the inside candidates.
 _PAIR_SPAN = 2
 
@@ -283,12 +319,12 @@ def _point_sd(p: np.ndarray, box: np.ndarray) -> np.ndarray:
     lo, hi, top = box[:, 0], box[:, 1], box[:, 2]
     dx = np.maximum(lo - x, x - hi)
     dz = z - top
-    sd_box = np.where(
-        (dx > 0.0) | (dz > 0.0),
-        np.hypot(np.maximum(dx, 0.0), np.maximum(dz, 0.0)),
-        np.maximum(dx, dz),
-    ).min(axis=1)
-    depth = np.hypot(np.maximum(dx, 0.0), np.maximum(top - z, 0.0)).min(axis=1)
+    ox, oz = np.maximum(dx, 0.0), np.maximum(dz, 0.0)
+    # a box's signed distance: the length of the outside part, or (inside) the nearest face's
+    # (sqrt of the squares, not np.hypot: 5x faster here, and these are metres)
+    sd_box = (np.sqrt(ox * ox + oz * oz) + np.minimum(np.maximum(dx, dz), 0.0)).min(axis=1)
+    below = np.maximum(-dz, 0.0)
+    depth = np.sqrt(ox * ox + below * below).min(axis=1)
     return np.where(sd_box < 0.0, -depth, sd_box)
 
 

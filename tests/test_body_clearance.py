@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rabbit_pin.body import BODY_SEGMENTS, body_clearance
+from rabbit_pin.body import BODY_SEGMENTS, body_clearance, least_body_clearance
 from rabbit_pin.errors import InvalidArgumentError
 from rabbit_pin.formulations import formulation_for
 from rabbit_pin.limits import path_rows
@@ -75,6 +75,46 @@ def test_segment_clearance_is_the_minimum_of_the_point_distance(st):
     # that over-reports by 1e-5 would show too)
     assert np.all(dense - exact <= 1e-7)
     assert (exact < 0).any() and (exact > 0).any()
+
+
+@pytest.mark.parametrize("st", STAIRS, ids=str)
+def test_the_least_segment_clearance_is_the_exact_minimum(st):
+    """least_segment_clearance (exact only where its Lipschitz bounds allow the least) equals
+    the least of segment_clearance exactly, on sets of segments outside, touching and inside
+    the stairs, long and short; a bound too loose by a spacing would show as a miss."""
+    rng = np.random.default_rng(15)
+    for n in (1, 3, 40):
+        for spread in (0.05, 0.45):
+            a = rng.uniform(-0.7, 0.7, (n, 2))
+            b = a + rng.uniform(-spread, spread, (n, 2))
+            assert st.least_segment_clearance(a, b) == st.segment_clearance(a, b).min()
+    if st == Stairs(0.4, 0.2):
+        # a segment passing 5 cm from the nosing corner (0.2, 0.2) between its bound points
+        # (7.1 cm), and a short one 6 cm above tread 0: the first holds the least
+        c, off, along = np.array([0.2, 0.2]), np.array([-1.0, 1.0]) / 2**0.5, np.ones(2) / 2**0.5
+        a = np.array([c + 0.05 * off - 0.15 * along, [-0.1, 0.06]])
+        b = np.array([c + 0.05 * off + 0.65 * along, [-0.05, 0.06]])
+        assert st.least_segment_clearance(a, b) == pytest.approx(0.05, abs=1e-12)
+    foot = np.array([[0.0, 0.0]] * 5)  # standing on the tread: 0 exactly
+    assert st.least_segment_clearance(foot, foot + [0.0, 0.45]) == 0.0
+    assert st.least_segment_clearance(np.zeros((0, 2)), np.zeros((0, 2))) == np.inf
+
+
+def test_least_body_clearance_is_the_least_of_body_clearance(robot):
+    """The metric's cheaper path against body_clearance over every sample: each segment's
+    least, and the swing tibia everywhere (NaN at the ends), on a straight line in q that
+    swings the foot through the nosing, and on 1 cm treads (the stance leg in a wall)."""
+    problem = stair_problem(robot, rise=0.2, tread=0.4)
+    t = np.linspace(0.0, problem.duration, 81)
+    s = t / problem.duration
+    q = np.array(problem.q_start) + s[:, None] * (np.array(problem.q_end) - problem.q_start)
+    for stairs in (problem.stairs, Stairs(0.01, 0.2)):
+        p = problem.with_(stairs=stairs)
+        full = body_clearance(robot, p, q, t)
+        least, swing = least_body_clearance(robot, p, q, t)
+        assert least == {k: float(np.nanmin(v)) for k, v in full.items()}
+        np.testing.assert_array_equal(swing, full["swing tibia"])
+    assert least["stance tibia"] < -0.05  # inside the wall of narrow treads
 
 
 def test_point_distance_is_exact_on_a_flight_beyond_three_treads():
