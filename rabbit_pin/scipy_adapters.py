@@ -206,6 +206,17 @@ def _trust_constr_rows(s: RoundSetup, f: _Functions, K: float, slack: float | No
     return constraints
 
 
+#: trust-constr factorizes its KKT system densely (QR) up to this many inequality rows and with
+#: a sparse LU above: counted in instructions (valgrind) on the default climb's certificate,
+#: 243 rows, dense costs 0.19 G less; on the walk's, 331 rows, 0.1 G more.
+DENSE_KKT_ROWS = 280
+
+
+def _rows(s: RoundSetup) -> int:
+    """The inequality rows a round carries: its path rows and its linear rows."""
+    return int(np.count_nonzero(s.mask)) + len(s.G)
+
+
 def _trust_constr(s: RoundSetup, f: _Functions):
     options = {"gtol": GTOL, "xtol": XTOL, "barrier_tol": BARRIER_TOL, **(s.options or {})}
     K = options.pop("row_scale", 1.0)
@@ -231,8 +242,9 @@ def _trust_constr(s: RoundSetup, f: _Functions):
             "verbose": VERBOSE,
             # Sparse constraint Jacobians make trust-constr factorize its KKT system with a
             # sparse LU (the slack block is diagonal) instead of a dense QR of the
-            # rows x (variables + slacks) matrix, which grows as rows^3.
-            "sparse_jacobian": True,
+            # rows x (variables + slacks) matrix, which grows as rows^3: above
+            # DENSE_KKT_ROWS rows, where the dense QR is the cheaper
+            "sparse_jacobian": _rows(s) > DENSE_KKT_ROWS,
             **options,
         },
     )

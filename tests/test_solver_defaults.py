@@ -145,6 +145,34 @@ def test_the_certificate_stays_feasible_and_converges_where_it_starts(robot):
     assert dense_check(form, x, 1e-6).worst <= 1e-6
 
 
+def test_the_certificate_factorizes_densely_up_to_its_row_threshold(robot, monkeypatch):
+    """trust-constr's KKT system: a dense QR for a round of at most DENSE_KKT_ROWS rows, a
+    sparse LU above (both scipy's); either way the certificate of the same start converges to
+    the same optimum."""
+    import rabbit_pin.scipy_adapters as adapters
+    from rabbit_pin.rounds import Rounds
+
+    form = formulation_for(robot, rp.ClimbProblem())
+    best, _ = multistart(form, start_points(form, 1, 0), 1)
+    seen, xs = [], []
+    minimize = adapters.minimize
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs["options"]["sparse_jacobian"])
+        return minimize(*args, **kwargs)
+
+    monkeypatch.setattr(adapters, "minimize", spy)
+    default = adapters.DENSE_KKT_ROWS
+    for threshold in (10**6, 0, default):  # every round dense, every round sparse, default
+        monkeypatch.setattr(adapters, "DENSE_KKT_ROWS", threshold)
+        form.set_grid(best["grid"])
+        run = Rounds(form, "trust-constr", "analytic", 2000, None)
+        xs.append(run.certify(best["z"]))
+        assert run.converged and "certified" in run.message
+    assert seen == [False, True, False]  # the default climb's certificate: 243 rows, dense
+    np.testing.assert_allclose(xs[0], xs[1], rtol=0, atol=1e-8)
+
+
 def test_the_solvers_own_rounds_need_a_single_start(robot):
     with pytest.raises(rp.InvalidArgumentError, match="starts=1"):
         rp.solve(rp.ClimbProblem(), robot, sqp_first=False)
