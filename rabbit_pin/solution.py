@@ -43,7 +43,9 @@ class Phase:
     theta_minus: float
 
 
-def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | None = None) -> dict:
+def metrics(
+    robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | None = None, idd=None
+) -> dict:
     """Every reported metric, from a trajectory sampled on a grid.
 
     Returns a dict of plain floats/lists: ``max_abs_u`` (per joint, [N m]), ``max_abs_u_all``,
@@ -55,10 +57,10 @@ def metrics(robot: Biped, problem: ClimbProblem, t, q, dq, ddq, extra: dict | No
     ``normalized_violations`` (each divided by its limit's scale) and ``max_violation`` (the
     largest of these). ``extra`` (a formulation's own equality
     errors, e.g. ``duration_error`` [s]) is added to the metrics and its absolute value to the
-    violations.
+    violations. ``idd``: the inverse dynamics at these samples, if the caller has it.
     """
     lim, T = problem.limits, problem.duration
-    idd = robot.inverse_dynamics(q, dq, ddq, problem.stance)
+    idd = robot.inverse_dynamics(q, dq, ddq, problem.stance) if idd is None else idd
     u, tau_v, fx, fz = idd.u, idd.tau_v, idd.grf[:, 0], idd.grf[:, 1]
     friction = np.abs(fx) / np.where(fz > 0.0, fz, np.nan)
     least, clear = least_body_clearance(robot, problem, q, t)  # clear: NaN at t = 0 and T

@@ -350,7 +350,7 @@ def _dense_report(form: Formulation, x: np.ndarray) -> tuple:
     p, robot = form.problem, form.robot
     s = form.motion(x, form.dense_grid)
     idd = robot.inverse_dynamics(s.q, s.dq, s.ddq, p.stance)
-    met = metrics(robot, p, s.t, s.q, s.dq, s.ddq, form.extra_metrics(x))
+    met = metrics(robot, p, s.t, s.q, s.dq, s.ddq, form.extra_metrics(x), idd)
     met["cost_quadrature"] = form.cost(x)
     return s, idd, met
 
