@@ -252,3 +252,24 @@ def test_a_duration_one_ulp_off_solves_like_the_round_one(robot):
     ]
     assert all(s.success for s in sols)
     assert sols[1].cost == pytest.approx(sols[0].cost, rel=1e-6)
+
+
+def test_the_grids_linear_rows_are_built_once_per_grid(robot):
+    """linear_path_rows at the grid is cached for that grid and rebuilt after set_grid: the
+    same arrays while the grid stands, then the rows of the new grid (equal to a fresh
+    formulation's on it)."""
+    tr = TimePolynomial(robot, rp.ClimbProblem())
+    first = tr.linear_path_rows()
+    assert tr.linear_path_rows() is first
+    grown = np.concatenate((tr.grid, [0.013, 0.257]))
+    tr.set_grid(grown)
+    G, h, info = tr.linear_path_rows()
+    assert G.shape[0] > first[0].shape[0]
+    fresh = TimePolynomial(robot, rp.ClimbProblem())
+    fresh.set_grid(grown)
+    G2, h2, info2 = fresh.linear_path_rows()
+    np.testing.assert_array_equal(G, G2)
+    np.testing.assert_array_equal(h, h2)
+    np.testing.assert_array_equal(info.point, info2.point)
+    dense = tr.linear_path_rows(tr.dense_grid)  # other points: not cached, not caching
+    assert dense[0].shape[0] > G.shape[0] and tr.linear_path_rows()[0] is G

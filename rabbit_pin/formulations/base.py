@@ -202,11 +202,19 @@ class Formulation(ABC):
         return None
 
     def linear_path_rows(self, points: np.ndarray | None = None):
-        """Speed and joint-range rows as  G x <= h  at ``points`` (affine formulations)."""
+        """Speed and joint-range rows as  G x <= h  at ``points`` (affine formulations). At the
+        grid (``points`` None) they are built once per grid: every solve and row exchange on
+        it asks again. Treat the arrays as read-only."""
         if not self.affine_kinds:
             return np.zeros((0, self.size)), np.zeros(0), empty_rows(0)
+        cached = getattr(self, "_linear_rows", None)
+        if points is None and cached is not None and cached[0] is self.grid:
+            return cached[1]
         pts, q0, dq0, jq, jdq = self.affine_motion(points)
-        return affine_rows(self.problem, self.ranges, pts, q0, dq0, jq, jdq)
+        rows = affine_rows(self.problem, self.ranges, pts, q0, dq0, jq, jdq)
+        if points is None:
+            self._linear_rows = (self.grid, rows)
+        return rows
 
     def linear_values(self, x: np.ndarray, points: np.ndarray | None = None) -> Rows:
         G, h, info = self.linear_path_rows(points)
