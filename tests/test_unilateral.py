@@ -302,8 +302,8 @@ def test_the_closed_loop_makes_each_output_a_critically_damped_error(robot, peri
 def test_a_contact_that_fails_early_in_the_step_ends_it_there(robot, periodic):
     """A +3 rad/s push on dq1 (mu = 1000) unloads the foot within the first half of the step
     (before touch-down is looked for): the step ends there as a slip, |F_x| = mu F_z, its
-    samples the closed loop's (an independent 1e-12 integration) up to that instant and its
-    last sample the end state."""
+    samples the closed loop's (an independent 1e-12 integration) up to that instant, to the
+    simulator's own tolerance (1e-8), and its last sample the end state."""
     from scipy.integrate import solve_ivp
 
     from rabbit_pin.simulate import ARM_FRACTION
@@ -321,7 +321,7 @@ def test_a_contact_that_fails_early_in_the_step_ends_it_there(robot, periodic):
     x0 = np.concatenate((sol.q[0], dq0))
     fine = solve_ivp(lambda t, x: sim.rhs(t, x, "left"), (0.0, ts[-1]), x0, method="DOP853",
                      rtol=1e-12, atol=1e-12, t_eval=ts)  # fmt: skip
-    assert np.abs(fine.y.T - xs).max() < 1e-6
+    assert np.abs(fine.y.T - xs).max() < 1e-8
 
 
 def test_a_barely_loaded_foot_still_holds_at_lift_off(robot, periodic):
@@ -349,8 +349,9 @@ def test_a_barely_loaded_foot_still_holds_at_lift_off(robot, periodic):
 def test_a_step_that_never_reaches_the_next_tread_ends_at_the_time_limit(robot, periodic):
     """With the next tread out of reach (its rise set to 0.5 m after planning) and the contact
     and the torques holding (mu 1000, 1000 N m), the swing foot never touches down: the step
-    ends "no-touchdown" at MAX_STEP_FACTOR nominal durations, in the closed loop's state then
-    (an independent 1e-12 integration), with no next state."""
+    ends "no-touchdown" at MAX_STEP_FACTOR nominal durations, with no next state. Its samples
+    are the closed loop's (an independent 1e-12 integration) over those 1.5 s of a robot
+    driven by up to 1000 N m to within 1e-6, its end state included."""
     import dataclasses
 
     from scipy.integrate import solve_ivp
@@ -366,5 +367,5 @@ def test_a_step_that_never_reaches_the_next_tread_ends_at_the_time_limit(robot, 
     np.testing.assert_array_equal(xs[-1], rep.end_state)
     x0 = np.concatenate((sol.q[0], sol.dq[0]))
     fine = solve_ivp(lambda t, x: sim.rhs(t, x, "left"), (0.0, ts[-1]), x0, method="DOP853",
-                     rtol=1e-12, atol=1e-12)  # fmt: skip
-    assert fine.success and np.abs(fine.y[:, -1] - xs[-1]).max() < 1e-6
+                     rtol=1e-12, atol=1e-12, t_eval=ts)  # fmt: skip
+    assert fine.success and np.abs(fine.y.T - xs).max() < 1e-6
