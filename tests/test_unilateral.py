@@ -369,3 +369,22 @@ def test_a_step_that_never_reaches_the_next_tread_ends_at_the_time_limit(robot, 
     fine = solve_ivp(lambda t, x: sim.rhs(t, x, "left"), (0.0, ts[-1]), x0, method="DOP853",
                      rtol=1e-12, atol=1e-12, t_eval=ts)  # fmt: skip
     assert fine.success and np.abs(fine.y.T - xs).max() < 1e-6
+
+
+def test_a_simulator_refuses_a_nonpositive_or_infinite_bandwidth_friction_or_torque_limit(
+    robot, periodic
+):
+    """omega, mu and torque_limit must each be finite and > 0, however small (0.5 is
+    accepted for each), and a refusal names the argument and what was expected."""
+    sol = periodic[1]
+    sim = Simulator(robot, sol, omega=0.5, mu=0.5, torque_limit=0.5)
+    assert (sim.kp, sim.kd, sim.mu, sim.limit) == (0.25, 1.0, 0.5, 0.5)
+    for bad in (0.0, -1.0, np.nan):
+        with pytest.raises(InvalidArgumentError, match=r"^omega=.*; expected a positive bandwidth"):
+            Simulator(robot, sol, omega=bad)
+    saturation = r"^torque_limit=.*; expected a finite controller saturation"
+    for bad in (0.0, -0.5, np.inf, np.nan):
+        with pytest.raises(InvalidArgumentError, match=r"^mu=.*; expected a finite friction"):
+            Simulator(robot, sol, mu=bad)
+        with pytest.raises(InvalidArgumentError, match=saturation):
+            Simulator(robot, sol, torque_limit=bad)
