@@ -388,3 +388,32 @@ def test_a_simulator_refuses_a_nonpositive_or_infinite_bandwidth_friction_or_tor
             Simulator(robot, sol, mu=bad)
         with pytest.raises(InvalidArgumentError, match=saturation):
             Simulator(robot, sol, torque_limit=bad)
+
+
+def test_an_impulse_under_one_newton_second_or_pulling_is_judged_by_its_sign(robot, periodic, ref):
+    """With the next tread raised after planning the swing foot strikes it near the top of
+    its swing, moving mostly forward, and the impulse into the tread falls as the tread
+    rises (29 N s at the planned 0.2 m). At 0.385 m it is about 0.5 N s, still into the tread
+    (the independent model's impulse, 0 < F_z < 1): with mu 1000 the impact is admissible,
+    its friction |F_x| / F_z, a touch-down. At 0.39 m the tread would have to pull
+    (F_z < 0): no friction ratio (inf), an inadmissible impact."""
+    import dataclasses
+
+    sol = periodic[1]
+    sim = Simulator(robot, sol, mu=1000.0, torque_limit=1e3)
+    for rise, admissible in ((0.385, True), (0.39, False)):
+        sim.stairs = dataclasses.replace(sol.problem.stairs, rise=rise)
+        rep = sim.step(sol.q[0], sol.dq[0], "left")[2]
+        assert rep.touchdown and rep.touchdown_position[1] == pytest.approx(rise, abs=1e-9)
+        x = np.array(rep.end_state)
+        dq7, (fx, fz) = ref.impact(x[:5], x[5:])
+        assert rep.impact_normal == pytest.approx(fz, rel=1e-6, abs=1e-9)
+        lift = dq7[1]
+        if admissible:
+            assert 0.0 < fz < 1.0 and lift > 0.0 and abs(fx) <= 1000.0 * fz
+            assert rep.impact_friction == pytest.approx(abs(fx) / fz, rel=1e-6)
+            assert rep.valid_impact is True and rep.ending == "touchdown"
+        else:
+            assert fz < 0.0
+            assert rep.impact_friction == float("inf")
+            assert rep.valid_impact is False and rep.ending == "bad-impact"
