@@ -417,3 +417,41 @@ def test_an_impulse_under_one_newton_second_or_pulling_is_judged_by_its_sign(rob
             assert fz < 0.0
             assert rep.impact_friction == float("inf")
             assert rep.valid_impact is False and rep.ending == "bad-impact"
+
+
+def test_the_least_clearance_counts_until_just_before_touch_down(robot, periodic):
+    """On stairs of 0.35 m treads and 0.25 m rises (set after planning) the planned step's
+    swing tibia comes closest to the stairs as it lands: 1.6 cm from the nosing of the tread
+    beyond, 12 ms before touch-down, and no nearer than 3.8 cm before that. min_clearance is
+    the least clearance of the tibia segment (Stairs.segment_clearance, exact) over the
+    samples from 0.1 T after lift-off to 0.02 T (10 ms) before touch-down, so it is that
+    1.6 cm, and the step is clean."""
+    import dataclasses
+
+    sol = periodic[1]
+    T = sol.problem.duration
+    sim = Simulator(robot, sol)
+    sim.stairs = dataclasses.replace(sim.stairs, tread=0.35, rise=0.25)
+    ts, xs, rep, _ = sim.step(sol.q[0], sol.dq[0], "left")
+    assert rep.ok and rep.touchdown and not rep.scuffed
+    pts = robot.points(xs[:, :5], "left")
+    clear = sim.stairs.segment_clearance(pts["swing_foot"], pts["swing_knee"])
+    window = (ts > 0.1 * T) & (ts < ts[-1] - 0.02 * T)
+    assert rep.min_clearance == pytest.approx(clear[window].min(), abs=1e-12)
+    assert 0.01 < rep.min_clearance < 0.02
+    assert ts[window][clear[window].argmin()] > ts[-1] - 0.1 * T  # it comes as the foot lands
+
+
+def test_a_landing_off_the_next_tread_is_a_scuff(robot, periodic):
+    """On treads widened to 1 m after planning, the planned step lands at 0.4 m, in front of
+    the next tread (from 0.5 m to 1.5 m): a scuff, whatever else the step did (here its
+    swing tibia also starts inside the widened tread it lifts off beside)."""
+    import dataclasses
+
+    sol = periodic[1]
+    sim = Simulator(robot, sol, mu=10.0, torque_limit=1e3)
+    sim.stairs = dataclasses.replace(sim.stairs, tread=1.0)
+    rep = sim.step(sol.q[0], sol.dq[0], "left")[2]
+    assert rep.ending == "touchdown" and rep.valid_impact
+    assert rep.touchdown_position[0] == pytest.approx(0.4, abs=5e-3)
+    assert rep.scuffed is True and "scuff" in rep.flags and not rep.ok
