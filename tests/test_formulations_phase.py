@@ -307,3 +307,97 @@ def test_the_motion_starts_at_the_decisions_theta_dot(tr):
     m = tr.samples(_x(tr, 0.0), np.linspace(0.0, 1.0, 5), jac=True)
     for a in (m.t, m.dq, m.ddq, m.jdq, m.jddq, m.dt_dx, m.dT_dx):
         assert np.all(np.isfinite(a))
+
+
+def _bernstein(degree: int, s: np.ndarray) -> np.ndarray:
+    """(N, degree+1) Bernstein polynomials at s, from their definition."""
+    from math import comb
+
+    k = np.arange(degree + 1)
+    binomial = np.array([comb(degree, j) for j in k])
+    return binomial * s[:, None] ** k * (1 - s[:, None]) ** (degree - k)
+
+
+def test_fit_is_the_least_squares_bezier_of_a_sampled_motion(tr):
+    """fit (how a time-polynomial solution seeds the phase formulation) reads each sample's
+    phase s = (c.q - theta+) / span, keeps the samples with 0 <= s <= 1 (to 1e-9), and
+    returns the Bezier coefficients of q2..q5 in s, ends fixed at the boundary postures,
+    that fit them best in least squares (here against the definition of the Bernstein
+    polynomials), and theta_dot(0) from the first sample's rates. A motion the basis
+    represents fits back to its own x. Samples beyond the step's phases do not count, even
+    where the phase turns back; within them (the ends included) a phase that does not
+    increase is refused."""
+    x0 = _x(tr)
+    s = np.linspace(-0.1, 1.1, 25)  # s = 0 and 1 are samples, two on each side are not
+    (q, _, _), _ = tr.geometry(x0, s)
+    rng = np.random.default_rng(8)
+    dq = rng.normal(size=(len(s), 5))
+    t = np.linspace(0.0, 0.5, len(s))  # not read: the phase orders the samples
+    np.testing.assert_allclose(tr.fit(t, q, dq), np.r_[x0[:-1], dq[0] @ tr.c], atol=1e-10)
+    q = q.copy()
+    q[:, 1:] += 0.02 * np.sin(np.arange(4) + 7.0 * s[:, None])  # not a Bezier of its degree
+    q[:, 0] = tr.theta_plus + tr.span * s + tr.w * q[:, 1]  # the same phases
+    keep = (s > -1e-6) & (s < 1 + 1e-6)
+    assert keep.sum() == len(s) - 4
+    B = _bernstein(tr.degree, np.clip(s[keep], 0.0, 1.0))
+    rhs = q[keep, 1:] - np.outer(B[:, 0], tr.qa_start) - np.outer(B[:, -1], tr.qa_end)
+    inner = np.linalg.lstsq(B[:, 1:-1], rhs, rcond=None)[0]
+    want = np.r_[inner.T.ravel(), dq[0] @ tr.c]
+    np.testing.assert_allclose(tr.fit(t, q, dq), want, rtol=0, atol=1e-10)
+    assert np.abs(want[:-1] - x0[:-1]).max() > 1e-3  # the fit did move
+    n = len(s)  # outside the step's phases the motion may turn back: those samples are ignored
+    for order in ([1, 0, *range(2, n)], [*range(n - 2), n - 1, n - 2]):
+        np.testing.assert_allclose(tr.fit(t, q[order], dq), want, rtol=0, atol=1e-10)
+    refused = "^the initial motion's phase theta does not increase$"
+    # backwards, or a phase repeated within the step, at its lift-off (s = 0) or touch-down
+    assert abs(s[2]) < 1e-12 and abs(s[22] - 1.0) < 1e-12
+    for bad in (q[::-1], q[[*range(6), *range(5, n)]], q[[*range(3), *range(2, n)]],
+                q[[*range(23), *range(22, n)]]):  # fmt: skip
+        with pytest.raises(rp.errors.InvalidArgumentError, match=refused):
+            tr.fit(t[: len(bad)], bad, dq[: len(bad)])
+
+
+def test_the_straight_line_seed_moves_each_joint_at_a_constant_rate_in_the_phase(tr):
+    """straight_line(theta_dot) is the x whose actuated coordinates go from the lift-off
+    posture to the touch-down posture in a straight line in s (a Bezier with equally spaced
+    coefficients), starting at theta_dot (1 rad/s unless told); fit gives it back from its
+    own samples. decision() takes any sequence of numbers as a float vector."""
+    s = np.linspace(0.0, 1.0, 11)
+    for x, rate in ((tr.straight_line(), 1.0), (tr.straight_line(2.5), 2.5)):
+        assert x.shape == (tr.size,) and x[-1] == rate
+        (q, _, _), _ = tr.geometry(x, s)
+        line = tr.qa_start + s[:, None] * (tr.qa_end - tr.qa_start)
+        np.testing.assert_allclose(q[:, 1:], line, rtol=0, atol=1e-12)
+        dq = np.zeros((len(s), 5))
+        dq[0] = [rate, 0.0, 0.0, 0.0, 0.0]  # theta_dot = c.dq = dq1
+        np.testing.assert_allclose(tr.fit(s, q, dq), x, rtol=0, atol=1e-12)
+    d = tr.decision([1, 2, 3])
+    assert d.dtype == float and d.tolist() == [1.0, 2.0, 3.0]
+
+
+def test_a_phase_steps_report_and_seed(tr, robot):
+    """What a solve reads from the formulation besides its rows: the phase (c, theta+-,
+    theta_dot+ = x's last entry; solution.json's solver.phase), the duration error (the
+    duration row), the time-polynomial problem that seeds it (the same step with bounded
+    zero dynamics and no push rows) and which kinds of end rows it has (the duration always,
+    the strike's inequalities only for a periodic step)."""
+    x = _x(tr, rate=2.7)
+    info = tr.info(x)
+    assert set(info) == {"formulation", "phase", "quadrature"}
+    assert "exact zero dynamics" in info["formulation"]
+    assert info["phase"] == {"c": tr.c.tolist(), "theta_plus": tr.theta_plus,
+                             "theta_minus": tr.theta_minus, "theta_dot_plus": 2.7}  # fmt: skip
+    assert tr.theta_minus == pytest.approx(tr.c @ tr.problem.q_end, abs=0)
+    assert tr.theta_plus == pytest.approx(tr.c @ tr.problem.q_start, abs=0)
+    extra = tr.extra_metrics(x)
+    assert extra == {"duration_error": tr.equalities(x, jac=False)[0][0]}
+    assert extra["duration_error"] == pytest.approx(
+        tr.samples(x, np.array([0.0, 1.0])).duration - tr.problem.duration, abs=1e-14
+    )
+    pushed = tr.problem.with_(push=0.3)
+    seed = PhaseFormulation(robot, pushed).seed_problem()
+    assert seed.zero_dynamics == "bound" and seed.push == 0.0
+    assert seed.with_(zero_dynamics="exact", push=0.3) == pushed
+    assert tr.has_equalities() is True and tr.has_inequalities() is True
+    single = PhaseFormulation(robot, tr.problem.with_(periodic=False))
+    assert single.has_equalities() is True and single.has_inequalities() is False
