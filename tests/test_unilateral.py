@@ -302,8 +302,8 @@ def test_the_closed_loop_makes_each_output_a_critically_damped_error(robot, peri
 def test_a_contact_that_fails_early_in_the_step_ends_it_there(robot, periodic):
     """A +3 rad/s push on dq1 (mu = 1000) unloads the foot within the first half of the step
     (before touch-down is looked for): the step ends there as a slip, |F_x| = mu F_z, its
-    samples the closed loop's (an independent 1e-12 integration) up to that instant and its
-    last sample the end state."""
+    samples the closed loop's (an independent 1e-12 integration) up to that instant, to the
+    simulator's own tolerance (1e-8), and its last sample the end state."""
     from scipy.integrate import solve_ivp
 
     from rabbit_pin.simulate import ARM_FRACTION
@@ -321,7 +321,7 @@ def test_a_contact_that_fails_early_in_the_step_ends_it_there(robot, periodic):
     x0 = np.concatenate((sol.q[0], dq0))
     fine = solve_ivp(lambda t, x: sim.rhs(t, x, "left"), (0.0, ts[-1]), x0, method="DOP853",
                      rtol=1e-12, atol=1e-12, t_eval=ts)  # fmt: skip
-    assert np.abs(fine.y.T - xs).max() < 1e-6
+    assert np.abs(fine.y.T - xs).max() < 1e-8
 
 
 def test_a_barely_loaded_foot_still_holds_at_lift_off(robot, periodic):
@@ -349,8 +349,9 @@ def test_a_barely_loaded_foot_still_holds_at_lift_off(robot, periodic):
 def test_a_step_that_never_reaches_the_next_tread_ends_at_the_time_limit(robot, periodic):
     """With the next tread out of reach (its rise set to 0.5 m after planning) and the contact
     and the torques holding (mu 1000, 1000 N m), the swing foot never touches down: the step
-    ends "no-touchdown" at MAX_STEP_FACTOR nominal durations, in the closed loop's state then
-    (an independent 1e-12 integration), with no next state."""
+    ends "no-touchdown" at MAX_STEP_FACTOR nominal durations, with no next state. Its samples
+    are the closed loop's (an independent 1e-12 integration) over those 1.5 s of a robot
+    driven by up to 1000 N m to within 1e-6, its end state included."""
     import dataclasses
 
     from scipy.integrate import solve_ivp
@@ -366,5 +367,91 @@ def test_a_step_that_never_reaches_the_next_tread_ends_at_the_time_limit(robot, 
     np.testing.assert_array_equal(xs[-1], rep.end_state)
     x0 = np.concatenate((sol.q[0], sol.dq[0]))
     fine = solve_ivp(lambda t, x: sim.rhs(t, x, "left"), (0.0, ts[-1]), x0, method="DOP853",
-                     rtol=1e-12, atol=1e-12)  # fmt: skip
-    assert fine.success and np.abs(fine.y[:, -1] - xs[-1]).max() < 1e-6
+                     rtol=1e-12, atol=1e-12, t_eval=ts)  # fmt: skip
+    assert fine.success and np.abs(fine.y.T - xs).max() < 1e-6
+
+
+def test_a_simulator_refuses_a_nonpositive_or_infinite_bandwidth_friction_or_torque_limit(
+    robot, periodic
+):
+    """omega, mu and torque_limit must each be finite and > 0, however small (0.5 is
+    accepted for each), and a refusal names the argument and what was expected."""
+    sol = periodic[1]
+    sim = Simulator(robot, sol, omega=0.5, mu=0.5, torque_limit=0.5)
+    assert (sim.kp, sim.kd, sim.mu, sim.limit) == (0.25, 1.0, 0.5, 0.5)
+    for bad in (0.0, -1.0, np.nan):
+        with pytest.raises(InvalidArgumentError, match=r"^omega=.*; expected a positive bandwidth"):
+            Simulator(robot, sol, omega=bad)
+    saturation = r"^torque_limit=.*; expected a finite controller saturation"
+    for bad in (0.0, -0.5, np.inf, np.nan):
+        with pytest.raises(InvalidArgumentError, match=r"^mu=.*; expected a finite friction"):
+            Simulator(robot, sol, mu=bad)
+        with pytest.raises(InvalidArgumentError, match=saturation):
+            Simulator(robot, sol, torque_limit=bad)
+
+
+def test_an_impulse_under_one_newton_second_or_pulling_is_judged_by_its_sign(robot, periodic, ref):
+    """With the next tread raised after planning the swing foot strikes it near the top of
+    its swing, moving mostly forward, and the impulse into the tread falls as the tread
+    rises (29 N s at the planned 0.2 m). At 0.385 m it is about 0.5 N s, still into the tread
+    (the independent model's impulse, 0 < F_z < 1): with mu 1000 the impact is admissible,
+    its friction |F_x| / F_z, a touch-down. At 0.39 m the tread would have to pull
+    (F_z < 0): no friction ratio (inf), an inadmissible impact."""
+    import dataclasses
+
+    sol = periodic[1]
+    sim = Simulator(robot, sol, mu=1000.0, torque_limit=1e3)
+    for rise, admissible in ((0.385, True), (0.39, False)):
+        sim.stairs = dataclasses.replace(sol.problem.stairs, rise=rise)
+        rep = sim.step(sol.q[0], sol.dq[0], "left")[2]
+        assert rep.touchdown and rep.touchdown_position[1] == pytest.approx(rise, abs=1e-9)
+        x = np.array(rep.end_state)
+        dq7, (fx, fz) = ref.impact(x[:5], x[5:])
+        assert rep.impact_normal == pytest.approx(fz, rel=1e-6, abs=1e-9)
+        lift = dq7[1]
+        if admissible:
+            assert 0.0 < fz < 1.0 and lift > 0.0 and abs(fx) <= 1000.0 * fz
+            assert rep.impact_friction == pytest.approx(abs(fx) / fz, rel=1e-6)
+            assert rep.valid_impact is True and rep.ending == "touchdown"
+        else:
+            assert fz < 0.0
+            assert rep.impact_friction == float("inf")
+            assert rep.valid_impact is False and rep.ending == "bad-impact"
+
+
+def test_the_least_clearance_counts_until_just_before_touch_down(robot, periodic):
+    """On stairs of 0.35 m treads and 0.25 m rises (set after planning) the planned step's
+    swing tibia comes closest to the stairs as it lands: 1.6 cm from the nosing of the tread
+    beyond, 12 ms before touch-down, and no nearer than 3.8 cm before that. min_clearance is
+    the least clearance of the tibia segment (Stairs.segment_clearance, exact) over the
+    samples from 0.1 T after lift-off to 0.02 T (10 ms) before touch-down, so it is that
+    1.6 cm, and the step is clean."""
+    import dataclasses
+
+    sol = periodic[1]
+    T = sol.problem.duration
+    sim = Simulator(robot, sol)
+    sim.stairs = dataclasses.replace(sim.stairs, tread=0.35, rise=0.25)
+    ts, xs, rep, _ = sim.step(sol.q[0], sol.dq[0], "left")
+    assert rep.ok and rep.touchdown and not rep.scuffed
+    pts = robot.points(xs[:, :5], "left")
+    clear = sim.stairs.segment_clearance(pts["swing_foot"], pts["swing_knee"])
+    window = (ts > 0.1 * T) & (ts < ts[-1] - 0.02 * T)
+    assert rep.min_clearance == pytest.approx(clear[window].min(), abs=1e-12)
+    assert 0.01 < rep.min_clearance < 0.02
+    assert ts[window][clear[window].argmin()] > ts[-1] - 0.1 * T  # it comes as the foot lands
+
+
+def test_a_landing_off_the_next_tread_is_a_scuff(robot, periodic):
+    """On treads widened to 1 m after planning, the planned step lands at 0.4 m, in front of
+    the next tread (from 0.5 m to 1.5 m): a scuff, whatever else the step did (here its
+    swing tibia also starts inside the widened tread it lifts off beside)."""
+    import dataclasses
+
+    sol = periodic[1]
+    sim = Simulator(robot, sol, mu=10.0, torque_limit=1e3)
+    sim.stairs = dataclasses.replace(sim.stairs, tread=1.0)
+    rep = sim.step(sol.q[0], sol.dq[0], "left")[2]
+    assert rep.ending == "touchdown" and rep.valid_impact
+    assert rep.touchdown_position[0] == pytest.approx(0.4, abs=5e-3)
+    assert rep.scuffed is True and "scuff" in rep.flags and not rep.ok
