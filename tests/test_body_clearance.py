@@ -95,6 +95,9 @@ def test_the_least_segment_clearance_is_the_exact_minimum(st):
         a = np.array([c + 0.05 * off - 0.15 * along, [-0.1, 0.06]])
         b = np.array([c + 0.05 * off + 0.65 * along, [-0.05, 0.06]])
         assert st.least_segment_clearance(a, b) == pytest.approx(0.05, abs=1e-12)
+        # the same line 1.6 m long: its bound points 20 cm apart, the nearest at 10.6 cm
+        a[0], b[0] = c + 0.05 * off - 0.1 * along, c + 0.05 * off + 1.5 * along
+        assert st.least_segment_clearance(a, b) == pytest.approx(0.05, abs=1e-12)
     foot = np.array([[0.0, 0.0]] * 5)  # standing on the tread: 0 exactly
     assert st.least_segment_clearance(foot, foot + [0.0, 0.45]) == 0.0
     assert st.least_segment_clearance(np.zeros((0, 2)), np.zeros((0, 2))) == np.inf
