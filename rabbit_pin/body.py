@@ -55,10 +55,15 @@ def body_clearance(robot: Biped, problem, q: np.ndarray, t=None, stance: str | N
     d = problem.stairs.segment_clearance(a, b).reshape(len(BODY_SEGMENTS), n)
     out = {name: d[i] for i, (name, _, _) in enumerate(BODY_SEGMENTS)}
     if t is not None:
-        t = np.asarray(t, float)
-        ends = (t <= 0.0) | (t >= problem.duration)
-        out["swing tibia"] = np.where(ends, np.nan, out["swing tibia"])
+        out["swing tibia"] = _between_the_ends(problem, t, out["swing tibia"])
     return out
+
+
+def _between_the_ends(problem, t, swing: np.ndarray) -> np.ndarray:
+    """The swing tibia's distances with NaN at lift-off and touch-down (t <= 0, t >= T), where
+    its foot stands on a tread."""
+    t = np.asarray(t, float)
+    return np.where((t <= 0.0) | (t >= problem.duration), np.nan, swing)
 
 
 def least_body_clearance(robot: Biped, problem, q: np.ndarray, t: np.ndarray) -> tuple:
@@ -70,16 +75,15 @@ def least_body_clearance(robot: Biped, problem, q: np.ndarray, t: np.ndarray) ->
     measured everywhere; the other segments only where their least can be
     (:meth:`~rabbit_pin.stairs.Stairs.least_segment_clearance`)."""
     pts = robot.points(q, problem.stance)
-    stairs, t = problem.stairs, np.asarray(t, float)
+    stairs = problem.stairs
     least = {}
     for name, lo, hi in BODY_SEGMENTS:
         if name == "swing tibia":
-            swing = stairs.segment_clearance(pts[lo], pts[hi])
-            swing = np.where((t <= 0.0) | (t >= problem.duration), np.nan, swing)
+            swing = _between_the_ends(problem, t, stairs.segment_clearance(pts[lo], pts[hi]))
             finite = np.isfinite(swing)
             least[name] = float(swing[finite].min()) if finite.any() else 0.0
         else:
-            least[name] = stairs.least_segment_clearance(pts[lo], pts[hi]) if len(t) else 0.0
+            least[name] = stairs.least_segment_clearance(pts[lo], pts[hi]) if len(q) else 0.0
     return least, swing
 
 

@@ -80,6 +80,7 @@ class Formulation(ABC):
         self.ranges = joint_ranges(robot, problem)
         self._cost_cache: tuple | None = None  # x, u, du/dx, w, dw/dx
         self._value_cache: tuple | None = None  # x, J
+        self._linear_rows: tuple | None = None  # grid, (G, h, info) at that grid
 
     # ---------------------------------------------------------------- what a formulation is
     @abstractmethod
@@ -207,7 +208,7 @@ class Formulation(ABC):
         it asks again. Treat the arrays as read-only."""
         if not self.affine_kinds:
             return np.zeros((0, self.size)), np.zeros(0), empty_rows(0)
-        cached = getattr(self, "_linear_rows", None)
+        cached = self._linear_rows
         if points is None and cached is not None and cached[0] is self.grid:
             return cached[1]
         pts, q0, dq0, jq, jdq = self.affine_motion(points)
