@@ -89,10 +89,10 @@ def least_body_clearance(robot: Biped, problem, q: np.ndarray, t: np.ndarray) ->
 
 def body_flight(robot: Biped, problem) -> np.ndarray:
     """The tread boxes the robot can reach from its stance foot (the body rows' stairs): treads
-    -n .. n with n w beyond the longest leg plus the torso, the outer ones unbounded."""
-    reach = robot.torso_length + max(
-        leg.tibia_length + leg.femur_length for leg in robot.legs.values()
-    )
+    -n .. n, the outer ones unbounded, with the bounded ones reaching beyond the farthest body
+    point (the stance leg, then the longer of the torso and the swing leg)."""
+    leg = max(leg.tibia_length + leg.femur_length for leg in robot.legs.values())
+    reach = leg + max(robot.torso_length, leg)
     n = int(np.ceil(reach / problem.stairs.tread)) + 1
     return problem.stairs.boxes(-n, n)
 
@@ -102,18 +102,13 @@ def body_scale(problem) -> float:
     return max(problem.limits.clearance, 1e-3)
 
 
-def flight_beyond(robot: Biped, problem) -> tuple[np.ndarray, np.ndarray]:
-    """The tread boxes of :func:`body_flight` other than -1, 0, 1, and the nosings of the
-    flight other than those of :meth:`Stairs.nosings`: what the swing tibia's rows add to the
-    three treads (together they cover the whole flight the robot can reach)."""
-    stairs = problem.stairs
+def flight_beyond(robot: Biped, problem) -> np.ndarray:
+    """The tread boxes of :func:`body_flight` other than -1, 0, 1: what the swing tibia's rows
+    add to the three treads of its clearance rows (together they cover the whole flight the
+    robot can reach)."""
     box = body_flight(robot, problem)
     n = (len(box) - 1) // 2
-    far = np.concatenate((box[: n - 1], box[n + 2 :]))
-    corners = stairs.nosings(box)[0]
-    near = stairs.nosings()[0]
-    keep = [not np.any(np.all(np.isclose(c, near), axis=1)) for c in corners]
-    return far, corners[np.array(keep, dtype=bool)].reshape(-1, 2)
+    return np.concatenate((box[: n - 1], box[n + 2 :]))
 
 
 def body_rows(robot: Biped, problem, s: Samples, jac: bool, scale: float):
@@ -129,34 +124,24 @@ def body_rows(robot: Biped, problem, s: Samples, jac: bool, scale: float):
             if end not in kin:
                 kin[end] = robot.point_kinematics(end, s.q, None, problem.stance)
         lo, hi = kin[ends[name][0]], kin[ends[name][1]]
-        f = np.array(fractions)
-        pos = lo.position[:, None] + f[None, :, None] * (hi.position - lo.position)[:, None]
-        d, g = problem.stairs.box_distances(pos, box)  # (n, P, K), (n, P, K, 2)
-        k = np.argmin(d, axis=-1)[..., None]
-        dmin = np.take_along_axis(d, k, axis=-1)[..., 0]
-        gmin = np.take_along_axis(g, k[..., None], axis=-2)[..., 0, :]  # (n, P, 2)
-        dd = None
-        if jac:
-            jp = (
-                lo.jacobian[:, None] + f[None, :, None, None] * (hi.jacobian - lo.jacobian)[:, None]
-            )  # (n, P, 2, 5)
-            dd = chain_position(-np.einsum("npi,npik->npk", gmin, jp) / scale, s)
-        out.append((-dmin / scale, dd))
+        out.append(_nearest_box_rows(problem, s, lo, hi, fractions, box, jac, scale))
     # the swing tibia against the treads beyond -1, 0, 1 (its clearance rows see those three)
-    far, _ = flight_beyond(robot, problem)
     foot, knee = robot.points_kinematics(("swing_foot", "swing_knee"), s.q, problem.stance)
-    f = np.array(TIBIA_POINTS)
-    pos = foot.position[:, None] + f[None, :, None] * (knee.position - foot.position)[:, None]
-    d, g = problem.stairs.box_distances(pos, far)
+    far = flight_beyond(robot, problem)
+    out.append(_nearest_box_rows(problem, s, foot, knee, TIBIA_POINTS, far, jac, scale))
+    return out
+
+
+def _nearest_box_rows(problem, s: Samples, lo, hi, fractions, box, jac: bool, scale: float):
+    """-d / scale of the points at ``fractions`` along the segments from the kinematics lo to
+    hi, d their distance to the nearest of the boxes, and its Jacobian (None unless jac)."""
+    f = np.array(fractions)
+    pos = lo.position[:, None] + f[None, :, None] * (hi.position - lo.position)[:, None]
+    d, g = problem.stairs.box_distances(pos, box)  # (n, P, K), (n, P, K, 2)
     k = np.argmin(d, axis=-1)[..., None]
     dmin = np.take_along_axis(d, k, axis=-1)[..., 0]
-    gmin = np.take_along_axis(g, k[..., None], axis=-2)[..., 0, :]
-    dd = None
-    if jac:
-        jp = (
-            foot.jacobian[:, None]
-            + f[None, :, None, None] * (knee.jacobian - foot.jacobian)[:, None]
-        )
-        dd = chain_position(-np.einsum("npi,npik->npk", gmin, jp) / scale, s)
-    out.append((-dmin / scale, dd))
-    return out
+    if not jac:
+        return -dmin / scale, None
+    gmin = np.take_along_axis(g, k[..., None], axis=-2)[..., 0, :]  # (n, P, 2)
+    jp = lo.jacobian[:, None] + f[None, :, None, None] * (hi.jacobian - lo.jacobian)[:, None]
+    return -dmin / scale, chain_position(-np.einsum("npi,npik->npk", gmin, jp) / scale, s)

@@ -7,16 +7,27 @@ The exact segment distance (:meth:`Stairs.segment_clearance`) against dense samp
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
-from rabbit_pin.body import BODY_SEGMENTS, body_clearance, least_body_clearance
+from rabbit_pin.body import (
+    BODY_ROW_POINTS,
+    BODY_SEGMENTS,
+    TIBIA_POINTS,
+    body_clearance,
+    body_flight,
+    body_rows,
+    flight_beyond,
+    least_body_clearance,
+)
 from rabbit_pin.errors import InvalidArgumentError
 from rabbit_pin.formulations import formulation_for
 from rabbit_pin.limits import path_rows
 from rabbit_pin.model import load_rabbit
-from rabbit_pin.motion import Dynamics
-from rabbit_pin.problem import ClimbProblem, stair_problem
+from rabbit_pin.motion import Dynamics, Samples
+from rabbit_pin.problem import TABLE2_START, ClimbProblem, stair_problem
 from rabbit_pin.solution import metrics
 from rabbit_pin.stairs import Stairs
 
@@ -32,6 +43,19 @@ STAIRS = [
 @pytest.fixture(scope="module")
 def robot():
     return load_rabbit()
+
+
+@pytest.fixture(scope="module")
+def lopsided(tmp_path_factory):
+    """RABBIT with a 0.45 m right tibia: the two stances give different bodies."""
+    from pathlib import Path
+
+    text = (Path(__file__).parent.parent / "models" / "rabbit.urdf").read_text()
+    i = text.index('<joint name="right_foot_joint"')
+    text = text[:i] + text[i:].replace('xyz="0 0 -0.4"', 'xyz="0 0 -0.45"', 1)
+    path = tmp_path_factory.mktemp("lopsided") / "lopsided.urdf"
+    path.write_text(text)
+    return load_rabbit(path)
 
 
 def _dense_min(st: Stairs, a: np.ndarray, b: np.ndarray, n: int = 20_001) -> np.ndarray:
@@ -213,10 +237,8 @@ def test_the_swing_tibia_rows_cover_the_whole_reachable_flight(robot, st):
     """The optimizer's boxes (treads -1, 0, 1 and the rest of the flight, flight_beyond) hold
     every point of the real stairs within the robot's reach: a point inside the stairs is
     inside one of them (the old three treads missed tread 2 and beyond)."""
-    from rabbit_pin.body import flight_beyond
-
     problem = ClimbProblem(stairs=st)
-    far, corners = flight_beyond(robot, problem)
+    far = flight_beyond(robot, problem)
     boxes = np.concatenate((st.boxes(), far))
     p = np.random.default_rng(5).uniform(-1.2, 1.2, (4000, 2))
     inside = st.distance(p) < -1e-9
@@ -225,6 +247,127 @@ def test_the_swing_tibia_rows_cover_the_whole_reachable_flight(robot, st):
     three = st.box_distances(p)[0].min(axis=1)
     if st.tread < 0.4:  # narrow treads: the three alone miss a part of the flight
         assert np.any(three[inside] > 0)
-    # the far nosings are new edges, none of the three treads' own
-    near = st.nosings()[0]
-    assert not any(np.all(np.isclose(c, near), axis=1).any() for c in corners)
+    # the far treads are the flight's others: none of -1, 0, 1 twice, none left out
+    n = (len(body_flight(robot, problem)) - 1) // 2
+    tops = [j * st.rise for j in range(-n, n + 1) if abs(j) > 1]
+    np.testing.assert_allclose(far[:, 2], tops, atol=1e-15)
+
+
+def test_the_swing_tibia_counts_strictly_between_lift_off_and_touch_down(robot):
+    """With times given, the swing tibia (its foot on a tread at both ends) is NaN at and
+    beyond lift-off and touch-down, and measured strictly between; the other segments
+    everywhere. With no sample between the ends, or none at all, the least is 0.0."""
+    problem = stair_problem(robot, rise=0.2, tread=0.4)
+    T = problem.duration
+    t = [-0.01, 0.0, 1e-9, 0.5 * T, T - 1e-9, T, T + 0.01]  # a list, as a caller may pass
+    s = np.clip(np.array(t) / T, 0.0, 1.0)
+    q = np.array(problem.q_start) + s[:, None] * (np.array(problem.q_end) - problem.q_start)
+    d = body_clearance(robot, problem, q, t)
+    ends = [0, 1, 5, 6]
+    assert np.isnan(d["swing tibia"][ends]).all()
+    assert np.isfinite(np.delete(d["swing tibia"], ends)).all()
+    assert all(np.isfinite(v).all() for k, v in d.items() if k != "swing tibia")
+    assert np.isfinite(body_clearance(robot, problem, q)["swing tibia"]).all()  # no times
+    least, swing = least_body_clearance(robot, problem, q[[1, 5]], [0.0, T])
+    assert least["swing tibia"] == 0.0 and np.isnan(swing).all()
+    least, swing = least_body_clearance(robot, problem, np.zeros((0, 5)), np.zeros(0))
+    assert least == {name: 0.0 for name, _, _ in BODY_SEGMENTS} and swing.shape == (0,)
+
+
+@pytest.mark.parametrize("tread", [0.4, 0.1, 0.07])
+def test_the_body_flight_reaches_beyond_the_farthest_body_point(robot, lopsided, tread):
+    """The body rows' flight: its bounded treads reach beyond every point the body can reach
+    from the stance foot (the stance leg, then the torso or the swing leg, whichever is
+    longer), and only the outer two are unbounded."""
+    for biped in (robot, lopsided):
+        problem = ClimbProblem(stairs=Stairs(tread, 0.2))
+        box = body_flight(biped, problem)
+        leg = max(g.tibia_length + g.femur_length for g in biped.legs.values())
+        reach = leg + max(biped.torso_length, leg)
+        assert box[0, 0] == -np.inf and box[-1, 1] == np.inf
+        assert np.isfinite(box[1:-1, :2]).all()
+        assert box[1, 0] <= -reach and box[-2, 1] >= reach
+        np.testing.assert_allclose(np.diff(box[:, 2]), 0.2)  # consecutive treads
+
+
+def _samples(q: np.ndarray) -> Samples:
+    """Samples of configurations q (N, 5) with x = q (so d/dx = d/dq), at rest."""
+    n = len(q)
+    t = np.linspace(0.01, 0.99, n)
+    eye = np.broadcast_to(np.eye(5), (n, 5, 5)).copy()
+    zero = np.zeros_like(q)
+    return Samples(t, t, q, zero, zero, 1.0, np.ones(n, bool), eye, 0 * eye, 0 * eye, None, None)
+
+
+def _outside_box_distance(p: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """Distance of points (M, 2) to the nearest of bounded boxes (K, 3) (0 inside one)."""
+    dx = np.maximum(np.maximum(box[:, 0] - p[:, :1], p[:, :1] - box[:, 1]), 0.0)
+    dz = np.maximum(p[:, 1:] - box[:, 2], 0.0)
+    return np.hypot(dx, dz).min(axis=1)
+
+
+@pytest.mark.parametrize(
+    "stance, stairs", [("left", Stairs(0.4, 0.2)), ("right", Stairs(0.1, 0.05))], ids=str
+)
+def test_body_rows_are_each_points_distance_to_the_stairs(robot, lopsided, stance, stairs):
+    """Each body row is -d / scale, d the exact distance of its point (at its fraction along
+    its segment, in the problem's stance) to the whole flight, and each swing tibia row its
+    point's distance to the treads beyond -1, 0, 1, for RABBIT and for a robot whose legs
+    differ (a right stance on 10 cm treads); the Jacobian in q by central differences."""
+    scale = 0.02
+    for biped in (robot, lopsided):
+        problem = SimpleNamespace(stairs=stairs, stance=stance)  # what body_rows reads
+        q = np.array(TABLE2_START) + np.random.default_rng(7).normal(0.0, 0.3, (40, 5))
+        rows = body_rows(biped, problem, _samples(q), True, scale)
+        pts = biped.points(q, stance)
+        ends = {name: (lo, hi) for name, lo, hi in BODY_SEGMENTS}
+        parts = list(BODY_ROW_POINTS.items()) + [("swing tibia", TIBIA_POINTS)]
+        assert len(rows) == len(parts)
+        n = (len(body_flight(biped, problem)) - 1) // 2
+        far = stairs.boxes(-n, n, unbounded=False)[[j + n for j in range(-n, n + 1) if abs(j) > 1]]
+        checked = 0
+        for (name, fractions), (values, _) in zip(parts, rows, strict=True):
+            lo, hi = (pts[e] for e in ends[name])
+            f = np.array(fractions)[None, :, None]
+            pos = (lo[:, None] + f * (hi - lo)[:, None]).reshape(-1, 2)
+            d = stairs.distance(pos) if name != "swing tibia" else _outside_box_distance(pos, far)
+            out = (stairs.distance(pos) > 1e-6) & (d > 1e-6)  # outside: the box distance is exact
+            np.testing.assert_allclose(-values.reshape(-1)[out] * scale, d[out], atol=1e-12)
+            checked += out.sum()
+        assert checked > 500
+    h = 1e-6
+    for k in range(5):
+        e = np.zeros(5)
+        e[k] = h
+        up, down = (
+            body_rows(lopsided, problem, _samples(q + g * e), False, scale) for g in (1, -1)
+        )
+        for (_, jac), (vu, _), (vd, _) in zip(rows, up, down, strict=True):
+            num = (vu - vd) / (2 * h)
+            smooth = np.abs(num - jac[..., k]) < 1e-3  # off the kinks between nearest boxes
+            assert smooth.mean() > 0.95
+            np.testing.assert_allclose(jac[..., k][smooth], num[smooth], atol=1e-6)
+
+
+def test_the_body_is_the_stance_legs_for_legs_that_differ(lopsided):
+    """For a robot whose right tibia is 5 cm longer, body_clearance measures the segments of
+    the stance it is given (else the problem's) and least_body_clearance those of the
+    problem's stance: each segment's distance is that of its ends in that stance."""
+    st = Stairs(0.4, 0.2)
+    q = np.array(TABLE2_START) + np.random.default_rng(2).normal(0.0, 0.2, (30, 5))
+    t = np.linspace(0.01, 0.5, 30)
+    got = {}
+    for stance in ("left", "right"):
+        pts = lopsided.points(q, stance)
+        want = {n: st.segment_clearance(pts[lo], pts[hi]) for n, lo, hi in BODY_SEGMENTS}
+        problem = SimpleNamespace(stairs=st, stance=stance, duration=0.6)
+        other = SimpleNamespace(stairs=st, stance={"left": "right", "right": "left"}[stance])
+        other.duration = problem.duration
+        given = body_clearance(lopsided, other, q, t, stance)
+        for d in (body_clearance(lopsided, problem, q, t), given):
+            for name in want:
+                np.testing.assert_array_equal(d[name], want[name])
+        least, _ = least_body_clearance(lopsided, problem, q, t)
+        assert least == {name: float(v.min()) for name, v in want.items()}
+        got[stance] = want
+    assert np.all(np.abs(got["left"]["torso"] - got["right"]["torso"]) > 0.01)  # the hip's height

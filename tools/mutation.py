@@ -79,7 +79,11 @@ MODULES = {
             "tests/test_body_clearance.py",
         ],
     ),
-    "solution": ("rabbit_pin/solution.py", ["tests/test_solution.py"]),
+    "solution": (
+        "rabbit_pin/solution.py",
+        ["tests/test_solution.py", "tests/test_body_clearance.py"],
+    ),
+    "body": ("rabbit_pin/body.py", ["tests/test_body_clearance.py", "tests/test_limits.py"]),
     "stairs": ("rabbit_pin/stairs.py", ["tests/test_stairs.py", "tests/test_body_clearance.py"]),
     "transition": (
         "rabbit_pin/transition.py",
