@@ -384,10 +384,34 @@ def test_a_simulator_refuses_a_nonpositive_or_infinite_bandwidth_friction_or_tor
             Simulator(robot, sol, omega=bad)
     saturation = r"^torque_limit=.*; expected a finite controller saturation"
     for bad in (0.0, -0.5, np.inf, np.nan):
-        with pytest.raises(InvalidArgumentError, match=r"^mu=.*; expected a finite friction"):
-            Simulator(robot, sol, mu=bad)
+        if bad != np.inf:  # mu = inf is no friction limit
+            with pytest.raises(InvalidArgumentError, match=r"^mu=.*; expected a friction coeff"):
+                Simulator(robot, sol, mu=bad)
         with pytest.raises(InvalidArgumentError, match=saturation):
             Simulator(robot, sol, torque_limit=bad)
+    assert Simulator(robot, sol, mu=np.inf).mu == np.inf
+
+
+def test_with_no_friction_limit_an_unloading_foot_ends_in_flight(robot, periodic):
+    """mu = inf: only F_z > 0 holds the contact. A +3 rad/s push on dq1 unloads the foot
+    before touch-down is looked for, a +1 rad/s push after: each step ends as a flight where
+    F_z reaches 0 (marked slipped, not clean, no next state), at the instant where a finite
+    mu (1000) ends it as a slip, the cone failing as F_z falls to 0."""
+    from rabbit_pin.simulate import ARM_FRACTION
+
+    sol = periodic[1]
+    arm = ARM_FRACTION * sol.problem.duration
+    free, rough = Simulator(robot, sol, mu=np.inf), Simulator(robot, sol, mu=1000.0)
+    for rate, half in ((3.0, "arm"), (1.0, "rest")):
+        dq0 = sol.dq[0] + np.array([rate, 0.0, 0.0, 0.0, 0.0])
+        ts, xs, rep, nxt = free.step(sol.q[0], dq0, "left")
+        assert rep.ending == "flight" and rep.slipped and not rep.ok and nxt is None
+        assert (rep.end_time < arm) == (half == "arm") and not rep.touchdown
+        assert abs(rep.end_grf[1]) < 1e-6 and abs(rep.end_grf[0]) > 10.0  # F_x still pushes
+        assert ts[-1] == rep.end_time
+        np.testing.assert_array_equal(xs[-1], rep.end_state)
+        slip = rough.step(sol.q[0], dq0, "left")[2]
+        assert slip.ending == "slip" and slip.end_time == pytest.approx(rep.end_time, abs=1e-3)
 
 
 def test_an_impulse_under_one_newton_second_or_pulling_is_judged_by_its_sign(robot, periodic, ref):
@@ -455,3 +479,41 @@ def test_a_landing_off_the_next_tread_is_a_scuff(robot, periodic):
     assert rep.ending == "touchdown" and rep.valid_impact
     assert rep.touchdown_position[0] == pytest.approx(0.4, abs=5e-3)
     assert rep.scuffed is True and "scuff" in rep.flags and not rep.ok
+
+
+def test_a_level_step_is_clean_only_on_the_next_tread(robot):
+    """A level walk's step lands 0.40 m ahead. Level ground has no risers, so only the
+    landing check tells the treads apart: it is on the next tread (within half a tread of
+    x = w) for treads 0.3 and 0.4 m wide, clean; off it for 0.25 m (0.15 > 0.125 m) and
+    0.9 m (0.5 > 0.45 m), a scuff and the step's only flaw."""
+    from rabbit_pin.stairs import Stairs
+
+    sol = rp.solve(rp.stair_problem(robot, rise=0.0, tread=0.4), robot, starts=1)
+    assert sol.success
+    for tread, on in ((0.3, True), (0.4, True), (0.25, False), (0.9, False)):
+        sim = Simulator(robot, sol)
+        sim.stairs = Stairs(tread, 0.0)
+        rep = sim.step(sol.q[0], sol.dq[0], "left")[2]
+        assert rep.ending == "touchdown" and rep.valid_impact and not rep.slipped
+        assert rep.touchdown_position[0] == pytest.approx(0.4, abs=5e-3)
+        assert rep.min_clearance > 0.0 and rep.min_body_clearance >= -1e-9
+        assert rep.scuffed is (not on) and rep.ok is on
+
+
+def test_a_steps_samples_are_evenly_spaced_in_its_two_parts(robot, periodic):
+    """As Simulator.step documents: 60 samples up to t_arm and 80 from t_arm to touch-down
+    (139, t_arm shared); a contact that fails before t_arm (mu = inf, +3 rad/s on dq1), at
+    t_end: int(60 t_end / t_arm) + 1 from 0 to t_end, as finely spaced as the first part."""
+    from rabbit_pin.simulate import ARM_FRACTION
+
+    sol = periodic[1]
+    t_arm = ARM_FRACTION * sol.problem.duration
+    ts, _, rep, _ = Simulator(robot, sol).step(sol.q[0], sol.dq[0], "left")
+    assert rep.ending == "touchdown" and len(ts) == 139
+    np.testing.assert_allclose(ts[:60], np.linspace(0.0, t_arm, 60), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(ts[59:], np.linspace(t_arm, rep.end_time, 80), rtol=0, atol=1e-15)
+    dq0 = sol.dq[0] + np.array([3.0, 0.0, 0.0, 0.0, 0.0])
+    ts, _, rep, _ = Simulator(robot, sol, mu=np.inf).step(sol.q[0], dq0, "left")
+    assert rep.end_time < t_arm and len(ts) == int(60 * rep.end_time / t_arm) + 1
+    np.testing.assert_allclose(ts, np.linspace(0.0, rep.end_time, len(ts)), rtol=0, atol=1e-15)
+    assert np.diff(ts).max() <= t_arm / 59

@@ -21,7 +21,9 @@ step's first instant), so a step ends in one of (``StepReport.ending``)
   impact is admissible (impulse into the tread and inside the cone, old stance foot lifting);
 * ``"bad-impact"``: it reached the tread, but the impact is not admissible;
 * ``"slip"``: the friction needed exceeded mu first (the foot would slide);
-* ``"flight"``: F_z reached 0 first (the foot would lift off: a fall);
+* ``"flight"``: F_z reached 0 first (the foot would lift off: a fall). With a finite mu the
+  cone fails first as F_z falls to 0 (unless F_x reaches 0 with it), so an unloading foot
+  ends as a slip; ``mu=inf`` (no friction limit) leaves only the flight;
 * ``"no-touchdown"``: no touch-down within ``MAX_STEP_FACTOR`` nominal durations,
 
 with its time (``end_time``), state (``end_state``) and contact force (``end_grf``). Only a
@@ -111,15 +113,17 @@ class Simulator:
         self, robot, sol, omega: float = DEFAULT_OMEGA, torque_limit=None, mu=None
     ) -> None:
         """``torque_limit``: the controller's saturation [N m]; ``mu``: the friction the
-        ground offers; each defaults to the solution's limit (the plan may keep a margin below
-        both)."""
+        ground offers (``inf``: no friction limit, only F_z > 0 holds the contact); each
+        defaults to the solution's limit (the plan may keep a margin below both)."""
         if not omega > 0:
             raise InvalidArgumentError(f"omega={omega}; expected a positive bandwidth [rad/s]")
         self.robot, self.sol = robot, sol
         self.ref = Reference(sol)
         self.stairs = sol.problem.stairs
-        if mu is not None and not (np.isfinite(mu) and mu > 0):
-            raise InvalidArgumentError(f"mu={mu}; expected a finite friction coefficient > 0")
+        if mu is not None and not mu > 0:
+            raise InvalidArgumentError(
+                f"mu={mu}; expected a friction coefficient > 0 (inf: no friction limit)"
+            )
         self.mu = sol.problem.limits.mu if mu is None else float(mu)
         if torque_limit is not None and not (np.isfinite(torque_limit) and torque_limit > 0):
             raise InvalidArgumentError(
@@ -164,12 +168,15 @@ class Simulator:
         return self._pinned[stance].forward(q, dq, u)[1]
 
     def _contact_events(self, stance: str):
-        """Terminal events: F_z = 0 (flight) and mu F_z - |F_x| = 0 (slip)."""
+        """Terminal events: F_z = 0 (flight) and mu F_z - |F_x| = 0 (slip; never with no
+        friction limit)."""
 
         def flight(t, x):
             return float(self.grf(t, x, stance)[1])
 
         def slip(t, x):
+            if self.mu == np.inf:
+                return 1.0
             f = self.grf(t, x, stance)
             return float(self.mu * f[1] - abs(f[0]))
 
@@ -186,7 +193,13 @@ class Simulator:
         """One step from a post-impact state: samples, report, and the next post-impact state:
         the impact map's, None if the swing foot did not touch down with the contact held.
         (After an inadmissible impact, ``report.ending == "bad-impact"``, the state is what a
-        sticking impact would give; :meth:`run` stops there.)"""
+        sticking impact would give; :meth:`run` stops there.)
+
+        The samples, on which the report's extremes are taken, are evenly spaced in two parts:
+        60 from 0 to ``t_arm = ARM_FRACTION * T`` and 80 from there to the end (139 in all:
+        they share ``t_arm``). A step whose contact fails before ``t_arm`` has
+        ``int(60 t_end / t_arm) + 1`` (at least 2) from 0 to ``t_end``, and one whose contact
+        fails at once the one sample at 0. The last sample is the end state."""
         T = self.ref.T
         x0 = np.concatenate((q0, dq0))
         f = lambda t, x: self.rhs(t, x, stance)  # noqa: E731
@@ -286,7 +299,8 @@ class Simulator:
         rep.scuffed = bool(inner.any() and clear[inner].min() < -1e-3) or others < -1e-3
         # the contact events end the step where the contact fails: up to their tolerance
         tol = 1e-6 * max(1.0, float(np.abs(fz).max()))
-        rep.slipped = bool(fz.min() < -tol or np.any(np.abs(fx) > self.mu * fz + tol))
+        cone = self.mu < np.inf and np.any(np.abs(fx) > self.mu * fz + tol)
+        rep.slipped = bool(fz.min() < -tol or cone)
         if td and abs(foot[0] - self.stairs.tread) > 0.5 * self.stairs.tread:
             rep.scuffed = True  # landed off the next tread
         return rep
