@@ -39,6 +39,18 @@ def walker_urdf(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def lopsided(tmp_path_factory: pytest.TempPathFactory) -> rp.Biped:
+    """RABBIT with a 0.45 m right tibia: the two stances give different bodies (every other
+    robot here has identical legs, where dropping a stance argument changes nothing)."""
+    text = (Path(__file__).parent.parent / "models" / "rabbit.urdf").read_text()
+    i = text.index('<joint name="right_foot_joint"')
+    text = text[:i] + text[i:].replace('xyz="0 0 -0.4"', 'xyz="0 0 -0.45"', 1)
+    path = tmp_path_factory.mktemp("lopsided") / "lopsided.urdf"
+    path.write_text(text)
+    return rp.load_rabbit(path)
+
+
+@pytest.fixture(scope="session")
 def ref() -> ReferenceBiped:
     """The independent sympy model of RABBIT (``reference_model.py``)."""
     return reference_biped()

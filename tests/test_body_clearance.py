@@ -45,19 +45,6 @@ def robot():
     return load_rabbit()
 
 
-@pytest.fixture(scope="module")
-def lopsided(tmp_path_factory):
-    """RABBIT with a 0.45 m right tibia: the two stances give different bodies."""
-    from pathlib import Path
-
-    text = (Path(__file__).parent.parent / "models" / "rabbit.urdf").read_text()
-    i = text.index('<joint name="right_foot_joint"')
-    text = text[:i] + text[i:].replace('xyz="0 0 -0.4"', 'xyz="0 0 -0.45"', 1)
-    path = tmp_path_factory.mktemp("lopsided") / "lopsided.urdf"
-    path.write_text(text)
-    return load_rabbit(path)
-
-
 def _dense_min(st: Stairs, a: np.ndarray, b: np.ndarray, n: int = 20_001) -> np.ndarray:
     """The minimum of the point distance over n samples of each segment, refined by 2001
     samples within two spacings of the best one (a resolution of about 1e-8 m)."""

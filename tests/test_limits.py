@@ -194,6 +194,21 @@ def test_dense_check_reports_the_worst_row_and_where_rows_exceed_the_exchange_sh
     for t in tr.dense_grid[::7]:
         assert check.worst_at(t) == both[where == t].max()
     assert check.worst_at(-1.0) == -np.inf
+    # the runs of consecutive bad points of the dense grid: each one's ends and worst point
+    np.testing.assert_array_equal(check.grid, tr.dense_grid)
+    bad = np.isin(tr.dense_grid, check.bad_points)
+    want, i = [], 0
+    while i < len(bad):
+        if bad[i]:
+            j = i
+            while j + 1 < len(bad) and bad[j + 1]:
+                j += 1
+            run = tr.dense_grid[i : j + 1]
+            peak = run[int(np.argmax([both[where == t].max() for t in run]))]
+            want += [run[0], run[-1], peak]
+            i = j
+        i += 1
+    np.testing.assert_array_equal(check.run_points(), np.unique(want))
 
 
 def test_run_points_are_each_runs_ends_and_peak():
@@ -427,3 +442,47 @@ def test_near_rows_are_those_within_their_kinds_threshold_and_those_carried_befo
     mask2, lmask2 = near_rows(form, both, far, both, kept)
     np.testing.assert_array_equal(mask2, (before[order] | inf) & ~fixed)
     np.testing.assert_array_equal(lmask2, (lbefore[order] | inf) & ~fixed)
+
+
+def test_the_clearance_rows_are_the_swing_tibia_of_the_problems_stance(lopsided):
+    """For a robot whose right tibia is 5 cm longer, each sample's worst clearance row is
+    (need - d) / margin, d the least distance of the swing tibia of the problem's stance to
+    the three treads (its five points) and to their nosings (the whole segment)."""
+
+    from rabbit_pin.body import TIBIA_POINTS
+    from rabbit_pin.limits import path_rows, required_clearance
+    from rabbit_pin.motion import Dynamics, Samples
+    from rabbit_pin.problem import TABLE2_START
+
+    n = 30
+    q = np.array(TABLE2_START) + np.random.default_rng(4).normal(0.0, 0.15, (n, 5))
+    t = np.linspace(0.02, 0.58, n)
+    zero = np.zeros_like(q)
+    s = Samples(t, t, q, zero, zero, 0.6, np.ones(n, bool), None, None, None, None, None)
+    seen = []
+    for stance in ("left", "right"):
+        problem = rp.ClimbProblem(stance=stance, duration=0.6)
+        st, m = problem.stairs, problem.limits.clearance
+        dyn = Dynamics.along(lopsided, stance, s, False)
+        rows = path_rows(lopsided, problem, s, dyn, ("clearance",), False)
+        worst = np.array([rows.values[rows.point == ti].max() for ti in t])
+        pts = lopsided.points(q, stance)
+        a, b = pts["swing_foot"], pts["swing_knee"]
+        f = np.array(TIBIA_POINTS)[None, :, None]
+        pos = (a[:, None] + f * (b - a)[:, None]).reshape(-1, 2)
+        box = st.boxes()  # treads -1, 0, 1, the outer ones unbounded
+        dx = np.maximum(np.maximum(box[:, 0] - pos[:, :1], pos[:, :1] - box[:, 1]), 0.0)
+        d_box = np.hypot(dx, np.maximum(pos[:, 1:] - box[:, 2], 0.0)).min(axis=1)
+        corners = st.nosings()[0]
+        u = b - a
+        w = np.clip(
+            np.einsum("nki,ni->nk", corners[None] - a[:, None], u) / (u * u).sum(1)[:, None], 0, 1
+        )
+        d_nose = np.linalg.norm(a[:, None] + w[..., None] * u[:, None] - corners[None], axis=-1)
+        d = np.minimum(d_box.reshape(n, -1).min(axis=1), d_nose.min(axis=1))
+        outside = st.distance(pos).reshape(n, -1).min(axis=1) > 1e-6
+        assert outside.sum() >= 10
+        want = (required_clearance(problem, t, 0.6) - d) / m
+        np.testing.assert_allclose(worst[outside], want[outside], rtol=0, atol=1e-9)
+        seen.append(worst)
+    assert np.abs(seen[0] - seen[1]).max() > 0.5  # the stances' tibias differ
