@@ -384,7 +384,8 @@ def test_a_phase_steps_report_and_seed(tr, robot):
     x = _x(tr, rate=2.7)
     info = tr.info(x)
     assert set(info) == {"formulation", "phase", "quadrature"}
-    assert "exact zero dynamics" in info["formulation"]
+    # written as solution.json's solver.formulation
+    assert info["formulation"] == "virtual constraints in theta = c.q, exact zero dynamics"
     assert info["phase"] == {"c": tr.c.tolist(), "theta_plus": tr.theta_plus,
                              "theta_minus": tr.theta_minus, "theta_dot_plus": 2.7}  # fmt: skip
     assert tr.theta_minus == pytest.approx(tr.c @ tr.problem.q_end, abs=0)
