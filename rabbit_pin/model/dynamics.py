@@ -179,7 +179,8 @@ def inverse_dynamics(
             o[0], o[1], o[2] = rnea_derivatives(model, data, xi, vi, ai)
             o[3, 0] = data.tau
         d_dx, d_dv, mass, tau_pin = buf[:, 0], buf[:, 1], buf[:, 2], buf[:, 3, 0]
-        # computeRNEADerivatives fills only the upper triangle of the mass matrix.
+        # computeRNEADerivatives fills only the upper triangle of M before Pinocchio 4.1 (the
+        # whole of it in 4.1): the lower one is taken from the upper one.
         mass = np.where(_upper(nv), mass, np.swapaxes(mass, 1, 2))
     grf = tau_pin[:, :2]
     tau = (tau_pin[:, 2:] - np.einsum("nij,ni->nj", ft.J, grf)) @ A
@@ -208,13 +209,13 @@ def _paper_derivatives(ft: _FootTerms, A: np.ndarray, grf, d_dx, d_dv, mass) -> 
     dab_dth = (rT * ft.b[:, None, :]) @ ft.c + (
         np.swapaxes(ft.pr, 1, 2) * (ft.w**2)[:, None, :]
     ) @ ft.c
-    # T = d tau_pin / d (angles, dangles, ddangles) with the base's dependence on them:
-    # the joint blocks plus [Vb Mb] @ [[dvb_dth, -J, 0], [dab_dth, 2 rc, -J]]
+    # T = d tau_pin / d (angles, dangles, ddangles) with the base's dependence on them: the
+    # joint blocks plus Mb @ [dab_dth, 2 rc, -J], through the base's acceleration. Through
+    # its velocity there is nothing: RNEA does not change when the world-frame prismatic base
+    # adds a uniform velocity to every body (Galilean invariance; Pinocchio's d tau / d v_b
+    # is ~1e-15), so Vb's terms are left out.
     T = np.concatenate((d_dx[:, :, 2:], d_dv[:, :, 2:], mass[:, :, 2:]), axis=2)
-    base = np.empty((N, 4, 3 * n))
-    base[:, :2, :n], base[:, :2, n : 2 * n], base[:, :2, 2 * n :] = rc, -J, 0.0
-    base[:, 2:, :n], base[:, 2:, n : 2 * n], base[:, 2:, 2 * n :] = dab_dth, 2.0 * rc, -J
-    T += np.concatenate((d_dv[:, :, :2], mass[:, :, :2]), axis=2) @ base
+    T += mass[:, :, :2] @ np.concatenate((dab_dth, 2.0 * rc, -J), axis=2)
     # paper: tau = A^T (tau_pin[2:] - J^T grf), grf = tau_pin[:2]; right-multiplied by A
     inner = T[:, 2:] - np.swapaxes(J, 1, 2) @ T[:, :2]  # (N, n, 3n)
     right = (inner.reshape(-1, n) @ A).reshape(N, n, 3 * n)
