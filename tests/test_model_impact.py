@@ -25,42 +25,63 @@ def angular_momentum_about(robot, x, v, point):
     return hg.angular[1] + np.cross(r, hg.linear)[1]
 
 
+def _check_invariants(robot, imp, q, stance):
+    """The strike's physics: the striking foot at rest after it, the angular momentum about
+    it conserved, the linear momentum jumping by the impulse, the new stance foot at rest in
+    the new coordinates."""
+    swing = robot.legs[rp.model.other_leg(stance)]
+    striking = robot.points(q, stance)["swing_foot"]
+    data = robot.model.createData()
+    pin.forwardKinematics(robot.model, data, imp.q_pin, imp.v_plus)
+    pin.updateFramePlacements(robot.model, data)
+    fid = robot.model.getFrameId(swing.foot_frame)
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    np.testing.assert_allclose(
+        pin.getFrameVelocity(robot.model, data, fid, lwa).linear, 0.0, atol=1e-10
+    )
+    before = angular_momentum_about(robot, imp.q_pin, imp.v_minus, striking)
+    after = angular_momentum_about(robot, imp.q_pin, imp.v_plus, striking)
+    assert after == pytest.approx(before, rel=1e-10, abs=1e-10)
+    dp = (
+        pin.computeCentroidalMomentum(robot.model, data, imp.q_pin, imp.v_plus).linear
+        - pin.computeCentroidalMomentum(robot.model, data, imp.q_pin, imp.v_minus).linear
+    )
+    np.testing.assert_allclose(dp[[0, 2]], imp.impulse, atol=1e-9)
+    assert imp.stance == rp.model.other_leg(stance)
+    np.testing.assert_allclose(
+        robot.velocity(imp.q, imp.dq, imp.stance)[:2] + 0.0, imp.v_plus[:2], atol=1e-10
+    )
+
+
 @pytest.mark.parametrize("stance", STANCES)
 def test_impact_invariants(robot, ref, stance):
     q, dq, _ = random_states(11, 4)
     q[0] = Q_END
     for i in range(4):
         imp = robot.impact(q[i], dq[i], stance)
-        swing = robot.legs[rp.model.other_leg(stance)]
-        striking = robot.points(q[i], stance)["swing_foot"]
-        data = robot.model.createData()
-        pin.forwardKinematics(robot.model, data, imp.q_pin, imp.v_plus)
-        pin.updateFramePlacements(robot.model, data)
-        fid = robot.model.getFrameId(swing.foot_frame)
-        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        np.testing.assert_allclose(
-            pin.getFrameVelocity(robot.model, data, fid, lwa).linear, 0.0, atol=1e-10
-        )
-        before = angular_momentum_about(robot, imp.q_pin, imp.v_minus, striking)
-        after = angular_momentum_about(robot, imp.q_pin, imp.v_plus, striking)
-        assert after == pytest.approx(before, rel=1e-10, abs=1e-10)
-        # linear momentum jumps by the impulse
-        dp = (
-            pin.computeCentroidalMomentum(robot.model, data, imp.q_pin, imp.v_plus).linear
-            - pin.computeCentroidalMomentum(robot.model, data, imp.q_pin, imp.v_minus).linear
-        )
-        np.testing.assert_allclose(dp[[0, 2]], imp.impulse, atol=1e-9)
+        _check_invariants(robot, imp, q[i], stance)
         dq7, impulse_ref = ref.impact(q[i], dq[i])
         np.testing.assert_allclose(imp.impulse, impulse_ref, rtol=1e-9, atol=1e-9)
         # relabeled post-impact velocity: (dphi5, dq5, -dq4, -dq3, dq2) of the reference
         d = dq7[2:]
         expected = np.array([d[0] - d[1] - d[2] - d[3] + d[4], d[4], -d[3], -d[2], d[1]])
         np.testing.assert_allclose(imp.dq, expected, rtol=1e-9, atol=1e-9)
-        assert imp.stance == rp.model.other_leg(stance)
-        # the new stance foot is at rest in the new coordinates
-        np.testing.assert_allclose(
-            robot.velocity(imp.q, imp.dq, imp.stance)[:2] + 0.0, imp.v_plus[:2], atol=1e-10
-        )
+
+
+@pytest.mark.parametrize("stance", STANCES)
+def test_impact_of_legs_that_differ(lopsided, stance):
+    """A robot whose right tibia is 5 cm longer: the strike of either stance keeps its
+    invariants, the two stances' strikes differ, and ImpactMap.at is the stance's own map."""
+    q, dq, _ = random_states(12, 3)
+    other = rp.model.other_leg(stance)
+    for i in range(3):
+        imp = lopsided.impact(q[i], dq[i], stance)
+        _check_invariants(lopsided, imp, q[i], stance)
+        assert np.abs(imp.impulse - lopsided.impact(q[i], dq[i], other).impulse).max() > 1e-3
+        m = ImpactMap.at(lopsided, q[i], stance)
+        np.testing.assert_allclose(m.L @ dq[i], imp.dq, atol=1e-10)
+        np.testing.assert_allclose(m.K @ dq[i], imp.impulse, atol=1e-9)
+        np.testing.assert_allclose(m.q_plus, imp.q, atol=1e-12)
 
 
 @pytest.mark.parametrize("stance", STANCES)

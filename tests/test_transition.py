@@ -111,17 +111,21 @@ def test_periodic_metrics_report_the_lift_off(robot, paper):
     assert m["violations"]["periodicity"] == pytest.approx(np.abs(paper.dq[0] - imp.dq).max())
 
 
-@pytest.mark.parametrize("stance", ["left", "right"])
-def test_impact_metrics_of_the_strike_at_the_end(robot, stance):
+@pytest.mark.parametrize(
+    "which, stance", [("robot", "left"), ("robot", "right"), ("lopsided", "right")]
+)
+def test_impact_metrics_of_the_strike_at_the_end(robot, request, which, stance):
     """impact_metrics of a made-up step: the strike of the step's last sample through the
-    robot's impact map for that stance, |F_x| / F_z, and an infinite friction ratio for a
-    strike that pulls the foot (F_z <= 0, the swing foot moving up at touch-down)."""
+    robot's impact map for that stance (also for a robot whose legs differ), |F_x| / F_z,
+    and an infinite friction ratio for a strike that pulls the foot (F_z <= 0, the swing
+    foot moving up at touch-down)."""
     from rabbit_pin.transition import impact_metrics
 
     p = rp.ClimbProblem(stance=stance)
     tr = TimePolynomial(robot, p)
     z = tr.param.straight_line() + 0.2 * np.random.default_rng(8).normal(size=tr.size)
     q, dq, _ = tr.param.polynomial(z).evaluate(np.linspace(0.0, p.duration, 21))
+    robot = request.getfixturevalue(which)  # the motion's strike by this robot
     imp = robot.impact(q[-1], dq[-1], stance)
     m = impact_metrics(robot, p, q, dq)
     F = imp.impulse
