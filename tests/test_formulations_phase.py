@@ -402,3 +402,45 @@ def test_a_phase_steps_report_and_seed(tr, robot):
     assert tr.has_equalities() is True and tr.has_inequalities() is True
     single = PhaseFormulation(robot, tr.problem.with_(periodic=False))
     assert single.has_equalities() is True and single.has_inequalities() is False
+
+
+def _right_stance_problem(biped):
+    """A right-stance climb for a robot whose legs differ: boundary_configurations' start,
+    and its end with the swing (left) hip and knee placed by least squares so the swing foot
+    lands on the next tread (the relabeled start fits only legs that are alike)."""
+    from scipy.optimize import least_squares
+
+    from rabbit_pin.problem import boundary_configurations
+
+    q0, q1 = boundary_configurations(biped, rp.Stairs(), stance="right")
+    q1 = np.array(q1)
+
+    def miss(v):
+        return biped.points(np.r_[q1[:3], v], "right")["swing_foot"] - [0.4, 0.2]
+
+    q1[3:] = least_squares(miss, q1[3:], xtol=1e-15, ftol=1e-15).x
+    return rp.ClimbProblem(stance="right", q_start=tuple(q0), q_end=tuple(q1))
+
+
+def test_a_right_stance_of_legs_that_differ_is_that_stances_dynamics(lopsided):
+    """For a robot whose right tibia is 5 cm longer, standing on it: the exact zero dynamics
+    leave no unactuated torque in that stance (1e-12 N m; the other stance's dynamics would
+    need 26 N m), and both formulations' cost is the integral of that stance's torques
+    squared (a 4001-point trapezoid in time: 2e-6 of it; the other stance's is 3e-4 off)."""
+    from rabbit_pin.formulations.time_polynomial import TimePolynomial
+
+    p = _right_stance_problem(lopsided)
+    ph = PhaseFormulation(lopsided, p.with_(zero_dynamics="exact"))
+    tp = TimePolynomial(lopsided, p)
+    x, z = _x(ph), tp.param.straight_line()
+    s = ph.samples(x, np.linspace(0.0, 1.0, 2001))
+    idd = {st: lopsided.inverse_dynamics(s.q, s.dq, s.ddq, st) for st in ("right", "left")}
+    assert np.abs(idd["right"].tau_v).max() < 1e-9 < 1.0 < np.abs(idd["left"].tau_v).max()
+    for form, dec, grid in ((ph, x, np.linspace(0.0, 1.0, 4001)),
+                            (tp, z, np.linspace(0.0, p.duration, 4001))):  # fmt: skip
+        fine = form.samples(dec, grid)
+        J = {st: np.trapezoid((lopsided.inverse_dynamics(fine.q, fine.dq, fine.ddq, st).u ** 2)
+                              .sum(axis=1), fine.t) for st in ("right", "left")}  # fmt: skip
+        assert form.cost(dec) == pytest.approx(J["right"], rel=1e-5)
+        assert form.cost(dec, gradient=True)[0] == pytest.approx(J["right"], rel=1e-5)
+        assert abs(J["left"] / J["right"] - 1.0) > 1e-4
