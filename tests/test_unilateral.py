@@ -517,3 +517,17 @@ def test_a_steps_samples_are_evenly_spaced_in_its_two_parts(robot, periodic):
     assert rep.end_time < t_arm and len(ts) == int(60 * rep.end_time / t_arm) + 1
     np.testing.assert_allclose(ts, np.linspace(0.0, rep.end_time, len(ts)), rtol=0, atol=1e-15)
     assert np.diff(ts).max() <= t_arm / 59
+
+
+def test_the_swing_height_is_that_of_the_stance_given(lopsided, periodic):
+    """Simulator.swing_height: the swing foot's height above the next tread in the stance
+    given, for a robot whose right tibia is 5 cm longer (the two stances differ)."""
+    sol = periodic[1]
+    sim = Simulator(lopsided, sol)
+    x = np.concatenate((sol.q[10], sol.dq[10]))
+    h = {}
+    for stance in ("left", "right"):
+        h[stance] = sim.swing_height(x, stance)
+        foot = lopsided.points(sol.q[10], stance)["swing_foot"]
+        assert h[stance] == pytest.approx(foot[1] - sol.problem.stairs.rise, abs=1e-15)
+    assert abs(h["left"] - h["right"]) > 0.01
