@@ -285,6 +285,9 @@ def test_clearance_metric_windows(robot, ref, rng):
     need = lim.clearance * np.clip(np.minimum(t, T - t) / ramp, 0.0, 1.0)
     assert m["min_clearance"] == pytest.approx(dd[full].min(), abs=1e-6)
     assert m["min_clearance"] == pytest.approx(d[order[2]], abs=1e-6)  # the one at t = ramp
+    # the body's swing tibia is over the open step too: not the closest two, at 0 and T
+    assert m["body_clearance"]["swing tibia"] == pytest.approx(dd[inner].min(), abs=1e-6)
+    assert d[order[1]] < dd[inner].min() - 1e-6
     at_ramp, at_end = int(np.argmin(np.abs(t - ramp))), int(np.argmin(np.abs(t - (T - ramp))))
     q2 = q.copy()
     q2[[at_ramp, at_end]] = q[[at_end, at_ramp]]  # now the closer one is at T - ramp
@@ -493,3 +496,209 @@ def test_robot_and_basis_come_back_and_default_for_older_files(paper, tmp_path):
     old.write_text(json.dumps(d))
     back = rp.Solution.load(old)
     assert back.robot == "rabbit" and back.basis == TIME_BASIS
+
+
+# ---------------------------------------------------------------------- metrics by hand
+def test_metrics_of_given_forces_by_hand(robot):
+    """``idd``, the inverse dynamics the caller has, is what the metrics are of: made-up
+    torques and ground forces give their maxima, the friction over the samples where the foot
+    pushes (F_z > 0; not where F_z = 0), the trapezoid of sum u^2 on the samples' own (not
+    unit) spacing and each violation, 0 when its limit is met."""
+    from rabbit_pin.model.dynamics import InverseDynamics
+
+    problem = rp.ClimbProblem()
+    lim = problem.limits
+    t, q, dq, ddq = _motion(robot, problem, n=5)
+    assert np.abs(dq).max() < lim.speed  # the speed limit is met
+    tau = np.array(
+        [
+            [0.5, 10.0, -20.0, 30.0, -40.0],
+            [-0.7, 50.0, 60.0, -70.0, 80.0],
+            [0.2, -90.0, 100.0, 110.0, -120.0],
+            [0.0, 1.0, 2.0, 3.0, 4.0],
+            [0.1, -5.0, 6.0, -7.0, 8.0],
+        ]
+    )
+    grf = np.array([[10.0, 200.0], [-30.0, 100.0], [5.0, 50.0], [2.0, 400.0], [-1.0, 300.0]])
+    idd = InverseDynamics(tau=tau, grf=grf)
+    m = metrics(robot, problem, t, q, dq, ddq, idd=idd)
+    assert m["max_abs_u"] == [90.0, 100.0, 110.0, 120.0]
+    assert m["max_abs_u_all"] == 120.0
+    assert m["max_abs_tau_v"] == 0.7
+    assert m["max_abs_dq"] == pytest.approx(np.abs(dq).max(), rel=1e-12)
+    assert m["max_friction"] == pytest.approx(0.3, rel=1e-12)  # 30 / 100
+    assert m["min_fz"] == 50.0
+    h = problem.duration / 4  # the samples' spacing
+    f = [10**2 + 20**2 + 30**2 + 40**2, 50**2 + 60**2 + 70**2 + 80**2,
+         90**2 + 100**2 + 110**2 + 120**2, 1 + 4 + 9 + 16, 25 + 36 + 49 + 64]  # fmt: skip
+    cost = h * (f[0] / 2 + f[1] + f[2] + f[3] + f[4] / 2)
+    assert m["cost_trapezoid"] == pytest.approx(cost, rel=1e-12)
+    v = m["violations"]
+    assert v["torque"] == v["speed"] == v["friction"] == v["normal"] == 0.0  # all met
+    # a sample where F_z = 0 exactly: no friction ratio there (the others' largest is
+    # reported), but the friction and normal-force limits are violated by it
+    grf[3] = [3.0, 0.0]
+    low = rp.ClimbProblem(limits=rp.Limits(torque=100.0))
+    m = metrics(robot, low, t, q, dq, ddq, idd=InverseDynamics(tau=tau, grf=grf))
+    assert m["max_friction"] == pytest.approx(0.3, rel=1e-12)
+    assert m["min_fz"] == 0.0
+    assert m["violations"]["friction"] == pytest.approx(3.0, rel=1e-12)  # |3| - mu 0
+    assert m["violations"]["normal"] == pytest.approx(lim.normal_force, rel=1e-12)
+    assert m["violations"]["torque"] == pytest.approx(20.0, rel=1e-12)  # 120 - 100
+
+
+def test_boundary_error_is_the_larger_end_error(robot):
+    """boundary_error is the largest |q(0) - q_start| or |q(T) - q_end| over the joints: 0 for
+    the straight line between them, then the error put at either end."""
+    problem = rp.ClimbProblem()
+    t, q, dq, ddq = _motion(robot, problem, n=11)
+    np.testing.assert_array_equal(q[0], problem.q_start)
+    np.testing.assert_array_equal(q[-1], problem.q_end)
+    assert metrics(robot, problem, t, q, dq, ddq)["boundary_error"] == 0.0
+    start, end = q.copy(), q.copy()
+    start[0, 2] += 0.03
+    start[-1, 1] -= 0.01
+    end[0, 4] -= 0.01
+    end[-1, 3] += 0.05
+    assert metrics(robot, problem, t, start, dq, ddq)["boundary_error"] == pytest.approx(0.03)
+    assert metrics(robot, problem, t, end, dq, ddq)["boundary_error"] == pytest.approx(0.05)
+
+
+def test_liftoff_violation_of_a_foot_that_does_not_lift(robot):
+    """The periodic straight-line step: the old stance foot moves down at lift-off (speed
+    -0.11 m/s), violating the lift-off limit by MIN_LIFTOFF_SPEED - that speed."""
+    from rabbit_pin.transition import MIN_LIFTOFF_SPEED
+
+    problem = rp.ClimbProblem(periodic=True)
+    m = metrics(robot, problem, *_motion(robot, problem, n=21))
+    assert m["liftoff_speed"] < 0.0
+    assert m["violations"]["liftoff"] == pytest.approx(MIN_LIFTOFF_SPEED - m["liftoff_speed"])
+    assert m["normalized_violations"]["liftoff"] == m["violations"]["liftoff"]  # scale 1
+
+
+def _lopsided(tmp_path, side):
+    """RABBIT with a 0.45 m tibia on ``side`` (the other 0.40 m)."""
+    from pathlib import Path
+
+    text = (Path(__file__).parent.parent / "models" / "rabbit.urdf").read_text()
+    i = text.index(f'<joint name="{side}_foot_joint"')
+    text = text[:i] + text[i:].replace('xyz="0 0 -0.4"', 'xyz="0 0 -0.45"', 1)
+    path = tmp_path / f"{side}.urdf"
+    path.write_text(text)
+    return rp.load_rabbit(path)
+
+
+def test_metrics_are_of_the_problems_stance(robot, tmp_path):
+    """A right stance of a robot with a longer right tibia is the mirror image of a left
+    stance of the robot with a longer left tibia: the same torques and ground forces (and not
+    those of the right-tibia robot standing on its left leg)."""
+    right, left = _lopsided(tmp_path, "right"), _lopsided(tmp_path, "left")
+    problem = rp.ClimbProblem()
+    motion = _motion(robot, problem, n=11)
+    mr = metrics(right, problem.with_(stance="right"), *motion)
+    ml = metrics(left, problem, *motion)
+    np.testing.assert_allclose(mr["max_abs_u"], ml["max_abs_u"], rtol=1e-9)
+    assert mr["min_fz"] == pytest.approx(ml["min_fz"], rel=1e-9)
+    wrong = metrics(right, problem, *motion)
+    assert np.max(np.abs(np.subtract(wrong["max_abs_u"], mr["max_abs_u"]))) > 1e-3
+
+
+def test_violation_scales_of_each_limit(robot):
+    """Each limit's scale: torque and speed their limit, the forces the weight, the clearance
+    (and the body) the margin but at least 1 mm, joint ranges 1 rad, the impact the mass."""
+    from rabbit_pin.solution import violation_scales
+
+    M = robot.total_mass
+    for clearance, margin in ((0.03, 0.03), (1e-4, 1e-3)):
+        lim = rp.Limits(torque=120.0, speed=8.0, clearance=clearance)
+        got = violation_scales(robot, rp.ClimbProblem(limits=lim))
+        assert got == {
+            "torque": 120.0, "speed": 8.0, "friction": M * 9.81, "normal": M * 9.81,
+            "clearance": margin, "joint_range": 1.0, "body": margin, "impact": M,
+        }  # fmt: skip
+
+
+# ---------------------------------------------------------------------- where it is saved
+def test_save_to_a_json_name_or_a_directory_and_load_either(paper, tmp_path):
+    """``save`` writes a path ending in .json as that file (its folder created), and anything
+    else, a directory named x.json too, as the directory's solution.json; ``load`` reads the
+    file or the directory holding it."""
+    named = paper.save(tmp_path / "new" / "mine.json")
+    assert named == tmp_path / "new" / "mine.json" and named.is_file()
+    assert rp.Solution.load(named).metrics == paper.metrics
+    (tmp_path / "d.json").mkdir()
+    inside = paper.save(tmp_path / "d.json")
+    assert inside == tmp_path / "d.json" / "solution.json" and inside.is_file()
+    assert rp.Solution.load(tmp_path / "d.json").metrics == paper.metrics
+    folder = paper.save(tmp_path / "run")
+    assert folder == tmp_path / "run" / "solution.json"
+    back = rp.Solution.load(tmp_path / "run")
+    np.testing.assert_array_equal(back.q, paper.q)
+    assert back.problem == paper.problem
+
+
+def test_save_refuses_an_unusable_path_naming_the_solution(paper, tmp_path):
+    """An OutputError that says what could not be written (the solution), not a bare OSError:
+    a .json file below a regular file, a directory that is a regular file."""
+    from rabbit_pin.errors import OutputError
+
+    blocker = tmp_path / "plain"
+    blocker.write_text("a file")
+    with pytest.raises(OutputError, match="is not a directory; cannot write the solution x.json"):
+        paper.save(blocker / "x.json")
+    with pytest.raises(OutputError, match="expected a directory for the solution$"):
+        paper.save(blocker)
+
+
+def test_saved_monomial_coefficients_are_the_papers_alpha(paper, tmp_path):
+    """solution.json's ``coefficients.monomial`` (docs/coordinates.md): q_k(t) = sum_i
+    alpha[k, i] t^i, t in seconds, the saved q at the saved t."""
+    d = json.loads(paper.save(tmp_path).read_text())
+    alpha = np.array(d["coefficients"]["monomial"])
+    assert alpha.shape == (5, paper.problem.degree + 1)
+    t = np.array(d["t"])
+    q = np.stack([np.polynomial.polynomial.polyval(t, a) for a in alpha], axis=1)
+    np.testing.assert_allclose(q, np.array(d["q"]), atol=1e-9)
+
+
+def test_history_comes_back_from_the_file(paper, tmp_path):
+    """The solver's history (one record per round) is saved and loaded, not dropped."""
+    history = [{"round": 1, "samples": 41, "max_violation": 0.25}, {"round": 2, "samples": 81}]
+    sol = dataclasses.replace(paper, history=history)
+    back = rp.Solution.load(sol.save(tmp_path))
+    assert back.history == history
+
+
+def test_a_file_of_whole_numbers_loads_as_float_arrays(paper, tmp_path):
+    """JSON does not tell 1 from 1.0 (another writer may write 2.0 as 2): every array of a
+    file whose numbers are all whole loads as floats, as from any other file."""
+    d = paper.to_dict()
+    for key in ("t", "q", "dq", "ddq", "u", "tau_v", "grf"):
+        d[key] = np.rint(np.array(d[key]) * 10.0).astype(int).tolist()
+    d["t"] = list(range(len(d["t"])))
+    d["coefficients"]["bernstein"] = np.rint(paper.coefficients).astype(int).tolist()
+    path = tmp_path / "solution.json"
+    path.write_text(json.dumps(d))
+    assert '"t": [0, 1, 2' in path.read_text()  # whole numbers in the file
+    back = rp.Solution.load(path)
+    for name in ("t", "q", "dq", "ddq", "u", "tau_v", "grf", "coefficients"):
+        arr = getattr(back, name)
+        assert arr.dtype == np.float64, name
+    np.testing.assert_array_equal(back.q, np.rint(paper.q * 10.0))
+    back.tau_v[0] += 0.5  # float arithmetic in place (an int array would refuse)
+    assert back.tau_v[0] == np.rint(paper.tau_v[0] * 10.0) + 0.5
+
+
+def test_write_atomically_writes_utf8_whatever_the_locale(tmp_path, monkeypatch):
+    """write_atomically (also the report pages' and the sweep's writer) writes UTF-8, also where
+    the locale's encoding is another (simulated: Latin-1 for text opened without one)."""
+    import io
+
+    from rabbit_pin.solution import write_atomically
+
+    monkeypatch.setattr(io, "text_encoding", lambda enc, stacklevel=2: enc or "latin-1")
+    text = "cost J [N²·m²·s] ≤ 5986.22 — é"
+    path = write_atomically(tmp_path / "page.html", text)
+    assert path == tmp_path / "page.html"
+    assert path.read_bytes() == text.encode("utf-8")
+    assert [p.name for p in tmp_path.iterdir()] == ["page.html"]  # no temporary file left
