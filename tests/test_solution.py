@@ -702,3 +702,84 @@ def test_write_atomically_writes_utf8_whatever_the_locale(tmp_path, monkeypatch)
     assert path == tmp_path / "page.html"
     assert path.read_bytes() == text.encode("utf-8")
     assert [p.name for p in tmp_path.iterdir()] == ["page.html"]  # no temporary file left
+
+
+# ---------------------------------------------------------------------- the table
+#: Metrics chosen by hand (not a solve), and the rows Solution.table_rows gives for them with the
+#: limits of _table_solution: each value rounded as the table prints it, beside its limit.
+TABLE_METRICS = {
+    "max_abs_u": [12.34, 150.06, 7.0, 98.76], "max_abs_dq": 4.56789, "max_friction": 0.612345,
+    "min_fz": 25.678, "max_abs_tau_v": 0.000123456, "min_clearance": 0.0212345,
+    "min_body_clearance": 0.0123456, "min_body_clearance_segment": "torso",
+    "boundary_error": 1.234e-9, "periodicity_residual": 0.0345,
+    "impact_impulse": [-1.234, 5.678], "impact_friction": 0.21732, "liftoff_speed": 0.1234,
+    "max_violation": 2.5e-7,
+}  # fmt: skip
+TABLE_ROWS = [
+    ("cost J [N^2 m^2 s]", "5986.22", "-"),
+    ("max |u| per joint [N m]", "12.3 150.1 7.0 98.8", "<= 140"),
+    ("max |dq| [rad/s]", "4.568", "<= 12"),
+    ("max friction |Fx|/Fz", "0.6123", "<= 0.7"),
+    ("min Fz [N]", "25.68", ">= 30"),
+    ("max |tau_v| [N m]", "0.0001235", "~0"),
+    ("min clearance [m]", "0.0212", ">= 0.025"),
+    ("min body clearance [m] (segment)", "0.0123 (torso)", ">= 0 (no segment inside the stairs)"),
+    ("boundary error [rad]", "1.23e-09", "0"),
+    ("periodicity |dq(0) - dq+| [rad/s]", "3.45e-02", "0 (periodic)"),
+    ("impact impulse Fx, Fz [N s]; |Fx|/Fz", "-1.23, 5.68; 0.217", "Fz > 0, <= 0.7"),
+    ("old stance foot lift-off speed [m/s]", "0.123", "> 0"),
+    ("max violation (normalized)", "2.50e-07", "0"),
+    ("iterations / wall time", "42 / 3.14 s", "-"),
+]
+
+
+def _table_solution(periodic=True, metrics=TABLE_METRICS):
+    lim = rp.Limits(torque=140.0, speed=12.0, mu=0.7, normal_force=30.0, clearance=0.025)
+    z, problem = np.zeros((3, 5)), rp.ClimbProblem(limits=lim, periodic=periodic)
+    return rp.Solution(
+        success=True, status=0, message="ok", iterations=42, evaluations={}, wall_time=3.14159,
+        cost=5986.2154321, metrics=dict(metrics), problem=problem,
+        solver={}, coefficients=np.zeros((5, 7)), t=np.zeros(3), q=z, dq=z, ddq=z, u=z[:, :4],
+        tau_v=np.zeros(3), grf=z[:, :2],
+    )  # fmt: skip
+
+
+def test_table_rows_of_known_metrics():
+    """Each metric with its value (rounded as printed) and its limit; the impact rows required
+    of a periodic step only; the impact and body rows absent for a solution.json from before
+    those metrics."""
+    assert _table_solution().table_rows() == TABLE_ROWS
+    free = [(a, b, "not required") if a.startswith(("periodicity", "impact", "old")) else (a, b, c)
+            for a, b, c in TABLE_ROWS]  # fmt: skip
+    assert _table_solution(periodic=False).table_rows() == free
+    old = {k: v for k, v in TABLE_METRICS.items() if k not in ("periodicity_residual",
+           "impact_impulse", "impact_friction", "liftoff_speed")}  # fmt: skip
+    rows = [r for r in TABLE_ROWS if not r[0].startswith(("periodicity", "impact", "old"))]
+    assert _table_solution(metrics=old).table_rows() == rows
+    del old["min_body_clearance"], old["min_body_clearance_segment"]
+    assert _table_solution(metrics=old).table_rows() == rows[:7] + rows[8:]
+
+
+def test_table_aligns_the_rows_under_a_header():
+    """The table: a header, a rule as long as it, and the rows in three columns, each as wide as
+    its longest entry plus two spaces."""
+    expected = [
+        "metric                                this solution        paper / limit",
+        "------------------------------------------------------------------------",
+        "cost J [N^2 m^2 s]                    5986.22              -",
+        "max |u| per joint [N m]               12.3 150.1 7.0 98.8  <= 140",
+        "max |dq| [rad/s]                      4.568                <= 12",
+        "max friction |Fx|/Fz                  0.6123               <= 0.7",
+        "min Fz [N]                            25.68                >= 30",
+        "max |tau_v| [N m]                     0.0001235            ~0",
+        "min clearance [m]                     0.0212               >= 0.025",
+        "min body clearance [m] (segment)      0.0123 (torso)       >= 0 (no segment inside "
+        "the stairs)",
+        "boundary error [rad]                  1.23e-09             0",
+        "periodicity |dq(0) - dq+| [rad/s]     3.45e-02             0 (periodic)",
+        "impact impulse Fx, Fz [N s]; |Fx|/Fz  -1.23, 5.68; 0.217   Fz > 0, <= 0.7",
+        "old stance foot lift-off speed [m/s]  0.123                > 0",
+        "max violation (normalized)            2.50e-07             0",
+        "iterations / wall time                42 / 3.14 s          -",
+    ]
+    assert _table_solution().table() == "\n".join(expected)
