@@ -249,14 +249,18 @@ def test_the_phase_is_the_angle_from_the_stance_foot_to_the_hip(tr, robot):
 
 
 def test_the_grid_is_the_sorted_distinct_phases_the_rows_are_taken_at(tr, robot):
-    """The default grid is problem.samples equally spaced phases; set_grid sorts the points
-    and merges those equal to 12 decimals; the path rows are taken at the grid."""
+    """The default grid is problem.samples equally spaced phases; set_grid sorts the points,
+    merges those equal to 12 decimals and puts those as close to 0 and 1 at the step's ends
+    exactly; the path rows are taken at the grid."""
     form = PhaseFormulation(robot, tr.problem)
     x = _x(tr)
     np.testing.assert_allclose(form.grid, np.linspace(0.0, 1.0, tr.problem.samples), atol=1e-12)
     np.testing.assert_array_equal(np.unique(form.path_rows(x, jac=False).point), form.grid)
     form.set_grid([0.7, 0.2, 0.2 + 3e-13, 1.0, 0.0])
     np.testing.assert_array_equal(form.grid, [0.0, 0.2, 0.7, 1.0])
+    form.set_grid([3e-13, 0.5, 1.0 - 3e-13])  # the step's ends, as rounding leaves them
+    np.testing.assert_array_equal(form.grid, [0.0, 0.5, 1.0])
+    form.set_grid([0.7, 0.2, 0.2 + 3e-13, 1.0, 0.0])
     rows = form.path_rows(x, jac=False)
     np.testing.assert_array_equal(
         rows.values, form.path_rows(x, [0.0, 0.2, 0.7, 1.0], False).values
