@@ -26,8 +26,8 @@ from ..problem import ClimbProblem
 DYNAMIC_KINDS = ("torque", "friction", "normal", "tau_v", "clearance")
 
 
-#: Grid points closer than this [s or phase] are one point (a dense time equal to a uniform one
-#: up to an ulp is not a second row), and a point this close to an end is that end.
+#: Grid points at most this far apart [s or phase] are one point (a dense time equal to a uniform
+#: one up to an ulp is not a second row), and a point this close to an end is that end.
 GRID_TOL = 1e-12
 
 
