@@ -273,3 +273,199 @@ def test_the_grids_linear_rows_are_built_once_per_grid(robot):
     np.testing.assert_array_equal(info.point, info2.point)
     dense = tr.linear_path_rows(tr.dense_grid)  # other points: not cached, not caching
     assert dense[0].shape[0] > G.shape[0] and tr.linear_path_rows()[0] is G
+
+
+# ---------------------------------------------------------------------- round 8 (issue #17)
+def test_merge_grid_snaps_and_merges_at_exactly_the_tolerance():
+    """merge_grid sorts, snaps a point at most GRID_TOL from 0 or from the end onto it, and
+    keeps one of points at most GRID_TOL apart (exactly GRID_TOL apart: one point); the grid
+    is float64 whatever the points' type, and no points give an empty grid."""
+    from rabbit_pin.formulations.base import GRID_TOL, merge_grid
+
+    tol = GRID_TOL
+    a = np.nextafter(np.nextafter(tol, 1.0), 1.0)  # a + tol is exact: b - a == tol
+    b = a + tol
+    assert b - a == tol and a > tol
+    np.testing.assert_array_equal(merge_grid(np.array([0.3, tol, 0.6]), 0.6), [0.0, 0.3, 0.6])
+    np.testing.assert_array_equal(merge_grid(np.array([1e-13, 0.3]), 0.6), [0.0, 0.3])
+    np.testing.assert_array_equal(merge_grid(np.array([a]), b), [b])  # |a - end| = tol
+    np.testing.assert_array_equal(merge_grid(np.array([2 * a]), 2 * b), [2 * a])  # 2 tol off
+    np.testing.assert_array_equal(merge_grid(np.array([a, b, 0.5]), 1.0), [a, 0.5])
+    np.testing.assert_array_equal(merge_grid(np.array([2 * a, 2 * b]), 1.0), [2 * a, 2 * b])
+    one = merge_grid(np.array([0.1, 0.3, 0.6], dtype=np.float32), 0.6)
+    assert one.dtype == np.float64
+    np.testing.assert_array_equal(one, np.float32([0.1, 0.3, 0.6]).astype(float))
+    empty = merge_grid(np.zeros(0), 0.6)
+    assert empty.shape == (0,) and empty.dtype == np.float64
+
+
+def test_the_cost_value_is_cached_per_value_of_x(tr):
+    """Asked for J alone, the formulation keeps the last x's value: again at that x it is the
+    same; after x changed in place, after another x and after clear_cache it is a fresh
+    formulation's."""
+    x = tr.straight_line() + 0.1 * np.random.default_rng(11).normal(size=tr.size)
+    fresh = TimePolynomial(tr.robot, tr.problem)
+
+    def want(y):
+        fresh.clear_cache()
+        return fresh.cost(y.copy())
+
+    tr.clear_cache()
+    J = tr.cost(x)
+    assert J == want(x) and tr.cost(x) == J and tr.cost(x.copy()) == J
+    x[2] += 0.05  # in place: the cache must have kept its own copy
+    assert tr.cost(x) == want(x) != J
+    tr.clear_cache()
+    assert tr.cost(x) == want(x)
+    tr.clear_cache()
+    assert tr.cost(x + 0.01) == want(x + 0.01)
+
+
+def test_the_row_cache_evaluates_the_rows_once_per_x(tr):
+    """RowCache.get gives the formulation's path rows (the masked ones if given) and
+    evaluates them once per value of x (nfev): again at an equal x it returns the same rows,
+    after x changed in place or another x it evaluates anew."""
+    from rabbit_pin.formulations.base import RowCache
+
+    rng = np.random.default_rng(12)
+    x1 = tr.straight_line() + 0.1 * rng.normal(size=tr.size)
+    x2 = x1 + 0.1 * rng.normal(size=tr.size)
+    cache = RowCache(tr)
+    assert cache.nfev == 0
+    r1 = cache.get(x1)
+    np.testing.assert_array_equal(r1.values, tr.path_rows(x1).values)
+    np.testing.assert_array_equal(r1.jacobian, tr.path_rows(x1).jacobian)
+    assert cache.get(x1.copy()) is r1 and cache.nfev == 1
+    r2 = cache.get(x2)
+    np.testing.assert_array_equal(r2.values, tr.path_rows(x2).values)
+    assert cache.nfev == 2
+    y = x2.copy()
+    assert cache.get(y) is r2 and cache.nfev == 2  # equal to the cached x
+    y[0] += 0.05  # changed in place: not the cached x any more
+    np.testing.assert_array_equal(cache.get(y).values, tr.path_rows(y).values)
+    assert cache.nfev == 3 and cache.get(y) is cache.get(y.copy()) and cache.nfev == 3
+    full = tr.path_rows(x1)
+    mask = full.kind == "torque"
+    assert 0 < mask.sum() < len(mask)
+    masked = RowCache(tr, mask).get(x1)
+    np.testing.assert_array_equal(masked.values, full.values[mask])
+    np.testing.assert_array_equal(masked.jacobian, full.jacobian[mask])
+    np.testing.assert_array_equal(masked.kind, full.kind[mask])
+
+
+def test_tau_v_and_its_jacobian_at_any_points(tr):
+    """tau_v_jacobian: tau_v of the robot's inverse dynamics at the given points (default the
+    grid) and its derivative in x, against central differences."""
+    x = tr.straight_line() + 0.1 * np.random.default_rng(13).normal(size=tr.size)
+    pts = np.array([0.05, 0.21, 0.42])
+    tau, J = tr.tau_v_jacobian(x, pts)
+    s = tr.samples(x, pts)
+    want = tr.robot.inverse_dynamics(s.q, s.dq, s.ddq, tr.problem.stance).tau_v
+    assert tau.shape == (3,) and J.shape == (3, tr.size)
+    np.testing.assert_allclose(tau, want, rtol=1e-10, atol=1e-9)
+    num = fd(lambda y: tr.tau_v_jacobian(y, pts)[0], x)
+    np.testing.assert_allclose(J, num, rtol=0, atol=1e-6 * np.abs(num).max())
+    assert tr.tau_v_jacobian(x)[0].shape == tr.grid.shape
+
+
+def test_a_formulation_without_step_rows_has_none(robot):
+    """The protocol's defaults: a formulation that adds no step rows has no linear or
+    nonlinear equalities or inequalities, reports nothing of its own, reports the motion as
+    its samples, and is not affine in x unless it says how (the error names it)."""
+    from rabbit_pin.formulations import Formulation
+
+    class Bare(Formulation):
+        size, end, path_kinds, affine_kinds = 0, 1.0, (), False
+        grid = dense_grid = np.zeros(0)
+
+        def samples(self, x, points=None, jac=False):
+            return ("samples", points)
+
+        def quadrature(self, x, jac=False): ...
+        def set_grid(self, points): ...
+        def coefficients(self, x): ...
+
+    bare = Bare(robot, rp.ClimbProblem())
+    x = np.zeros(0)
+    assert not bare.has_equalities() and not bare.has_inequalities()
+    assert bare.equalities(x) is None and bare.inequalities(x) is None
+    assert bare.linear_equalities() is None and bare.linear_inequalities() is None
+    assert bare.info(x) == {} and bare.extra_metrics(x) == {}
+    assert bare.motion(x, "t") == ("samples", "t")
+    with pytest.raises(NotImplementedError, match="^Bare is not affine in x$"):
+        bare.affine_motion(None)
+
+
+def test_the_local_affine_rows_of_a_motion_not_affine_in_x(robot):
+    """A phase formulation's speed and joint-range rows come from the motion's local affine
+    model: the same values with and without derivatives, no Jacobian when not asked, the
+    motion's Jacobian (central differences) when asked; its linear rows are empty."""
+    from rabbit_pin.formulations import PhaseFormulation
+
+    p = rp.stair_problem(robot, rise=0.2, tread=0.4, hip_back=0.4, degree=6, periodic=True)
+    ph = PhaseFormulation(robot, p.with_(zero_dynamics="exact", samples=7))
+    x = ph.straight_line() + 0.01 * np.random.default_rng(14).normal(size=ph.size)
+    with_jac = ph.local_affine_rows(x, ph.samples(x, jac=True), True)
+    without = ph.local_affine_rows(x, ph.samples(x), False)
+    assert without.jacobian is None and len(without.values) > 0
+    np.testing.assert_allclose(without.values, with_jac.values, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(without.kind, with_jac.kind)
+
+    def values(y):
+        return ph.local_affine_rows(y, ph.samples(y), False).values
+
+    num = fd(values, x)
+    np.testing.assert_allclose(with_jac.jacobian, num, rtol=0, atol=1e-6 * np.abs(num).max())
+    G, h, _ = ph.linear_path_rows()
+    assert G.shape == (0, ph.size) and h.shape == (0,)
+
+
+def test_only_the_collocation_mode_has_nonlinear_equalities(robot, tr):
+    """has_equalities says, without evaluating them, whether equalities has rows."""
+    col = TimePolynomial(robot, rp.ClimbProblem(zero_dynamics="collocation"))
+    assert col.has_equalities() and col.equalities(col.straight_line()) is not None
+    assert not tr.has_equalities() and tr.equalities(tr.straight_line()) is None
+
+
+def test_the_reported_motion_replaces_only_the_ends_of_a_grid_spanning_the_step(robot, tr):
+    """The motion's exact ends are those of a grid from 0 to T: a grid that starts at 0 or
+    ends at T only (or neither) is the samples throughout, also for a step longer than 1 s."""
+    x = tr.straight_line() + 0.1 * np.random.default_rng(15).normal(size=tr.size)
+    T = tr.problem.duration
+    for pts in (np.linspace(0.0, 0.4, 5), np.linspace(0.2, T, 5)):
+        np.testing.assert_array_equal(tr.motion(x, pts).q, tr.samples(x, pts).q)
+    long = TimePolynomial(robot, rp.ClimbProblem(duration=1.2))
+    y = long.straight_line() + 0.1
+    pts = np.linspace(1.0, 1.2, 5)
+    np.testing.assert_array_equal(long.motion(y, pts).q, long.samples(y, pts).q)
+    assert np.abs(long.samples(y, pts).q[0] - np.array(long.problem.q_start)).max() > 1e-3
+
+
+def test_the_periodic_rows_are_the_impact_map_of_the_motions_ends(robot, tr):
+    """A periodic step's linear rows at any x: A x - b is dq(0) - dq+ (dq+ the relabeled
+    post-impact velocity of the robot's impact at q_end, dq(T)), G x - h are the strike's
+    limits: F_z >= MIN_IMPULSE, |F_x| <= mu F_z (over the mass), the old stance foot's lift-off
+    speed >= MIN_LIFTOFF_SPEED; a non-periodic step has none."""
+    from rabbit_pin.transition import MIN_IMPULSE, MIN_LIFTOFF_SPEED
+
+    per = TimePolynomial(robot, rp.ClimbProblem(periodic=True))
+    p = per.problem
+    x = per.straight_line() + 0.2 * np.random.default_rng(16).normal(size=per.size)
+    s = per.samples(x, np.array([0.0, p.duration]))
+    imp = robot.impact(np.array(p.q_end), s.dq[1], p.stance)
+    A, b = per.linear_equalities()
+    np.testing.assert_allclose(A @ x - b, s.dq[0] - imp.dq, rtol=0, atol=1e-9)
+    G, h = per.linear_inequalities()
+    m, mu = robot.total_mass, p.limits.mu
+    Fx, Fz = imp.impulse
+    want = [MIN_IMPULSE / m - Fz / m, (Fx - mu * Fz) / m, (-Fx - mu * Fz) / m,
+            MIN_LIFTOFF_SPEED - imp.liftoff_velocity[1]]  # fmt: skip
+    np.testing.assert_allclose(G @ x - h, want, rtol=0, atol=1e-9)
+    assert tr.linear_equalities() is None and tr.linear_inequalities() is None
+
+
+def test_what_a_solution_records_of_the_formulation(tr):
+    """info names the quadrature; decision inverts coefficients."""
+    assert tr.info(None) == {"quadrature": f"Gauss-Legendre, {tr.problem.quadrature} nodes"}
+    x = tr.straight_line() + 0.1 * np.random.default_rng(17).normal(size=tr.size)
+    np.testing.assert_allclose(tr.decision(tr.coefficients(x)), x, rtol=0, atol=1e-12)
