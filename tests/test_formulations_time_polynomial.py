@@ -469,3 +469,26 @@ def test_what_a_solution_records_of_the_formulation(tr):
     assert tr.info(None) == {"quadrature": f"Gauss-Legendre, {tr.problem.quadrature} nodes"}
     x = tr.straight_line() + 0.1 * np.random.default_rng(17).normal(size=tr.size)
     np.testing.assert_allclose(tr.decision(tr.coefficients(x)), x, rtol=0, atol=1e-12)
+
+
+def test_the_cost_is_the_torques_of_the_problems_stance(lopsided):
+    """For a robot whose right tibia is 5 cm longer, a right-stance step's J (alone or with
+    its gradient) is the Gauss-Legendre sum of the squared torques of the right stance's
+    inverse dynamics, not the left's."""
+    from rabbit_pin.problem import Stairs, boundary_configurations
+
+    st = Stairs(tread=0.4, rise=0.2)
+    q0, _ = boundary_configurations(lopsided, st, stance="right")
+    q_next, _ = boundary_configurations(lopsided, st, stance="left")  # the next step's start
+    q1 = tuple(lopsided.relabel(np.array(q_next), "left"))
+    p = rp.ClimbProblem(stairs=st, stance="right", q_start=q0, q_end=q1, periodic=False)
+    tr = TimePolynomial(lopsided, p)
+    x = tr.straight_line() + 0.05 * np.random.default_rng(18).normal(size=tr.size)
+    s, w, _ = tr.quadrature(x)
+    J = {leg: w @ np.sum(lopsided.inverse_dynamics(s.q, s.dq, s.ddq, leg).u ** 2, axis=1)
+         for leg in ("left", "right")}  # fmt: skip
+    assert abs(J["left"] - J["right"]) > 1e-3 * J["right"]
+    assert tr.cost(x) == pytest.approx(J["right"], rel=1e-10)
+    assert TimePolynomial(lopsided, p).cost(x, gradient=True)[0] == pytest.approx(
+        J["right"], rel=1e-10
+    )
