@@ -428,11 +428,12 @@ def test_only_the_collocation_mode_has_nonlinear_equalities(robot, tr):
 
 
 def test_the_reported_motion_replaces_only_the_ends_of_a_grid_spanning_the_step(robot, tr):
-    """The motion's exact ends are those of a grid from 0 to T: a grid that starts at 0 or
-    ends at T only (or neither) is the samples throughout, also for a step longer than 1 s."""
+    """The motion's exact ends are those of a grid from 0 to T: points that start at 0 or
+    end at T only (or neither) are the samples throughout, also for a step longer than 1 s."""
     x = tr.straight_line() + 0.1 * np.random.default_rng(15).normal(size=tr.size)
     T = tr.problem.duration
-    for pts in (np.linspace(0.0, 0.4, 5), np.linspace(0.2, T, 5)):
+    others = (np.linspace(0.0, 0.4, 5), np.linspace(0.2, T, 5), [0.0, T, 0.3], [0.0, T, 0.7])
+    for pts in map(np.array, others):  # the last two: not a grid ending at T
         np.testing.assert_array_equal(tr.motion(x, pts).q, tr.samples(x, pts).q)
     long = TimePolynomial(robot, rp.ClimbProblem(duration=1.2))
     y = long.straight_line() + 0.1
