@@ -448,3 +448,26 @@ def test_a_right_stance_of_legs_that_differ_is_that_stances_dynamics(lopsided):
         assert form.cost(dec) == pytest.approx(J["right"], rel=1e-5)
         assert form.cost(dec, gradient=True)[0] == pytest.approx(J["right"], rel=1e-5)
         assert abs(J["left"] / J["right"] - 1.0) > 1e-4
+
+
+def test_a_step_whose_hip_goes_back_is_refused_naming_the_phase(robot):
+    """The exact zero dynamics need the phase (the stance foot-to-hip angle) to increase: a
+    step whose swing foot still lands on the next tread but whose hip ends 5 cm behind where
+    it started (an end posture placed by least squares) is refused, with the phase's range."""
+    from scipy.optimize import least_squares
+
+    start = rp.ClimbProblem()
+    p0 = robot.points(np.array(start.q_start))
+
+    def miss(q):
+        p = robot.points(q)
+        lean = (p["head"] - p["hip"])[0] - (p0["head"] - p0["hip"])[0]
+        return np.r_[p["swing_foot"] - [0.4, 0.2], p["hip"][0] - p0["hip"][0] + 0.05, lean]
+
+    q_end = least_squares(miss, start.q_end, xtol=1e-15, ftol=1e-15, gtol=1e-15).x
+    assert np.abs(miss(q_end)).max() < 1e-12
+    p = start.with_(q_end=tuple(q_end), zero_dynamics="exact")
+    want = (r"^exact zero dynamics: the phase theta = q1 - 0\.500 q2 \(foot-to-hip angle\) goes "
+            r"from -0\.3952 to -0\.4569 rad; expected it to increase over the step$")  # fmt: skip
+    with pytest.raises(rp.errors.InvalidArgumentError, match=want):
+        PhaseFormulation(robot, p)
