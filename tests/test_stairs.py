@@ -214,3 +214,84 @@ def test_boxes_and_distances_of_a_climb_and_a_descent(rise):
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
     # ... and the whole flight the same near the stance tread (far away, its other treads)
     np.testing.assert_allclose(st.distance(np.array(pts[:3])), want[:3], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("rise", [0.2, -0.15, 0.0])
+def test_profile_is_the_polyline_of_the_tread_edges(rise):
+    """The plotted surface: both edges of every tread first .. last in x order at its height,
+    from ``margin`` behind the first tread to ``margin`` beyond the last."""
+    st = rp.Stairs(0.4, rise)
+    want = [(-0.6 - 0.3, -rise), (-0.6, -rise), (-0.2, -rise), (-0.2, 0.0), (0.2, 0.0)]
+    want += [(0.2, rise), (0.6, rise), (0.6 + 0.3, rise)]
+    np.testing.assert_allclose(st.profile(), want, rtol=0, atol=1e-15)
+    got = st.profile(margin=0.05, first=-2, last=3)
+    want = [(-1.0 - 0.05, -2 * rise)]
+    for j in range(-2, 4):
+        want += [((j - 0.5) * 0.4, j * rise), ((j + 0.5) * 0.4, j * rise)]
+    want.append((1.4 + 0.05, 3 * rise))
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-15)
+
+
+def test_distances_and_clearances_keep_the_shape_of_their_points():
+    """(..., 2) points or ends give (...,) values, empty batches included."""
+    st = rp.Stairs(0.4, 0.2)
+    assert st.distance(np.zeros((2, 0, 2))).shape == (2, 0)
+    assert st.segment_clearance(np.zeros((2, 0, 2)), np.zeros((2, 0, 2))).shape == (2, 0)
+    rng = np.random.default_rng(5)
+    a = rng.uniform(-0.5, 0.5, (3, 4, 2))
+    b = a + rng.normal(0.0, 0.1, (3, 4, 2))
+    d = st.distance(a)
+    assert d.shape == (3, 4)
+    np.testing.assert_array_equal(d.ravel(), st.distance(a.reshape(-1, 2)))
+    c = st.segment_clearance(a, b)
+    assert c.shape == (3, 4)
+    np.testing.assert_array_equal(
+        c.ravel(), st.segment_clearance(a.reshape(-1, 2), b.reshape(-1, 2))
+    )
+    assert st.segment_clearance(a[0, 0], b).shape == (3, 4)  # one end broadcast
+
+
+@pytest.mark.parametrize("rise", [0.2, -0.15, 0.0])
+def test_the_reach_bounds_the_distance_and_the_flight_holds_the_nearer_treads(rise):
+    """reach(p) is at least p's distance to the surface (on it, at the nosings, inside and
+    far above); no tread outside ``flight`` is nearer to a point than the surface is."""
+    st = rp.Stairs(0.4, rise)
+    rng = np.random.default_rng(11)
+    p = np.concatenate(
+        (
+            rng.uniform([-1.0, -0.6], [1.0, 0.6], (400, 2)),
+            st.profile(first=-3, last=3),  # on the surface: distance 0
+            [[0.0, 0.0], [0.0, 3.0], [0.0, -3.0]],
+        )
+    )
+    assert np.all(st.reach(p) >= np.abs(st.distance(p)) - 1e-15)
+    for q in p[::7]:
+        first, last = st.flight(q)
+        assert first <= round(q[0] / 0.4) <= last  # its own tread
+        far = st.boxes(first - 8, first - 1, unbounded=False)
+        far = np.concatenate((far, st.boxes(last + 1, last + 8, unbounded=False)))
+        assert np.all(st.box_distances(q, far)[0] >= abs(st.distance(q)) - 1e-15)
+
+
+def test_nosings_of_given_boxes():
+    """The exposed edges of the boxes given, not of the default three: on a climb over
+    treads -2 .. 2 the front edge of every tread but the first."""
+    st = rp.Stairs(0.4, 0.2)
+    corners, inward = st.nosings(st.boxes(-2, 2, unbounded=False))
+    np.testing.assert_allclose(corners, [[(j - 0.5) * 0.4, j * 0.2] for j in range(-1, 3)])
+    np.testing.assert_allclose(inward, np.tile([1.0, -1.0], (4, 1)) / np.sqrt(2.0))
+
+
+def test_the_least_segment_clearance_keeps_a_segment_whose_least_is_between_its_points():
+    """A segment through four tread boxes along the stairs' slope, z = x / 2 from (-0.8, -0.4)
+    to (0.8, 0.4): its points at every eighth of it are on the surface (distance 0), but it
+    dips 1/15 m into each box between them (in box 1 the depth min(x - 0.2, 0.2 - z) is
+    largest at x = 0.2 + 1/15). With a point 0.03 m deep, the least is the segment's -1/15,
+    not the point's -0.03: a bound by the sampled values only would drop the segment."""
+    st = rp.Stairs(0.4, 0.2)
+    a = np.array([[-0.8, -0.4], [0.0, -0.03]])
+    b = np.array([[0.8, 0.4], [0.0, -0.03]])
+    f = np.linspace(0.0, 1.0, 9)
+    np.testing.assert_allclose(st.distance(a[0] + f[:, None] * (b[0] - a[0])), 0.0, atol=1e-15)
+    assert st.distance(a[1]) == pytest.approx(-0.03, abs=1e-15)
+    assert st.least_segment_clearance(a, b) == pytest.approx(-1.0 / 15.0, abs=1e-12)
