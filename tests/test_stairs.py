@@ -267,7 +267,7 @@ def test_the_reach_bounds_the_distance_and_the_flight_holds_the_nearer_treads(ri
     assert np.all(st.reach(p) >= np.abs(st.distance(p)) - 1e-15)
     for q in p[::7]:
         first, last = st.flight(q)
-        assert first <= round(q[0] / 0.4) <= last  # its own tread
+        assert (first - 0.5) * 0.4 <= q[0] <= (last + 0.5) * 0.4  # over its own tread
         far = st.boxes(first - 8, first - 1, unbounded=False)
         far = np.concatenate((far, st.boxes(last + 1, last + 8, unbounded=False)))
         assert np.all(st.box_distances(q, far)[0] >= abs(st.distance(q)) - 1e-15)
