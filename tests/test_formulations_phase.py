@@ -471,3 +471,23 @@ def test_a_step_whose_hip_goes_back_is_refused_naming_the_phase(robot):
             r"from -0\.3952 to -0\.4569 rad; expected it to increase over the step$")  # fmt: skip
     with pytest.raises(rp.errors.InvalidArgumentError, match=want):
         PhaseFormulation(robot, p)
+
+
+def test_a_push_adds_to_sigma_the_momentum_it_gives_about_the_stance_foot(lopsided):
+    """push_sigma: a push of dq1 at lift-off adds to sigma the angular momentum it gives the
+    robot about its stance foot (Pinocchio's centroidal momentum, moved to the foot), for the
+    right stance of a robot whose right tibia is 5 cm longer (the left stance's is 8 % less)."""
+    import pinocchio as pin
+
+    p = _right_stance_problem(lopsided).with_(zero_dynamics="exact", push=0.4)
+    q0 = np.array(p.q_start)
+
+    def momentum(dq):
+        x, v = lopsided.configuration(q0, "right"), lopsided.velocity(q0, dq, "right")
+        data = lopsided.model.createData()
+        h = pin.computeCentroidalMomentum(lopsided.model, data, x, v)
+        return h.angular[1] + np.cross(data.com[0], h.linear)[1]  # about the foot, the origin
+
+    push = momentum(np.array([0.4, 0.0, 0.0, 0.0, 0.0])) - momentum(np.zeros(5))
+    assert PhaseFormulation(lopsided, p).push_sigma == pytest.approx(push, rel=1e-12)
+    assert mass_matrix(lopsided, q0[None], "left")[0, 0, 0] * 0.4 < 0.95 * push
