@@ -344,6 +344,12 @@ def test_a_barely_loaded_foot_still_holds_at_lift_off(robot, periodic):
     assert rep.ending == "slip" and rep.end_time > 0.0
     rep = Simulator(robot, sol, mu=1e-3).step(sol.q[0], start(p)[5:], "left")[2]
     assert rep.ending == "slip" and rep.end_time == 0.0
+    # with no friction limit the foot lifts within 1/60 of t_arm: the step's two samples
+    from rabbit_pin.simulate import ARM_FRACTION
+
+    ts, _, rep, _ = Simulator(robot, sol, mu=np.inf).step(sol.q[0], start(p)[5:], "left")
+    assert rep.ending == "flight" and 0.0 < rep.end_time < ARM_FRACTION * sol.problem.duration / 60
+    np.testing.assert_array_equal(ts, [0.0, rep.end_time])
 
 
 def test_a_step_that_never_reaches_the_next_tread_ends_at_the_time_limit(robot, periodic):
