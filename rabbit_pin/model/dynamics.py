@@ -209,13 +209,15 @@ def _paper_derivatives(ft: _FootTerms, A: np.ndarray, grf, d_dx, d_dv, mass) -> 
     dab_dth = (rT * ft.b[:, None, :]) @ ft.c + (
         np.swapaxes(ft.pr, 1, 2) * (ft.w**2)[:, None, :]
     ) @ ft.c
-    # T = d tau_pin / d (angles, dangles, ddangles) with the base's dependence on them: the
-    # joint blocks plus Mb @ [dab_dth, 2 rc, -J], through the base's acceleration. Through
-    # its velocity there is nothing: RNEA does not change when the world-frame prismatic base
-    # adds a uniform velocity to every body (Galilean invariance; Pinocchio's d tau / d v_b
-    # is ~1e-15), so Vb's terms are left out.
+    # T = d tau_pin / d (angles, dangles, ddangles) with the base's dependence on them:
+    # the joint blocks plus [Vb Mb] @ [[dvb_dth, -J, 0], [dab_dth, 2 rc, -J]]. (Vb's terms are
+    # ~1e-15: RNEA is Galilean invariant under the world-frame prismatic base; they are kept,
+    # so that the arithmetic, and the optimizer's path, stay what they were.)
     T = np.concatenate((d_dx[:, :, 2:], d_dv[:, :, 2:], mass[:, :, 2:]), axis=2)
-    T += mass[:, :, :2] @ np.concatenate((dab_dth, 2.0 * rc, -J), axis=2)
+    base = np.zeros((N, 4, 3 * n))
+    base[:, :2, :n], base[:, :2, n : 2 * n] = rc, -J
+    base[:, 2:, :n], base[:, 2:, n : 2 * n], base[:, 2:, 2 * n :] = dab_dth, 2.0 * rc, -J
+    T += np.concatenate((d_dv[:, :, :2], mass[:, :, :2]), axis=2) @ base
     # paper: tau = A^T (tau_pin[2:] - J^T grf), grf = tau_pin[:2]; right-multiplied by A
     inner = T[:, 2:] - np.swapaxes(J, 1, 2) @ T[:, :2]  # (N, n, 3n)
     right = (inner.reshape(-1, n) @ A).reshape(N, n, 3 * n)
