@@ -486,3 +486,15 @@ def test_the_clearance_rows_are_the_swing_tibia_of_the_problems_stance(lopsided)
         np.testing.assert_allclose(worst[outside], want[outside], rtol=0, atol=1e-9)
         seen.append(worst)
     assert np.abs(seen[0] - seen[1]).max() > 0.5  # the stances' tibias differ
+
+
+def test_a_torque_limit_binding_both_ways_holds_in_the_solved_motion(robot):
+    """At 45 N m the default climb's optimum presses two motors against the limit, one of
+    them from below (joint 1 at -45 N m, where the unlimited optimum needs -28.8 N m on it
+    and 57.8 N m on joint 2): the solve succeeds and no torque of the dense-grid motion lies
+    beyond either bound (within 1e-6 of the limit)."""
+    sol = rp.solve(rp.ClimbProblem(limits=rp.Limits(torque=45.0)), robot, starts=1)
+    assert sol.success
+    u = robot.inverse_dynamics(sol.q, sol.dq, sol.ddq, "left").u
+    assert u.min() >= -45.0 - 1e-6 and u.max() <= 45.0 + 1e-6
+    assert u.min() < -45.0 + 1e-3 and u.max() > 45.0 - 1e-3  # both bounds active
