@@ -117,3 +117,38 @@ FR_HAA = 0.0
 [limits]
 normal_force = 0.5
 """
+
+
+def rest_samples(q: np.ndarray, t: np.ndarray | None = None, duration: float = 1.0):
+    """Samples of configurations q (N, 5) at rest, every one strictly inside the step, with
+    the decision x = q (d/dx = d/dq); times ``t`` (default evenly spaced in (0, duration))."""
+    from rabbit_pin.motion import Samples
+
+    n = len(q)
+    t = np.linspace(0.01, 0.99, n) * duration if t is None else np.asarray(t, float)
+    eye = np.broadcast_to(np.eye(5), (n, 5, 5)).copy()
+    zero = np.zeros_like(q)
+    return Samples(
+        t, t, q, zero, zero, duration, np.ones(n, bool), eye, 0 * eye, 0 * eye, None, None
+    )
+
+
+def outside_box_distance(p: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """Distance of points (M, 2) to the nearest of boxes (K, 3) of (x_min, x_max, z_top),
+    solid below the top (0 inside one)."""
+    dx = np.maximum(np.maximum(box[:, 0] - p[:, :1], p[:, :1] - box[:, 1]), 0.0)
+    dz = np.maximum(p[:, 1:] - box[:, 2], 0.0)
+    return np.hypot(dx, dz).min(axis=1)
+
+
+def right_stance_step(biped: rp.Biped, stairs: rp.Stairs | None = None) -> rp.ClimbProblem:
+    """A right-stance climb that fits a robot whose legs differ: boundary_configurations'
+    right-stance start, and as its end the next (left-stance) step's start relabeled (the
+    start relabeled, the usual end, fits only legs that are alike)."""
+    from rabbit_pin.problem import boundary_configurations
+
+    stairs = rp.Stairs() if stairs is None else stairs
+    q0, _ = boundary_configurations(biped, stairs, stance="right")
+    q_next, _ = boundary_configurations(biped, stairs, stance="left")
+    q1 = tuple(biped.relabel(np.array(q_next), "left"))
+    return rp.ClimbProblem(stairs=stairs, stance="right", q_start=q0, q_end=q1, periodic=False)

@@ -11,6 +11,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from helpers import outside_box_distance, rest_samples
 
 from rabbit_pin.body import (
     BODY_ROW_POINTS,
@@ -26,7 +27,7 @@ from rabbit_pin.errors import InvalidArgumentError
 from rabbit_pin.formulations import formulation_for
 from rabbit_pin.limits import path_rows
 from rabbit_pin.model import load_rabbit
-from rabbit_pin.motion import Dynamics, Samples
+from rabbit_pin.motion import Dynamics
 from rabbit_pin.problem import TABLE2_START, ClimbProblem, stair_problem
 from rabbit_pin.solution import metrics
 from rabbit_pin.stairs import Stairs
@@ -277,22 +278,6 @@ def test_the_body_flight_reaches_beyond_the_farthest_body_point(robot, lopsided,
         np.testing.assert_allclose(np.diff(box[:, 2]), 0.2)  # consecutive treads
 
 
-def _samples(q: np.ndarray) -> Samples:
-    """Samples of configurations q (N, 5) with x = q (so d/dx = d/dq), at rest."""
-    n = len(q)
-    t = np.linspace(0.01, 0.99, n)
-    eye = np.broadcast_to(np.eye(5), (n, 5, 5)).copy()
-    zero = np.zeros_like(q)
-    return Samples(t, t, q, zero, zero, 1.0, np.ones(n, bool), eye, 0 * eye, 0 * eye, None, None)
-
-
-def _outside_box_distance(p: np.ndarray, box: np.ndarray) -> np.ndarray:
-    """Distance of points (M, 2) to the nearest of bounded boxes (K, 3) (0 inside one)."""
-    dx = np.maximum(np.maximum(box[:, 0] - p[:, :1], p[:, :1] - box[:, 1]), 0.0)
-    dz = np.maximum(p[:, 1:] - box[:, 2], 0.0)
-    return np.hypot(dx, dz).min(axis=1)
-
-
 @pytest.mark.parametrize(
     "stance, stairs", [("left", Stairs(0.4, 0.2)), ("right", Stairs(0.1, 0.05))], ids=str
 )
@@ -305,7 +290,7 @@ def test_body_rows_are_each_points_distance_to_the_stairs(robot, lopsided, stanc
     for biped in (robot, lopsided):
         problem = SimpleNamespace(stairs=stairs, stance=stance)  # what body_rows reads
         q = np.array(TABLE2_START) + np.random.default_rng(7).normal(0.0, 0.3, (40, 5))
-        rows = body_rows(biped, problem, _samples(q), True, scale)
+        rows = body_rows(biped, problem, rest_samples(q), True, scale)
         pts = biped.points(q, stance)
         ends = {name: (lo, hi) for name, lo, hi in BODY_SEGMENTS}
         parts = list(BODY_ROW_POINTS.items()) + [("swing tibia", TIBIA_POINTS)]
@@ -317,7 +302,7 @@ def test_body_rows_are_each_points_distance_to_the_stairs(robot, lopsided, stanc
             lo, hi = (pts[e] for e in ends[name])
             f = np.array(fractions)[None, :, None]
             pos = (lo[:, None] + f * (hi - lo)[:, None]).reshape(-1, 2)
-            d = stairs.distance(pos) if name != "swing tibia" else _outside_box_distance(pos, far)
+            d = stairs.distance(pos) if name != "swing tibia" else outside_box_distance(pos, far)
             out = (stairs.distance(pos) > 1e-6) & (d > 1e-6)  # outside: the box distance is exact
             np.testing.assert_allclose(-values.reshape(-1)[out] * scale, d[out], atol=1e-12)
             checked += out.sum()
@@ -327,7 +312,7 @@ def test_body_rows_are_each_points_distance_to_the_stairs(robot, lopsided, stanc
         e = np.zeros(5)
         e[k] = h
         up, down = (
-            body_rows(lopsided, problem, _samples(q + g * e), False, scale) for g in (1, -1)
+            body_rows(lopsided, problem, rest_samples(q + g * e), False, scale) for g in (1, -1)
         )
         for (_, jac), (vu, _), (vd, _) in zip(rows, up, down, strict=True):
             num = (vu - vd) / (2 * h)

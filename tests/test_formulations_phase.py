@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import right_stance_step
 
 import rabbit_pin as rp
 from rabbit_pin.formulations import PhaseFormulation
@@ -408,32 +409,15 @@ def test_a_phase_steps_report_and_seed(tr, robot):
     assert single.has_equalities() is True and single.has_inequalities() is False
 
 
-def _right_stance_problem(biped):
-    """A right-stance climb for a robot whose legs differ: boundary_configurations' start,
-    and its end with the swing (left) hip and knee placed by least squares so the swing foot
-    lands on the next tread (the relabeled start fits only legs that are alike)."""
-    from scipy.optimize import least_squares
-
-    from rabbit_pin.problem import boundary_configurations
-
-    q0, q1 = boundary_configurations(biped, rp.Stairs(), stance="right")
-    q1 = np.array(q1)
-
-    def miss(v):
-        return biped.points(np.r_[q1[:3], v], "right")["swing_foot"] - [0.4, 0.2]
-
-    q1[3:] = least_squares(miss, q1[3:], xtol=1e-15, ftol=1e-15).x
-    return rp.ClimbProblem(stance="right", q_start=tuple(q0), q_end=tuple(q1))
-
-
 def test_a_right_stance_of_legs_that_differ_is_that_stances_dynamics(lopsided):
     """For a robot whose right tibia is 5 cm longer, standing on it: the exact zero dynamics
     leave no unactuated torque in that stance (1e-12 N m; the other stance's dynamics would
-    need 26 N m), and both formulations' cost is the integral of that stance's torques
-    squared (a 4001-point trapezoid in time: 2e-6 of it; the other stance's is 3e-4 off)."""
+    need 27 N m), and both formulations' cost is the integral of that stance's torques
+    squared (a 4001-point trapezoid in time: within 4e-7 of it; the other stance's is 5e-4
+    and 8e-4 off)."""
     from rabbit_pin.formulations.time_polynomial import TimePolynomial
 
-    p = _right_stance_problem(lopsided)
+    p = right_stance_step(lopsided)
     ph = PhaseFormulation(lopsided, p.with_(zero_dynamics="exact"))
     tp = TimePolynomial(lopsided, p)
     x, z = _x(ph), tp.param.straight_line()
@@ -479,7 +463,7 @@ def test_a_push_adds_to_sigma_the_momentum_it_gives_about_the_stance_foot(lopsid
     right stance of a robot whose right tibia is 5 cm longer (the left stance's is 8 % less)."""
     import pinocchio as pin
 
-    p = _right_stance_problem(lopsided).with_(zero_dynamics="exact", push=0.4)
+    p = right_stance_step(lopsided).with_(zero_dynamics="exact", push=0.4)
     q0 = np.array(p.q_start)
 
     def momentum(dq):

@@ -5,9 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import (
-    fd,
-)
+from helpers import fd, right_stance_step
 
 import rabbit_pin as rp
 from rabbit_pin.formulations import TimePolynomial
@@ -476,13 +474,7 @@ def test_the_cost_is_the_torques_of_the_problems_stance(lopsided):
     """For a robot whose right tibia is 5 cm longer, a right-stance step's J (alone or with
     its gradient) is the Gauss-Legendre sum of the squared torques of the right stance's
     inverse dynamics, not the left's."""
-    from rabbit_pin.problem import Stairs, boundary_configurations
-
-    st = Stairs(tread=0.4, rise=0.2)
-    q0, _ = boundary_configurations(lopsided, st, stance="right")
-    q_next, _ = boundary_configurations(lopsided, st, stance="left")  # the next step's start
-    q1 = tuple(lopsided.relabel(np.array(q_next), "left"))
-    p = rp.ClimbProblem(stairs=st, stance="right", q_start=q0, q_end=q1, periodic=False)
+    p = right_stance_step(lopsided)
     tr = TimePolynomial(lopsided, p)
     x = tr.straight_line() + 0.05 * np.random.default_rng(18).normal(size=tr.size)
     s, w, _ = tr.quadrature(x)

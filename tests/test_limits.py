@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from helpers import outside_box_distance, rest_samples
 
 import rabbit_pin as rp
 from rabbit_pin.formulations import TimePolynomial
@@ -451,14 +452,13 @@ def test_the_clearance_rows_are_the_swing_tibia_of_the_problems_stance(lopsided)
 
     from rabbit_pin.body import TIBIA_POINTS
     from rabbit_pin.limits import path_rows, required_clearance
-    from rabbit_pin.motion import Dynamics, Samples
+    from rabbit_pin.motion import Dynamics
     from rabbit_pin.problem import TABLE2_START
 
     n = 30
     q = np.array(TABLE2_START) + np.random.default_rng(4).normal(0.0, 0.15, (n, 5))
     t = np.linspace(0.02, 0.58, n)
-    zero = np.zeros_like(q)
-    s = Samples(t, t, q, zero, zero, 0.6, np.ones(n, bool), None, None, None, None, None)
+    s = rest_samples(q, t, 0.6)
     seen = []
     for stance in ("left", "right"):
         problem = rp.ClimbProblem(stance=stance, duration=0.6)
@@ -470,9 +470,7 @@ def test_the_clearance_rows_are_the_swing_tibia_of_the_problems_stance(lopsided)
         a, b = pts["swing_foot"], pts["swing_knee"]
         f = np.array(TIBIA_POINTS)[None, :, None]
         pos = (a[:, None] + f * (b - a)[:, None]).reshape(-1, 2)
-        box = st.boxes()  # treads -1, 0, 1, the outer ones unbounded
-        dx = np.maximum(np.maximum(box[:, 0] - pos[:, :1], pos[:, :1] - box[:, 1]), 0.0)
-        d_box = np.hypot(dx, np.maximum(pos[:, 1:] - box[:, 2], 0.0)).min(axis=1)
+        d_box = outside_box_distance(pos, st.boxes())  # treads -1, 0, 1, the outer unbounded
         corners = st.nosings()[0]
         u = b - a
         w = np.clip(
