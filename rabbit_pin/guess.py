@@ -22,9 +22,10 @@ import numpy as np
 from scipy.optimize import least_squares, minimize
 from threadpoolctl import threadpool_limits
 
+from .dense import dense_check
 from .formulations import TimePolynomial
 from .formulations.base import Formulation, RowCache, merge_grid
-from .limits import dense_check, near_rows
+from .limits import near_rows
 from .motion import Dynamics
 from .processes import forked_map
 from .scipy_adapters import scaling

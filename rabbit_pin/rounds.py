@@ -7,9 +7,10 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .dense import DenseCheck, dense_check
 from .formulations import Formulation
 from .guess import torque_unit
-from .limits import BOUNDARY_KINDS, DenseCheck, Rows, dense_check, near_rows
+from .limits import BOUNDARY_KINDS, Rows, near_rows
 from .scipy_adapters import CERTIFY_ATTEMPTS, RoundSetup, run_round
 from .solution import FEASIBILITY_TOL
 

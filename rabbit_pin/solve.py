@@ -35,10 +35,10 @@ from collections.abc import Callable
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from .dense import dense_check
 from .errors import InvalidArgumentError
 from .formulations import Formulation, formulation_for
 from .guess import DEFAULT_STARTS, initial_guess, multistart, start_points
-from .limits import dense_check
 from .model import Biped, load_rabbit
 from .problem import ClimbProblem
 from .rounds import Rounds

@@ -113,8 +113,8 @@ def test_the_default_command_reaches_the_best_known_optimum(tmp_path, args, best
 def test_a_start_leaves_out_far_rows_but_ends_feasible_on_all_of_them(robot):
     """The multi-start's SLSQP carries only the rows near their limit; the point it returns
     meets every row at its samples, and its grid's rows are feasible on the dense grid."""
+    from rabbit_pin.dense import dense_check
     from rabbit_pin.guess import local_solve
-    from rabbit_pin.limits import dense_check
 
     form = formulation_for(robot, rp.ClimbProblem())
     z, ok, nit = local_solve(form, start_points(form, 1, 0)[0])
@@ -128,7 +128,7 @@ def test_a_start_leaves_out_far_rows_but_ends_feasible_on_all_of_them(robot):
 def test_the_certificate_stays_feasible_and_converges_where_it_starts(robot):
     """trust-constr kept strictly feasible from the multi-start's optimum: it converges (its
     own gtol test) in a few iterations, at the same cost, with no row more violated."""
-    from rabbit_pin.limits import dense_check
+    from rabbit_pin.dense import dense_check
     from rabbit_pin.rounds import Rounds
 
     form = formulation_for(robot, rp.ClimbProblem())
@@ -218,7 +218,7 @@ def test_the_5_percent_clearance_ramp_ends_feasible_at_the_fallbacks_optimum(rob
     last digit of the kinematics): either way the multi-start ends feasible on the dense grid
     at the least-squares fallback's optimum, solved again on a grown grid when no first pass
     converged."""
-    from rabbit_pin.limits import dense_check
+    from rabbit_pin.dense import dense_check
 
     form = formulation_for(robot, rp.ClimbProblem(limits=rp.Limits(clearance_ramp=0.05)))
     best, records = multistart(form, start_points(form, 2, 0), 1)
@@ -279,7 +279,8 @@ def test_the_exchange_adds_each_runs_ends_and_peak_then_the_whole_run_if_that_fa
     import types
 
     import rabbit_pin.guess as guess
-    from rabbit_pin.limits import DenseCheck, Rows
+    from rabbit_pin.dense import DenseCheck
+    from rabbit_pin.limits import Rows
 
     form = formulation_for(robot, rp.ClimbProblem())
     dense = form.dense_grid

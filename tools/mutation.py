@@ -79,6 +79,10 @@ MODULES = {
             "tests/test_body_clearance.py",
         ],
     ),
+    "dense": (
+        "rabbit_pin/dense.py",
+        ["tests/test_limits.py", "tests/test_formulations_time_polynomial.py"],
+    ),
     "solution": (
         "rabbit_pin/solution.py",
         ["tests/test_solution.py", "tests/test_body_clearance.py"],
