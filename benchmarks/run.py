@@ -38,9 +38,9 @@ import scipy
 
 import rabbit_pin as rp
 from rabbit_pin.formulations import TimePolynomial
-from rabbit_pin.guess import initial_guess
 from rabbit_pin.problem import ClimbProblem
-from rabbit_pin.solve import solve
+from rabbit_pin.solver.driver import solve
+from rabbit_pin.solver.starts import initial_guess
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 from reference_model import ReferenceBiped  # noqa: E402  (the tests' independent model)

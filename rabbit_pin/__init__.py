@@ -45,7 +45,7 @@ from .model import (
 from .problem import ClimbProblem, Limits, limits_for, stair_problem
 from .simulate import Simulator
 from .solution import Solution
-from .solve import solve
+from .solver import solve
 from .stairs import Stairs
 
 __version__ = "0.1.0"

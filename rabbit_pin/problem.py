@@ -2,7 +2,7 @@
 
 Problems are frozen dataclasses that hold numbers only; :mod:`rabbit_pin.formulations`
 turn one into cost and constraint functions for a given robot, and
-:func:`~rabbit_pin.solve.solve` runs the optimizer.
+:func:`~rabbit_pin.solver.solve` runs the optimizer.
 """
 
 from __future__ import annotations

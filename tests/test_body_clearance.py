@@ -201,7 +201,7 @@ def test_body_rows_jacobian_matches_central_differences(robot):
 
 
 def _guess(form):
-    from rabbit_pin.guess import initial_guess
+    from rabbit_pin.solver.starts import initial_guess
 
     return initial_guess(form)
 

@@ -156,7 +156,7 @@ def test_cost_derivatives_follow_x_through_their_cache(robot):
     each is that of a fresh formulation; the Hessian is 2 sum_j w_j du_j^T du_j with du from
     central differences of the torques at the quadrature nodes; the weight-based torque unit
     of the initial guess is 1 for RABBIT."""
-    from rabbit_pin.guess import torque_unit
+    from rabbit_pin.solver.starts import torque_unit
 
     p = rp.ClimbProblem()
     tr = TimePolynomial(robot, p)

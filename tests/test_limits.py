@@ -9,9 +9,9 @@ import pytest
 from helpers import outside_box_distance, rest_samples
 
 import rabbit_pin as rp
-from rabbit_pin.dense import dense_check
 from rabbit_pin.formulations import TimePolynomial
 from rabbit_pin.limits import joint_ranges, required_clearance
+from rabbit_pin.solver.dense import dense_check
 
 
 @pytest.fixture(scope="module")
@@ -217,8 +217,8 @@ def test_run_points_are_each_runs_ends_and_peak():
     """DenseCheck.run_points: of each run of consecutive bad dense points, its first, its
     last and its worst point (over the nonlinear and the linear rows), sorted and unique; a
     run of one or two points gives those points; good points never appear."""
-    from rabbit_pin.dense import DenseCheck
     from rabbit_pin.limits import Rows
+    from rabbit_pin.solver.dense import DenseCheck
 
     grid = np.linspace(0.0, 1.0, 21)
     # two nonlinear rows per point and one linear row; runs at 2-7, 10, 14-15, 19-20

@@ -78,7 +78,7 @@ def work(tmp_path, monkeypatch):
     ],
 )
 def test_a_step_refuses_an_unusable_output_before_solving(work, capsys, monkeypatch, target, words):
-    solve_module = importlib.import_module("rabbit_pin.solve")
+    solve_module = importlib.import_module("rabbit_pin.solver.driver")
 
     def no_solve(*a, **k):
         raise AssertionError("the solve ran before the output was checked")

@@ -1,4 +1,4 @@
-"""Full solves (``rabbit_pin.solve``, slow): the paper's climb, descent, level walking, the
+"""Full solves (``rabbit_pin.solver.driver``, slow): the paper's climb, descent, level walking, the
 calibration multi-start, periodic and exact periodic climbs, Bolt and the five-link walker;
 every limit checked on the dense grid and through independent models."""
 

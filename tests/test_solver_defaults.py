@@ -9,7 +9,7 @@ import pytest
 import rabbit_pin as rp
 from rabbit_pin.cli import main
 from rabbit_pin.formulations import PhaseFormulation, formulation_for
-from rabbit_pin.guess import multistart, start_points
+from rabbit_pin.solver.starts import multistart, start_points
 
 
 @pytest.fixture(scope="module")
@@ -113,8 +113,8 @@ def test_the_default_command_reaches_the_best_known_optimum(tmp_path, args, best
 def test_a_start_leaves_out_far_rows_but_ends_feasible_on_all_of_them(robot):
     """The multi-start's SLSQP carries only the rows near their limit; the point it returns
     meets every row at its samples, and its grid's rows are feasible on the dense grid."""
-    from rabbit_pin.dense import dense_check
-    from rabbit_pin.guess import local_solve
+    from rabbit_pin.solver.dense import dense_check
+    from rabbit_pin.solver.starts import local_solve
 
     form = formulation_for(robot, rp.ClimbProblem())
     z, ok, nit = local_solve(form, start_points(form, 1, 0)[0])
@@ -128,8 +128,8 @@ def test_a_start_leaves_out_far_rows_but_ends_feasible_on_all_of_them(robot):
 def test_the_certificate_stays_feasible_and_converges_where_it_starts(robot):
     """trust-constr kept strictly feasible from the multi-start's optimum: it converges (its
     own gtol test) in a few iterations, at the same cost, with no row more violated."""
-    from rabbit_pin.dense import dense_check
-    from rabbit_pin.rounds import Rounds
+    from rabbit_pin.solver.dense import dense_check
+    from rabbit_pin.solver.rounds import Rounds
 
     form = formulation_for(robot, rp.ClimbProblem())
     best, _ = multistart(form, start_points(form, 1, 0), 1)
@@ -149,8 +149,8 @@ def test_the_certificate_factorizes_densely_up_to_its_row_threshold(robot, monke
     """trust-constr's KKT system: a dense QR for a round of at most DENSE_KKT_ROWS rows, a
     sparse LU above (both scipy's); either way the certificate of the same start converges to
     the same optimum."""
-    import rabbit_pin.scipy_adapters as adapters
-    from rabbit_pin.rounds import Rounds
+    import rabbit_pin.solver.adapters as adapters
+    from rabbit_pin.solver.rounds import Rounds
 
     form = formulation_for(robot, rp.ClimbProblem())
     best, _ = multistart(form, start_points(form, 1, 0), 1)
@@ -218,7 +218,7 @@ def test_the_5_percent_clearance_ramp_ends_feasible_at_the_fallbacks_optimum(rob
     last digit of the kinematics): either way the multi-start ends feasible on the dense grid
     at the least-squares fallback's optimum, solved again on a grown grid when no first pass
     converged."""
-    from rabbit_pin.dense import dense_check
+    from rabbit_pin.solver.dense import dense_check
 
     form = formulation_for(robot, rp.ClimbProblem(limits=rp.Limits(clearance_ramp=0.05)))
     best, records = multistart(form, start_points(form, 2, 0), 1)
@@ -235,7 +235,7 @@ def test_only_starts_whose_re_solve_failed_on_a_grown_grid_are_solved_again(robo
     """The retry rule itself, on stand-in starts: when no start converged, a start whose warm
     re-solve failed after its grid grew is solved once more from its own starting point on
     that grid; one that failed on the first grid is not; if any start converged, none is."""
-    import rabbit_pin.guess as guess
+    import rabbit_pin.solver.starts as guess
 
     form = formulation_for(robot, rp.ClimbProblem())
     n = len(form.grid)
@@ -278,9 +278,9 @@ def test_the_exchange_adds_each_runs_ends_and_peak_then_the_whole_run_if_that_fa
     re-solve already holds whole is not solved twice."""
     import types
 
-    import rabbit_pin.guess as guess
-    from rabbit_pin.dense import DenseCheck
+    import rabbit_pin.solver.starts as guess
     from rabbit_pin.limits import Rows
+    from rabbit_pin.solver.dense import DenseCheck
 
     form = formulation_for(robot, rp.ClimbProblem())
     dense = form.dense_grid
@@ -355,8 +355,8 @@ def test_the_level_walk_is_solved_by_the_multistart(robot):
 def test_the_early_certificate_is_the_certificate_the_solve_would_make(robot):
     """The first feasible start is certified while the others run: the same trust-constr
     computation as :meth:`Rounds.certify` afterwards (x, iterations, records, message)."""
-    from rabbit_pin.rounds import Rounds
-    from rabbit_pin.solve import _dense_report, _EarlyCertificate, _found_by_multistart
+    from rabbit_pin.solver.driver import _dense_report, _EarlyCertificate, _found_by_multistart
+    from rabbit_pin.solver.rounds import Rounds
 
     form = formulation_for(robot, rp.ClimbProblem())
     best, _ = multistart(form, start_points(form, 1, 0), 1)
@@ -401,7 +401,7 @@ def test_a_descent_starts_from_its_own_bent_lines_and_reaches_its_best_optimum(r
     least-squares fallback found the optimum in 4.6 s): the first descent start alone reaches
     the README descent's best known optimum (the fallback's, 964.535) and is feasible on the
     dense grid."""
-    from rabbit_pin.guess import BENT_STARTS, DESCENT_STARTS, bent_starts
+    from rabbit_pin.solver.starts import BENT_STARTS, DESCENT_STARTS, bent_starts
 
     down = formulation_for(robot, rp.stair_problem(robot, rise=-0.2))
     assert bent_starts(down) == DESCENT_STARTS
@@ -417,8 +417,8 @@ def test_slsqp_stops_once_its_cost_settled_within_the_feasibility_tolerance():
     """SLSQP's own test asks the sum of the violations below ftol (1e-9); the multi-start
     stops it once the cost has settled over two iterations and every carried row (equalities
     by their absolute value) is within FEASIBILITY_TOL, and not before."""
-    from rabbit_pin.guess import SETTLED_COST, _settled
     from rabbit_pin.solution import FEASIBILITY_TOL
+    from rabbit_pin.solver.starts import SETTLED_COST, _settled
 
     rows = {"ineq": np.array([-1.0, -0.5 * FEASIBILITY_TOL]), "eq": np.array([0.0])}
     cons = [{"type": t, "fun": lambda y, t=t: -rows[t] if t == "ineq" else rows[t]}

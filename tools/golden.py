@@ -2,6 +2,11 @@
 
     python tools/golden.py --update [NAME ...]   # solve and overwrite tests/golden/NAME.json
     python tools/golden.py --strict [NAME ...]   # solve and compare to the last digit
+    python tools/golden.py --update --golden DIR  # a baseline of this machine, elsewhere
+
+The committed files were written on one machine; on another, last digits differ before any
+change. To restructure on a new machine, write a baseline of the unchanged code first
+(``--update --golden /tmp/baseline``) and compare against it (``--strict --golden ...``).
 
 The strict comparison (cost, every metric, iterations, evaluations, the round and start
 records, the trajectory arrays; wall times and other timings excluded) is for restructuring on
@@ -83,14 +88,16 @@ def main(argv=None) -> int:
     mode.add_argument("--update", action="store_true", help="overwrite the golden files")
     mode.add_argument("--strict", action="store_true", help="compare to the last digit")
     ap.add_argument("names", nargs="*", default=list(COMMANDS), help=f"of {list(COMMANDS)}")
+    ap.add_argument("--golden", type=Path, default=GOLDEN, help=f"the files' folder ({GOLDEN})")
     args = ap.parse_args(argv)
+    golden = args.golden
     bad = 0
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.names:
             data = run(name, Path(tmp))
-            path = GOLDEN / f"{name}.json"
+            path = golden / f"{name}.json"
             if args.update:
-                GOLDEN.mkdir(parents=True, exist_ok=True)
+                golden.mkdir(parents=True, exist_ok=True)
                 path.write_text(json.dumps(data, indent=1))
                 print(f"{name}: wrote {path} (cost {data['cost']:.6f}, exit {data['exit_code']})")
                 continue

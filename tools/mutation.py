@@ -80,7 +80,7 @@ MODULES = {
         ],
     ),
     "dense": (
-        "rabbit_pin/dense.py",
+        "rabbit_pin/solver/dense.py",
         ["tests/test_limits.py", "tests/test_formulations_time_polynomial.py"],
     ),
     "solution": (

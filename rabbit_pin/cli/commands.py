@@ -63,7 +63,7 @@ def _problem(args: argparse.Namespace, robot):
 
 def _step(args: argparse.Namespace) -> int:
     from ..plots import write_figures
-    from ..solve import solve
+    from ..solver import solve
 
     check_output_dir(args.output, "the run's files", create=False)  # before the model, the solve
     robot = _load_robot(args)

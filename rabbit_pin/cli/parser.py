@@ -10,7 +10,7 @@ import math
 import re
 
 from ..problem import ClimbProblem, Limits
-from ..scipy_adapters import SOLVERS
+from ..solver import SOLVERS
 
 
 class ArgumentError(Exception):

@@ -1,4 +1,4 @@
-"""The formulation protocol: what the driver (:func:`rabbit_pin.solve.solve`) needs of a
+"""The formulation protocol: what the driver (:func:`rabbit_pin.solver.solve`) needs of a
 transcription of a :class:`~rabbit_pin.problem.ClimbProblem`.
 
 A formulation maps a decision vector x to the step's motion (:class:`~rabbit_pin.motion.
@@ -62,7 +62,7 @@ class Formulation(ABC):
         True if the speed and joint-range rows are affine in x (linear constraints).
     scaled_rounds : bool
         Whether the SLSQP rounds work in the cost's Gauss-Newton-scaled variables
-        (:func:`~rabbit_pin.scipy_adapters.scaling`): they start near the optimum (a fitted
+        (:func:`~rabbit_pin.solver.adapters.scaling`): they start near the optimum (a fitted
         seed), where the scaled BFGS model converges in fewer iterations.
     """
 

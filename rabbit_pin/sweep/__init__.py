@@ -3,7 +3,7 @@
 The grid is the product of the axes ``rise``, ``tread``, ``duration`` and ``mu`` (each a
 ``start:stop:count`` range or one value). Every point is the problem
 :func:`~rabbit_pin.problem.stair_problem` builds for its stairs (boundary configurations
-computed, also for the paper's 20 x 40 cm), solved by :func:`~rabbit_pin.solve.solve`.
+computed, also for the paper's 20 x 40 cm), solved by :func:`~rabbit_pin.solver.solve`.
 
 Execution goes through one interface, a :class:`concurrent.futures.Executor`: a
 ``ProcessPoolExecutor`` locally, or a Dask ``Client(address).get_executor()`` with

@@ -67,7 +67,7 @@ def solve_point(
         raise ValueError(f"refine={refine!r} needs an initial; expected one of {REFINE_MODES}")
     only = refine is not None
     from ..problem import limits_for, stair_problem
-    from ..solve import solve
+    from ..solver import solve
 
     start = time.perf_counter()
     row = {a: point[a] for a in AXES}

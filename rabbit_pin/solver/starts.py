@@ -22,14 +22,14 @@ import numpy as np
 from scipy.optimize import least_squares, minimize
 from threadpoolctl import threadpool_limits
 
+from ..formulations import TimePolynomial
+from ..formulations.base import Formulation, RowCache, merge_grid
+from ..limits import near_rows
+from ..motion import Dynamics
+from ..processes import forked_map
+from ..solution import FEASIBILITY_TOL
+from .adapters import scaling
 from .dense import dense_check
-from .formulations import TimePolynomial
-from .formulations.base import Formulation, RowCache, merge_grid
-from .limits import near_rows
-from .motion import Dynamics
-from .processes import forked_map
-from .scipy_adapters import scaling
-from .solution import FEASIBILITY_TOL
 
 #: Weights of the initial guess's least squares: the penalty on violated rows and the torque
 #: regularization, relative to tau_v [N m] in RABBIT's torque unit.

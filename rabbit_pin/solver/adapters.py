@@ -1,6 +1,6 @@
 """One optimizer run of a round, for each solver of the registry :data:`SOLVERS`.
 
-The driver (:mod:`rabbit_pin.solve`) decides which path rows a round carries and how far
+The driver (:mod:`rabbit_pin.solver.driver`) decides which path rows a round carries and how far
 inside their limits (:class:`RoundSetup`); this module turns that and the formulation's own
 step rows into scipy's constraint objects and runs ``scipy.optimize.minimize``:
 
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import BFGS, LinearConstraint, NonlinearConstraint, minimize
 
-from .formulations.base import Formulation, RowCache
+from ..formulations.base import Formulation, RowCache
 
 #: trust-constr: optimality, trust radius and barrier tolerances.
 GTOL, XTOL, BARRIER_TOL = 1e-3, 1e-7, 1e-7

@@ -1,6 +1,6 @@
 """The dense-grid check of a motion: every path row on the formulation's dense grid, the worst
 violation, and where the optimizer's grid should gain points (the row exchange of
-:mod:`rabbit_pin.guess` and :mod:`rabbit_pin.rounds`)."""
+:mod:`rabbit_pin.solver.starts` and :mod:`rabbit_pin.solver.rounds`)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .limits import Rows
+from ..limits import Rows
 
 #: A dense-grid point is added to the optimizer's grid when a row there exceeds this
 #: fraction of the feasibility tolerance.

@@ -1,5 +1,5 @@
 """The rounds of one solve: optimizer runs on a growing grid, and trust-constr's certificate
-of an SLSQP optimum (see :mod:`rabbit_pin.solve` for the strategy)."""
+of an SLSQP optimum (see :mod:`rabbit_pin.solver.driver` for the strategy)."""
 
 from __future__ import annotations
 
@@ -7,12 +7,12 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..formulations import Formulation
+from ..limits import BOUNDARY_KINDS, Rows, near_rows
+from ..solution import FEASIBILITY_TOL
+from .adapters import CERTIFY_ATTEMPTS, RoundSetup, run_round
 from .dense import DenseCheck, dense_check
-from .formulations import Formulation
-from .guess import torque_unit
-from .limits import BOUNDARY_KINDS, Rows, near_rows
-from .scipy_adapters import CERTIFY_ATTEMPTS, RoundSetup, run_round
-from .solution import FEASIBILITY_TOL
+from .starts import torque_unit
 
 #: After a round that left a kind of limit violated on the dense grid by v (normalized), the
 #: sampled rows of that kind are enforced ROUND_MARGIN + v inside their limit, so the smooth
@@ -76,7 +76,7 @@ class Rounds:
     def certify(self, x: np.ndarray, max_rounds: int = 6) -> np.ndarray:
         """trust-constr from x, an SLSQP optimum feasible on the dense grid, on its grid: the
         reported optimum is the one trust-constr converged to (and feasible on the dense grid).
-        Tries :data:`~rabbit_pin.scipy_adapters.CERTIFY` options, then the more forgiving
+        Tries :data:`~rabbit_pin.solver.adapters.CERTIFY` options, then the more forgiving
         ``CERTIFY_FALLBACK``; if neither converges, trust-constr's usual rounds start from x
         (slower, but they converged from far worse starts), and the verdict is theirs."""
         start_grid = self.form.grid

@@ -17,13 +17,13 @@ ranges). A solution is a success only if the optimizer converged *and* no limit 
 the dense grid.
 
 Strategy (default). The time polynomial's starts (deterministic bent straight lines,
-:func:`~rabbit_pin.guess.start_points`) are each solved by SLSQP on the rows near their limit
-with row and dense-grid exchange (:func:`~rabbit_pin.guess.local_solve`), in parallel; the
-cheapest feasible one is certified by trust-constr kept strictly feasible from it
-(:meth:`~rabbit_pin.rounds.Rounds.certify`); the rounds above run only if no start converges
-(from the least-squares guess :func:`~rabbit_pin.guess.initial_guess`) or the certificate
-fails. ``sqp_first=False`` runs the rounds from one start instead. A formulation with a
-``seed_problem`` (the phase formulation) starts from the solution of that problem, fitted.
+:func:`~.starts.start_points`) are each solved by SLSQP on the rows near their limit with row
+and dense-grid exchange (:func:`~.starts.local_solve`), in parallel; the cheapest feasible one
+is certified by trust-constr kept strictly feasible from it (:meth:`~.rounds.Rounds.certify`);
+the rounds above run only if no start converges (from the least-squares guess
+:func:`~.starts.initial_guess`) or the certificate fails. ``sqp_first=False`` runs the rounds
+from one start instead. A formulation with a ``seed_problem`` (the phase formulation) starts
+from the solution of that problem, fitted.
 """
 
 from __future__ import annotations
@@ -35,15 +35,15 @@ from collections.abc import Callable
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from ..errors import InvalidArgumentError
+from ..formulations import Formulation, formulation_for
+from ..model import Biped, load_rabbit
+from ..problem import ClimbProblem
+from ..solution import FEASIBILITY_TOL, Solution, metrics, verdict
+from .adapters import SOLVERS, hessian_name
 from .dense import dense_check
-from .errors import InvalidArgumentError
-from .formulations import Formulation, formulation_for
-from .guess import DEFAULT_STARTS, initial_guess, multistart, start_points
-from .model import Biped, load_rabbit
-from .problem import ClimbProblem
 from .rounds import Rounds
-from .scipy_adapters import SOLVERS, hessian_name
-from .solution import FEASIBILITY_TOL, Solution, metrics, verdict
+from .starts import DEFAULT_STARTS, initial_guess, multistart, start_points
 
 DERIVATIVES = ("analytic", "fd")
 
@@ -190,7 +190,7 @@ def solve(
     solver : "trust-constr" or "SLSQP"
     derivatives : "analytic" or "fd" (scipy's finite differences; for comparison only)
     initial : x, or Bernstein coefficients (5, n+1) of a time polynomial, optional
-        Default: :func:`~rabbit_pin.guess.initial_guess` (the phase formulation: the
+        Default: :func:`~rabbit_pin.solver.starts.initial_guess` (the phase formulation: the
         time-polynomial solution of the same step, fitted).
     max_rounds : int
         Rounds of the dense-grid check (see the module docstring).
@@ -199,10 +199,10 @@ def solve(
     progress : callable(dict), optional
         Called every iteration with ``round``, ``iteration``, ``cost``, ``violation``.
     starts : int, optional
-        None (default): :data:`~rabbit_pin.guess.DEFAULT_STARTS` deterministic starts (and
-        ``initial``, if given) of :func:`~rabbit_pin.guess.multistart`; N: N starts (1: the
+        None (default): :data:`~rabbit_pin.solver.starts.DEFAULT_STARTS` deterministic starts (and
+        ``initial``, if given) of :func:`~rabbit_pin.solver.starts.multistart`; N: N starts (1: the
         first deterministic start, or ``initial`` alone). If none converges, the
-        least-squares guess :func:`~rabbit_pin.guess.initial_guess` is one more. The phase
+        least-squares guess :func:`~rabbit_pin.solver.starts.initial_guess` is one more. The phase
         formulation passes them to its seed solve.
     seed : int
         Seed of the random starts (those beyond the deterministic ones).
@@ -303,9 +303,9 @@ def _found_by_multistart(run: Rounds, best: dict, count: int) -> None:
 
 class _EarlyCertificate:
     """trust-constr's certificate of the first feasible start, run while the other starts are
-    still solving on the workers (:func:`~rabbit_pin.guess.multistart`'s ``early``). The
+    still solving on the workers (:func:`~rabbit_pin.solver.starts.multistart`'s ``early``). The
     solve adopts it if that start turns out the best; it is the same computation
-    :meth:`~rabbit_pin.rounds.Rounds.certify` would make afterwards (same x, grid and
+    :meth:`~rabbit_pin.solver.rounds.Rounds.certify` would make afterwards (same x, grid and
     message), so the result does not depend on whether it ran. Only the certificate's own
     attempts run here; if they fail, the solve certifies (and falls back) as usual."""
 
