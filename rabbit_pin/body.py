@@ -15,6 +15,8 @@ uses it.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from .model import Biped
@@ -111,10 +113,34 @@ def flight_beyond(robot: Biped, problem) -> np.ndarray:
     return np.concatenate((box[: n - 1], box[n + 2 :]))
 
 
+def stairs_of(problem, s: Samples):
+    """The stairs the sampled motion is measured against: the problem's, moved to the samples'
+    foot offset when that is a decision variable (``s.foot_offset``; not validated again: a
+    trial point of the optimizer may lie outside the offset's bounds)."""
+    if s.foot_offset is None:
+        return problem.stairs
+    stairs = copy.copy(problem.stairs)
+    object.__setattr__(stairs, "foot_offset", float(s.foot_offset))
+    return stairs
+
+
+def offset_column(grad_x: np.ndarray, s: Samples) -> np.ndarray | None:
+    """d (...) / d x through the foot offset, for rows whose derivative by the stairs' shift is
+    ``grad_x`` (...,): (..., nx), or None when the offset is not a decision variable. Moving the
+    stairs by -offset is moving the points by +offset: d row / d offset = d row / d p_x."""
+    if s.doffset_dx is None:
+        return None
+    return grad_x[..., None] * s.doffset_dx
+
+
 def body_rows(robot: Biped, problem, s: Samples, jac: bool, scale: float):
     """(values (N, P), Jacobian (N, P, nx)) of the points of :data:`BODY_ROW_POINTS` against
     the nearest box of :func:`body_flight`, and of the swing tibia's :data:`TIBIA_POINTS`
     against the nearest tread beyond -1, 0, 1 (:func:`flight_beyond`): -d / scale <= 0."""
+    stairs = stairs_of(problem, s)
+    if stairs is not problem.stairs:
+        problem = copy.copy(problem)
+        object.__setattr__(problem, "stairs", stairs)
     box = body_flight(robot, problem)
     ends = {name: (lo, hi) for name, lo, hi in BODY_SEGMENTS}
     kin = {}
@@ -144,4 +170,6 @@ def _nearest_box_rows(problem, s: Samples, lo, hi, fractions, box, jac: bool, sc
         return -dmin / scale, None
     gmin = np.take_along_axis(g, k[..., None], axis=-2)[..., 0, :]  # (n, P, 2)
     jp = lo.jacobian[:, None] + f[None, :, None, None] * (hi.jacobian - lo.jacobian)[:, None]
-    return -dmin / scale, chain_position(-np.einsum("npi,npik->npk", gmin, jp) / scale, s)
+    J = chain_position(-np.einsum("npi,npik->npk", gmin, jp) / scale, s)
+    shift = offset_column(-gmin[..., 0] / scale, s)
+    return -dmin / scale, J if shift is None else J + shift

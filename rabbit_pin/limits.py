@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .body import TIBIA_POINTS, body_rows, body_scale
+from .body import TIBIA_POINTS, body_rows, body_scale, offset_column, stairs_of
 from .model import Biped, other_leg
 from .motion import Dynamics, Samples, chain_position
 from .problem import ClimbProblem
@@ -107,7 +107,8 @@ def joint_ranges(
     """Joint ranges as (row over q, offset, lower, upper, name): lower <= row.q + offset <= upper.
 
     The URDF range of every hip and knee (angles = A q + angles0), plus ``limits.knee`` on the
-    paper's knee flexions q2 and q5 when given.
+    paper's knee flexions q2 and q5 and ``limits.torso`` on the torso's angle from vertical,
+    phi3 = q1 - q2 - q3 (name "torso"), when given.
     """
     m = robot.stance_map(problem.stance)
     st, sw = robot.legs[problem.stance], robot.legs[other_leg(problem.stance)]
@@ -122,7 +123,14 @@ def joint_ranges(
             row = np.zeros(5)
             row[k] = 1.0
             out.append((row, 0.0, lo, hi, f"q{k + 1}"))
+    if problem.limits.torso is not None:
+        lo, hi = problem.limits.torso
+        out.append((TORSO_ROW, 0.0, lo, hi, "torso"))
     return out
+
+
+#: phi3 = TORSO_ROW . q, the torso's angle from vertical (CONVENTIONS: q1 - q2 - q3).
+TORSO_ROW = np.array([1.0, -1.0, -1.0, 0.0, 0.0])
 
 
 def required_clearance(problem: ClimbProblem, t: np.ndarray, T: float) -> np.ndarray:
@@ -154,12 +162,13 @@ ROW_THRESHOLDS = {
     "clearance": 3.0,
     "speed": 0.3,
     "joint_range": 0.1,
+    "torso": 0.1,
 }
 
 
 #: Limits that depend on the configuration alone, which the boundary posture fixes at lift-off
 #: and touch-down (and may touch: a straight knee, a foot on its tread).
-BOUNDARY_KINDS = ("clearance", "joint_range")
+BOUNDARY_KINDS = ("clearance", "joint_range", "torso")
 
 
 def near_rows(form, rows: Rows, lin_values: np.ndarray, lin_info: Rows, kept: set):
@@ -181,7 +190,10 @@ def near_rows(form, rows: Rows, lin_values: np.ndarray, lin_info: Rows, kept: se
 
 
 def _at_ends(form, rows: Rows) -> np.ndarray:
-    """Rows of :data:`BOUNDARY_KINDS` at lift-off or touch-down."""
+    """Rows of :data:`BOUNDARY_KINDS` at lift-off or touch-down (none when the ends are free:
+    then the optimizer moves them)."""
+    if not getattr(form, "fixed_ends", True):
+        return np.zeros(len(rows.kind), dtype=bool)
     return np.isin(rows.kind, BOUNDARY_KINDS) & ((rows.point <= 0.0) | (rows.point >= form.end))
 
 
@@ -273,7 +285,7 @@ def _clearance_rows(robot: Biped, problem: ClimbProblem, s: Samples, jac: bool):
     """(values (N, 3) or (N, C), Jacobian (N, ., nx)) of the swing tibia against each tread box
     (five points) and against each nosing (the whole segment; points alone can straddle an
     edge)."""
-    stairs, m = problem.stairs, problem.limits.clearance
+    stairs, m = stairs_of(problem, s), problem.limits.clearance
     q, T = s.q, s.duration
     foot, knee = robot.points_kinematics(("swing_foot", "swing_knee"), q, problem.stance)
     need = required_clearance(problem, s.t, T)
@@ -297,6 +309,9 @@ def _clearance_rows(robot: Biped, problem: ClimbProblem, s: Samples, jac: bool):
         dd = chain_position(dp, s)
         if timed:
             dd = dd + dneed[:, None, :]
+        shift = offset_column(g[..., 0].transpose(1, 0, 2).reshape(n, -1) * (-1.0 / m), s)
+        if shift is not None:
+            dd = dd + shift
         dd[~s.interior] = 0.0
     out = [(val, dd)]
     if len(stairs.nosings()[0]):
@@ -309,6 +324,9 @@ def _clearance_rows(robot: Biped, problem: ClimbProblem, s: Samples, jac: bool):
             dd = chain_position(dq_, s)
             if timed:
                 dd = dd + dneed[:, None, :]
+            shift = offset_column((da[..., 0] + db[..., 0]) * (-1.0 / m), s)
+            if shift is not None:
+                dd = dd + shift
             dd[~s.interior] = 0.0
         out.append((val, dd))
     return out
@@ -336,13 +354,13 @@ def affine_rows(
             kinds.append(["speed"] * n)
             scales.append([speed] * n)
             pts.append(points)
-    for row_q, off, lo, hi, _name in ranges:
+    for row_q, off, lo, hi, name in ranges:
         width = hi - lo
         blk = np.einsum("k,jkx->jx", row_q, jq)
         const = q0 @ row_q + off
         G += [blk / width, -blk / width]
         h += [(hi - const) / width, (const - lo) / width]
-        kinds += [["joint_range"] * n] * 2
+        kinds += [["torso" if name == "torso" else "joint_range"] * n] * 2
         scales += [[width] * n] * 2
         pts += [points, points]
     G = np.concatenate(G)

@@ -35,6 +35,11 @@ class Samples:
     dt_dx : (N, nx) array or None
         d t / d x (None: the times do not depend on x).
     dT_dx : (nx,) array or None
+    foot_offset : float or None [m]
+        Where the stance foot stands on its tread when that is a decision variable (None: the
+        problem's ``stairs.foot_offset``); the stairs move with it.
+    doffset_dx : (nx,) array or None
+        d foot_offset / d x.
     """
 
     points: np.ndarray
@@ -49,6 +54,8 @@ class Samples:
     jddq: np.ndarray | None = None
     dt_dx: np.ndarray | None = None
     dT_dx: np.ndarray | None = None
+    foot_offset: float | None = None
+    doffset_dx: np.ndarray | None = None
 
 
 def chain(d_dq: np.ndarray, d_dv: np.ndarray, d_da: np.ndarray, s: Samples) -> np.ndarray:

@@ -66,6 +66,7 @@ def write_figures(robot: Biped, sol: Solution, directory: str | Path) -> list[Pa
     first, last = st.flight(np.concatenate([pts[n] for n in ("head", "swing_foot", "hip")]))
     w = st.tread
     reach = np.concatenate([pts[n][:, 0] for n in pts])
+    reach = reach + st.foot_offset  # from the stance tread's middle
     first = max(first, int(np.floor(reach.min() / w + 0.5)) - 1)  # the treads under the robot
     last = min(last, int(np.ceil(reach.max() / w - 0.5)) + 1)
     prof = st.profile(0.3, min(first, -1), max(last, 1))

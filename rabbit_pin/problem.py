@@ -13,13 +13,16 @@ from dataclasses import asdict, dataclass, field, fields, replace
 import numpy as np
 
 from .errors import InvalidArgumentError, RobotSpecError
-from .model import Biped, check_stance, other_leg
+from .model import Biped, check_stance
+from .postures import boundary_configurations
 from .stairs import Stairs
 
 #: The paper's Table 2 (stance leg = the leading leg, on the middle tread), rad.
 TABLE2_START = (0.2618, 1.3140, -1.2267, -0.0219, 0.0)
 TABLE2_END = (0.1964, 0.0, 0.0219, 1.2267, 1.3140)
 ZERO_DYNAMICS_MODES = ("bound", "collocation", "exact")
+#: ClimbProblem.foot_margin's default [m]: each foot 5 cm from its tread's nosing and riser.
+FOOT_MARGIN = 0.05
 
 
 def _finite(name: str, value: float) -> None:
@@ -51,6 +54,9 @@ class Limits:
     knee : (float, float) or None [rad]
         Range of the knee flexions q2 and q5; None takes the URDF's knee range (for RABBIT
         [0, 2.4]: no hyperextension). Every joint is also kept in its URDF range.
+    torso : (float, float) or None [rad]
+        Range of the torso's absolute angle from vertical, phi3 = q1 - q2 - q3 (positive: leaning
+        forward), along the whole step; None (default, as in the paper): no torso limit.
     """
 
     torque: float = 150.0
@@ -61,10 +67,11 @@ class Limits:
     clearance: float = 0.02
     clearance_ramp: float = 0.1
     knee: tuple[float, float] | None = None
+    torso: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            if f.name != "knee":
+            if f.name not in RANGE_LIMITS:
                 _finite(f"limits.{f.name}", getattr(self, f.name))
         for name in ("torque", "speed", "mu", "normal_force", "tau_v"):
             if getattr(self, name) <= 0.0:
@@ -77,12 +84,29 @@ class Limits:
             raise InvalidArgumentError(
                 f"limits.clearance_ramp={self.clearance_ramp}; expected a fraction in (0, 0.5)"
             )
-        if self.knee is not None:
-            lo, hi = self.knee
-            _finite("limits.knee[0]", lo)
-            _finite("limits.knee[1]", hi)
-            if not lo < hi:
-                raise InvalidArgumentError(f"limits.knee={self.knee}; expected lower < upper")
+        for name in RANGE_LIMITS:
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, _range(f"limits.{name}", value))
+
+
+#: The :class:`Limits` that are ranges (lower, upper) or None.
+RANGE_LIMITS = ("knee", "torso")
+
+
+def _range(name: str, value) -> tuple[float, float]:
+    """``value`` as a (lower, upper) pair of finite floats with lower < upper."""
+    try:
+        lo, hi = value
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(
+            f"{name}={value!r}; expected a range (lower, upper) of two numbers"
+        ) from None
+    _finite(f"{name}[0]", lo)
+    _finite(f"{name}[1]", hi)
+    if not lo < hi:
+        raise InvalidArgumentError(f"{name}={value!r}; expected lower < upper")
+    return float(lo), float(hi)
 
 
 def limits_for(robot: Biped, **overrides) -> Limits:
@@ -150,6 +174,20 @@ class ClimbProblem:
         after a push of +push and of -push on dq1 at lift-off (the stance tibia's rate, like
         ``rabbit-pin simulate --perturb``); :mod:`rabbit_pin.formulations.phase`. Saved only
         when nonzero.
+    free_posture : bool
+        The boundary postures are decision variables (:mod:`rabbit_pin.formulations.ends`):
+        q(0) free (``q_start`` is its start value) and, for a periodic step, q(T) =
+        relabel(q(0)) with the swing foot at (tread, rise); otherwise q(T) free too, with the
+        swing foot anywhere on its tread. Where the stance foot stands on its tread
+        (``stairs.foot_offset``) is free as well, within ``foot_margin``. The solved problem
+        (``Solution.problem``) holds the optimum's postures and offset.
+    free_duration : (float, float) or None [s]
+        T is a decision variable within these bounds (``duration`` is its start value; the
+        solved problem holds the optimum's T).
+    foot_margin : float [m]
+        With ``free_posture``: how far each foot stays from its tread's nosing and from the
+        riser behind it (a point foot on the edge would need the whole tread's friction at
+        the edge). ``tread / 2`` keeps the feet in the middle of their treads.
     """
 
     stairs: Stairs = field(default_factory=Stairs)
@@ -166,6 +204,9 @@ class ClimbProblem:
     dense_factor: int = 10
     periodic: bool = False
     push: float = 0.0
+    free_posture: bool = False
+    free_duration: tuple[float, float] | None = None
+    foot_margin: float = FOOT_MARGIN
 
     def __post_init__(self) -> None:
         _finite("duration", self.duration)
@@ -202,15 +243,58 @@ class ClimbProblem:
                 f"coefficients of degree {self.degree})"
             )
 
+        self._check_free()
+
+    def _check_free(self) -> None:
+        if not isinstance(self.free_posture, bool):
+            raise InvalidArgumentError(
+                f"free_posture={self.free_posture!r}; expected True or False"
+            )
+        if self.free_duration is not None:
+            lo, hi = _range("free_duration", self.free_duration)
+            if lo <= 0.0:
+                raise InvalidArgumentError(
+                    f"free_duration={self.free_duration!r} s; expected 0 < lower < upper"
+                )
+            object.__setattr__(self, "free_duration", (lo, hi))
+            if not lo <= self.duration <= hi:  # the start value inside the range
+                object.__setattr__(self, "duration", min(max(self.duration, lo), hi))
+        _finite("foot_margin", self.foot_margin)
+        half = 0.5 * self.stairs.tread
+        if self.free_posture and not 0.0 <= self.foot_margin <= half:
+            raise InvalidArgumentError(
+                f"foot_margin={self.foot_margin} m; expected 0 <= margin <= tread / 2 = {half:g}"
+            )
+        if self.free and abs(self.stairs.foot_offset) > half - self.foot_margin + 1e-12:
+            raise InvalidArgumentError(
+                f"stairs.foot_offset={self.stairs.foot_offset} m is outside the tread's "
+                f"+-{half - self.foot_margin:g} m (tread / 2 - foot_margin)"
+            )
+
+    @property
+    def free(self) -> bool:
+        """Whether the posture or the duration is a decision variable."""
+        return self.free_posture or self.free_duration is not None
+
     def with_(self, **changes) -> ClimbProblem:
         """A copy with some fields changed (validated again)."""
         return replace(self, **changes)
 
     def to_dict(self) -> dict:
         d = asdict(self)
-        if self.push == 0.0:  # files without a push margin read as before (and the golden ones)
-            del d["push"]
-        d["limits"]["knee"] = None if self.limits.knee is None else list(self.limits.knee)
+        # files without the newer options read as before (and the golden ones)
+        for key, default in OPTIONAL_FIELDS.items():
+            if d[key] == default:
+                del d[key]
+        if self.stairs.foot_offset == 0.0:
+            del d["stairs"]["foot_offset"]
+        if self.free_duration is not None:
+            d["free_duration"] = list(self.free_duration)
+        for name in RANGE_LIMITS:
+            value = getattr(self.limits, name)
+            d["limits"][name] = None if value is None else list(value)
+        if self.limits.torso is None:
+            del d["limits"]["torso"]
         return d
 
     @classmethod
@@ -218,9 +302,12 @@ class ClimbProblem:
         d = dict(d)
         d["stairs"] = Stairs(**d["stairs"])
         lim = dict(d["limits"])
-        if lim.get("knee") is not None:
-            lim["knee"] = tuple(lim["knee"])
+        for name in RANGE_LIMITS:
+            if lim.get(name) is not None:
+                lim[name] = tuple(lim[name])
         d["limits"] = Limits(**lim)
+        if d.get("free_duration") is not None:
+            d["free_duration"] = tuple(d["free_duration"])
         d["q_start"], d["q_end"] = tuple(d["q_start"]), tuple(d["q_end"])
         return cls(**d)
 
@@ -240,11 +327,18 @@ class ClimbProblem:
             ("q_end", self.q_end, self.stairs.end_foot),
         ):
             foot = robot.points(np.array(q), self.stance)["swing_foot"]
-            if np.linalg.norm(foot - target) > tol:
+            # a free posture of a step that does not repeat puts the foot anywhere on its tread
+            slack = self.free_posture and not self.periodic
+            half = 0.5 * self.stairs.tread - self.foot_margin if slack else 0.0
+            if slack:  # its tread's middle, seen from the stance foot
+                target = target - np.array([self.stairs.foot_offset, 0.0])
+            off = np.array([max(abs(foot[0] - target[0]) - half, 0.0), foot[1] - target[1]])
+            if np.linalg.norm(off) > tol:
+                where = f"within {half:g} m of " if slack else ""
                 raise InvalidArgumentError(
                     f"{name}={q} puts the swing foot at ({foot[0]:.4f}, {foot[1]:.4f}) m; the "
                     f"stairs (tread {self.stairs.tread}, rise {self.stairs.rise}) need "
-                    f"({target[0]:.4f}, {target[1]:.4f}) m (tolerance {tol} m)"
+                    f"{where}({target[0]:.4f}, {target[1]:.4f}) m (tolerance {tol} m)"
                 )
         for name, q in (("lift-off (q_start)", self.q_start), ("touch-down (q_end)", self.q_end)):
             depth = {k: float(v[0]) for k, v in body_clearance(robot, self, np.array([q])).items()}
@@ -257,98 +351,31 @@ class ClimbProblem:
                 )
 
 
-#: Table 2's hip, 0.2439 m behind the stance foot at lift-off, as a fraction of the 0.4 m tread.
-TABLE2_HIP_BACK = 0.6097
+#: Fields saved in solution.json only when they differ from these defaults.
+OPTIONAL_FIELDS = {
+    "push": 0.0,
+    "free_posture": False,
+    "free_duration": None,
+    "foot_margin": FOOT_MARGIN,
+}
 
 
-def default_hip_back(rise: float) -> float:
-    """Hip behind the stance foot at lift-off, as a fraction of the tread: Table 2's 0.61 for
-    a climb, 0.5 (midway between the feet) on level ground and going down."""
-    return TABLE2_HIP_BACK if rise > 0.0 else 0.5
-
-
-def _leg_angles(
-    foot: np.ndarray, hip: np.ndarray, tibia: float, femur: float, bend: float = 1.0
-) -> tuple:
-    """Tibia (foot -> knee) and femur (knee -> hip) angles of a leg, knee bent forward
-    (``bend=1``, q2, q5 >= 0) or backward (``bend=-1``)."""
-    d = float(np.linalg.norm(hip - foot))
-    beta = math.atan2(*(hip - foot))
-    gamma = math.acos(np.clip((tibia**2 + d**2 - femur**2) / (2.0 * tibia * d), -1.0, 1.0))
-    phi_t = beta + bend * gamma
-    knee = foot + tibia * np.array([math.sin(phi_t), math.cos(phi_t)])
-    return phi_t, math.atan2(*(hip - knee))
-
-
-def boundary_configurations(
-    robot: Biped,
-    stairs: Stairs,
-    torso_lean: float = 0.1745,
-    hip_back: float | None = None,
-    knee_bend: float = 0.0,
-    stance: str = "left",
-) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """A consistent initial/final pair for given stairs.
-
-    At lift-off the stance (leading) foot is in the middle of its tread at the origin and the
-    trailing foot in the middle of the tread behind, (-w, -h). The hip is ``hip_back * w``
-    behind the stance foot, as high as the more stretched leg allows with its knee bent by
-    ``knee_bend`` (0: straight; a negative bend is refused, it would give the posture of the
-    positive one); the other leg reaches it with its knee bent forward (backward
-    if ``robot.knee_direction`` is -1, from the robot spec's ``knee = "backward"``). The torso
-    leans forward by ``torso_lean`` (absolute, from vertical). The final configuration is the
-    initial one relabeled, so the step repeats on alternating legs. With the defaults
-    (``hip_back`` from :func:`default_hip_back`) a 20 x 40 cm climb gives the paper's Table 2 to
-    1e-4 rad: its trailing leg is the straight one.
-
-    Raises
-    ------
-    InvalidArgumentError
-        If the legs cannot reach the treads.
-    """
-    check_stance(stance)
-    hip_back = default_hip_back(stairs.rise) if hip_back is None else hip_back
-    for name, v in (("torso_lean", torso_lean), ("hip_back", hip_back), ("knee_bend", knee_bend)):
-        _finite(name, v)
-    if not 0.0 <= knee_bend < math.pi:
-        # the reach depends on cos(knee_bend): -b would silently give the posture of +b
+def _speed_duration(stairs: Stairs, speed: float, periodic: bool, kwargs: dict) -> float:
+    """T of a periodic step at an average speed along the stairs [s]."""
+    _finite("speed_target", speed)
+    if speed <= 0.0:
+        raise InvalidArgumentError(f"speed_target={speed} m/s; expected a speed > 0")
+    if not periodic:
         raise InvalidArgumentError(
-            f"knee_bend={knee_bend} rad; expected 0 <= knee_bend < pi (how far the more "
-            "stretched leg's knee is bent; the direction of the bend comes from the robot, "
-            "knee = 'backward' in its spec)"
+            "speed_target needs a periodic step (its progress per step is one stair); a step "
+            "that does not repeat advances by what its postures make it, so give its duration"
         )
-    st, sw = robot.legs[stance], robot.legs[other_leg(stance)]
-    feet = {"stance": (np.zeros(2), st), "trailing": (stairs.start_foot, sw)}
-    x_hip = -hip_back * stairs.tread
-    heights = {}
-    for name, (foot, leg) in feet.items():
-        lt, lf = leg.tibia_length, leg.femur_length
-        reach = math.sqrt(lt**2 + lf**2 + 2.0 * lt * lf * math.cos(knee_bend))
-        dx = x_hip - foot[0]
-        if abs(dx) >= reach:
+    for name in ("free_duration", "duration"):
+        if kwargs.get(name) is not None:
             raise InvalidArgumentError(
-                f"stairs with tread {stairs.tread} m and rise {stairs.rise} m are out of reach: "
-                f"the hip, {abs(dx):.3f} m from the {name} foot horizontally, is beyond that "
-                f"leg's {reach:.3f} m (hip_back {hip_back}, knee_bend {knee_bend} rad)"
+                f"speed_target fixes T (one stair per step); it cannot go with {name}"
             )
-        heights[name] = foot[1] + math.sqrt(reach**2 - dx**2)
-    hip = np.array([x_hip, min(heights.values())])
-    for name, (foot, leg) in feet.items():
-        length = leg.tibia_length + leg.femur_length
-        if hip[1] - foot[1] < 0.5 * length:
-            raise InvalidArgumentError(
-                f"stairs with tread {stairs.tread} m and rise {stairs.rise} m are out of reach: "
-                f"the hip would be {hip[1] - foot[1]:.3f} m above the {name} foot; expected at "
-                f"least half the leg length ({0.5 * length:.3f} m)"
-            )
-    knee = float(getattr(robot, "knee_direction", 1.0))  # -1: knees bend backward (Bolt)
-    phi1, phi2 = _leg_angles(feet["stance"][0], hip, st.tibia_length, st.femur_length, knee)
-    phi5, phi4 = _leg_angles(feet["trailing"][0], hip, sw.tibia_length, sw.femur_length, knee)
-    phi3 = torso_lean
-    q = np.array([phi1, phi1 - phi2, phi2 - phi3, phi3 - phi4, phi5 - phi4])
-    # The URDF may put the paper angles at an offset from its joints: go through the robot's map.
-    q_end = robot.relabel(q, other_leg(stance))
-    return tuple(float(v) for v in q), tuple(float(v) for v in q_end)
+    return math.hypot(stairs.tread, stairs.rise) / speed
 
 
 #: The stairs of the paper's Table 2 (tread, rise) [m].
@@ -363,6 +390,7 @@ def stair_problem(
     hip_back: float | None = None,
     knee_bend: float | None = None,
     periodic: bool | None = None,
+    speed_target: float | None = None,
     **kwargs,
 ) -> ClimbProblem:
     """A problem for any stairs (descent: rise < 0) with consistent boundary configurations.
@@ -372,8 +400,10 @@ def stair_problem(
     20 x 40 cm stairs with no posture given they are the paper's Table 2 values, which the
     computed ones match to 1e-4 rad, so every entry point solves the paper's climb for those
     stairs. ``periodic`` defaults to True for the exact zero dynamics (virtual constraints are
-    designed for a repeating gait) and False otherwise. Other keyword arguments are
-    :class:`ClimbProblem` fields.
+    designed for a repeating gait) and False otherwise. ``speed_target`` [m/s] (a periodic
+    step): the average speed along the stairs instead of a duration, T = hypot(tread, rise) /
+    speed_target (a periodic step on uniform stairs advances one stair, whatever its posture,
+    so the speed fixes T). Other keyword arguments are :class:`ClimbProblem` fields.
 
     Raises
     ------
@@ -385,6 +415,8 @@ def stair_problem(
     stance = kwargs.get("stance", "left")
     if periodic is None:
         periodic = kwargs.get("zero_dynamics") == "exact"
+    if speed_target is not None:
+        kwargs["duration"] = _speed_duration(stairs, speed_target, periodic, kwargs)
     posture = (torso_lean, hip_back, knee_bend)
     paper = (tread, rise) == TABLE2_STAIRS and robot.name == "rabbit" and stance == "left"
     if paper and posture == (None, None, None):

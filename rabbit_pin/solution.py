@@ -16,7 +16,7 @@ import numpy as np
 
 from .body import body_scale, least_body_clearance
 from .errors import RabbitPinError, SolutionFileError
-from .limits import joint_ranges, required_clearance
+from .limits import TORSO_ROW, joint_ranges, required_clearance
 from .model import Biped
 from .outputs import replace_with
 from .problem import ClimbProblem
@@ -52,7 +52,8 @@ def metrics(
     ``max_abs_dq`` [rad/s], ``max_friction`` (max |F_x|/F_z), ``min_fz`` [N], ``max_abs_tau_v``
     [N m], ``min_clearance`` [m] (exact swing-tibia distance to the stairs where the full margin
     applies), ``min_clearance_slack`` [m] (clearance minus the ramped requirement, over the whole
-    swing), the body's (:func:`_body_metrics`), ``joint_range_slack`` [rad], ``boundary_error``
+    swing), the body's (:func:`_body_metrics`), ``joint_range_slack`` [rad],
+    ``torso_lean_range`` (the least and the largest phi3 = q1 - q2 - q3 [rad]), ``boundary_error``
     [rad], ``cost_trapezoid``, ``violations`` (per limit, physical units, 0 when met),
     ``normalized_violations`` (each divided by its limit's scale) and ``max_violation`` (the
     largest of these). ``extra`` (a formulation's own equality
@@ -70,6 +71,7 @@ def metrics(
     full = (t >= ramp) & (t <= T - ramp)
     body = _body_metrics(least)
     range_slack, range_violation = _joint_range_margins(robot, problem, q)
+    lean = q @ TORSO_ROW
     violations = {
         "torque": max(0.0, float(np.abs(u).max() - lim.torque)),
         "speed": max(0.0, float(np.abs(dq).max() - lim.speed)),
@@ -79,6 +81,8 @@ def metrics(
         "joint_range": max(0.0, range_violation),
         "body": max(0.0, -body["min_body_clearance"]),
     }
+    if lim.torso is not None:
+        violations["torso"] = float(max(0.0, lim.torso[0] - lean.min(), lean.max() - lim.torso[1]))
     if problem.zero_dynamics in ("bound", "exact"):
         bound = lim.tau_v if problem.zero_dynamics == "bound" else EXACT_TAU_V_TOL
         violations["tau_v"] = max(0.0, float(np.abs(tau_v).max() - bound))
@@ -107,6 +111,7 @@ def metrics(
         "min_clearance_slack": float((clear - need)[interior].min()) if interior.any() else 0.0,
         **body,
         "joint_range_slack": float(range_slack),
+        "torso_lean_range": [float(lean.min()), float(lean.max())],
         "boundary_error": boundary,
         "cost_trapezoid": float(np.trapezoid(np.sum(u**2, axis=1), t)),
         **imp,
@@ -129,6 +134,7 @@ def violation_scales(robot: Biped, problem: ClimbProblem) -> dict:
         "normal": robot.total_mass * 9.81,
         "clearance": max(lim.clearance, 1e-3),
         "joint_range": 1.0,
+        "torso": 1.0,
         "body": body_scale(problem),
         "impact": robot.total_mass,
     }
@@ -137,7 +143,9 @@ def violation_scales(robot: Biped, problem: ClimbProblem) -> dict:
 def _joint_range_margins(robot: Biped, problem: ClimbProblem, q) -> tuple[float, float]:
     """The least slack [rad] of every joint range and the largest violation (0 when met)."""
     range_slack, range_violation = np.inf, 0.0
-    for row, off, lo, hi, _ in joint_ranges(robot, problem):
+    for row, off, lo, hi, name in joint_ranges(robot, problem):
+        if name == "torso":  # its own metric
+            continue
         val = q @ row + off
         range_slack = min(range_slack, float(np.min(np.minimum(val - lo, hi - val))))
         range_violation = max(range_violation, float(np.max(np.maximum(lo - val, val - hi))))
@@ -327,6 +335,30 @@ class Solution:
             )
         ]
 
+    def _free_rows(self) -> list[tuple[str, str, str]]:
+        """The free ends' values (a free posture or duration), and the torso's lean when it is
+        free to move or limited."""
+        p, out = self.problem, []
+        if p.free_posture:
+            out.append(("lift-off posture q(0) [rad]", " ".join(f"{v:.4f}" for v in p.q_start),
+                        "free (optimized)"))  # fmt: skip
+            half = 0.5 * p.stairs.tread - p.foot_margin
+            out.append(("foot offset on its tread [m]", f"{p.stairs.foot_offset:+.4f}",
+                        f"within +-{half:g} (free)"))  # fmt: skip
+        if p.free_duration is not None:
+            lo, hi = p.free_duration
+            bound = self.solver.get("free", {}).get("duration_on_bound")
+            where = f" (on its {bound} bound)" if bound else ""
+            out.append(("duration T [s]", f"{p.duration:.4f}{where}", f"free in [{lo:g}, {hi:g}]"))
+        lean = self.metrics.get("torso_lean_range")
+        if lean is not None and (p.free_posture or p.limits.torso is not None):
+            limit = (
+                "no limit" if p.limits.torso is None else "in [{:g}, {:g}]".format(*p.limits.torso)
+            )
+            out.append(("torso lean phi3 [rad] (min, max)", f"{lean[0]:.3f}, {lean[1]:.3f}",
+                        limit))  # fmt: skip
+        return out
+
     def table_rows(self) -> list[tuple[str, str, str]]:
         """The rows of :meth:`table`: (metric, this solution's value, the limit), as text."""
         m, lim = self.metrics, self.problem.limits
@@ -344,6 +376,7 @@ class Solution:
             ("min clearance [m]", f"{m['min_clearance']:.4f}", f">= {lim.clearance:g}"),
             *self._body_rows(),
             ("boundary error [rad]", f"{m['boundary_error']:.2e}", "0"),
+            *self._free_rows(),
             *self._impact_rows(),
             ("max violation (normalized)", f"{m['max_violation']:.2e}", "0"),
             ("iterations / wall time", f"{self.iterations} / {self.wall_time:.2f} s", "-"),

@@ -33,17 +33,28 @@ class Stairs:
         Horizontal width w of a tread.
     rise : float [m]
         Height h of a step.
+    foot_offset : float [m]
+        Where the stance foot stands on its tread: its x from the tread's middle (positive:
+        toward the tread ahead). In the stance frame tread j then spans x in [(j - 1/2) w -
+        foot_offset, (j + 1/2) w - foot_offset]; the other foot stands at the same offset on
+        its tread, so a step still goes from (-w, -h) to (w, h) (``start_foot``, ``end_foot``).
     """
 
     tread: float = 0.40
     rise: float = 0.20
+    foot_offset: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("tread", "rise"):
+        for name in ("tread", "rise", "foot_offset"):
             if not np.isfinite(getattr(self, name)):
                 raise InvalidArgumentError(f"stairs {name}={getattr(self, name)!r} is not finite")
         if self.tread <= 0.0:
             raise InvalidArgumentError(f"stairs tread={self.tread}; expected a positive width in m")
+        if abs(self.foot_offset) >= 0.5 * self.tread:
+            raise InvalidArgumentError(
+                f"stairs foot_offset={self.foot_offset} m; expected the foot on its tread, "
+                f"|offset| < tread / 2 = {0.5 * self.tread:g}"
+            )
 
     @property
     def start_foot(self) -> np.ndarray:
@@ -64,9 +75,9 @@ class Stairs:
         (``unbounded``); :meth:`flight` gives the treads a set of points can reach, and the
         exact distances (:meth:`distance`, :meth:`segment_clearance`) use those, bounded.
         """
-        w, h = self.tread, self.rise
+        w, h, off = self.tread, self.rise, self.foot_offset
         j = np.arange(first, last + 1, dtype=float)
-        lo, hi = (j - 0.5) * w, (j + 0.5) * w
+        lo, hi = (j - 0.5) * w - off, (j + 0.5) * w - off
         if unbounded:
             lo[0], hi[-1] = -np.inf, np.inf
         return np.stack((lo, hi, j * h), axis=-1)
@@ -80,7 +91,8 @@ class Stairs:
         """
         p = np.asarray(p, float)
         w, h = self.tread, self.rise
-        return (np.abs(p[..., 1] - h * p[..., 0] / w) + abs(h)) * w / np.hypot(h, w)
+        x = p[..., 0] + self.foot_offset  # from the stance tread's middle
+        return (np.abs(p[..., 1] - h * x / w) + abs(h)) * w / np.hypot(h, w)
 
     def flight(self, p: np.ndarray) -> tuple[int, int]:
         """The treads (first, last) within reach of points p (..., 2): no tread outside them
@@ -88,9 +100,9 @@ class Stairs:
         surface is."""
         p = np.asarray(p, float).reshape(-1, 2)
         r = self.reach(p)
-        w = self.tread
-        first = int(np.floor(np.min(p[:, 0] - r) / w + 0.5)) - 1
-        last = int(np.ceil(np.max(p[:, 0] + r) / w - 0.5)) + 1
+        w, x = self.tread, p[:, 0] + self.foot_offset
+        first = int(np.floor(np.min(x - r) / w + 0.5)) - 1
+        last = int(np.ceil(np.max(x + r) / w - 0.5)) + 1
         return first, last
 
     def profile(
@@ -105,7 +117,7 @@ class Stairs:
             pts += [(lo, j * h), (hi, j * h)]
         pts[1] = ((first - 0.5) * w, first * h)
         pts.append(((last + 0.5) * w + margin, last * h))
-        return np.array(pts)
+        return np.array(pts) - np.array([self.foot_offset, 0.0])
 
     def box_distances(
         self, p: np.ndarray, box: np.ndarray | None = None
@@ -255,7 +267,8 @@ class Stairs:
         lo, hi, top = box[:, 0], box[:, 1], box[:, 2]
         # each segment's own treads (those within its reach), as a mask over the flight
         r = np.maximum(self.reach(a), self.reach(b))
-        xmin, xmax = np.minimum(a[:, 0], b[:, 0]) - r, np.maximum(a[:, 0], b[:, 0]) + r
+        ax, bx = a[:, 0] + self.foot_offset, b[:, 0] + self.foot_offset  # from tread 0's middle
+        xmin, xmax = np.minimum(ax, bx) - r, np.maximum(ax, bx) + r
         j = np.arange(first, last + 1)
         own = (j[None] >= np.floor(xmin / w + 0.5)[:, None] - 1) & (
             j[None] <= np.ceil(xmax / w - 0.5)[:, None] + 1

@@ -80,13 +80,19 @@ def transition_rows(
     """The rows for dq(0) = dq0, dq(T) = dqT with Jacobians D0, DT (5, nx)."""
     s = mass * 1.0
     FJ, F = imp.K @ DT / s, imp.K @ dqT / s
-    mu = problem.limits.mu
+    values, jacobian = _impact_rows(F, FJ, (imp.V @ dqT)[1], (imp.V @ DT)[1], problem.limits.mu, s)
+    return TransitionRows(dq0 - imp.L @ dqT, D0 - imp.L @ DT, values, jacobian)
+
+
+def _impact_rows(F, FJ, vz, vz_jac, mu: float, s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The impact's inequalities (normalized impulse F = impulse / s, its Jacobian FJ; the old
+    stance foot's upward speed vz after the strike, its Jacobian), values and Jacobian."""
     values = np.array(
         (
             MIN_IMPULSE / s - F[1],
             F[0] - mu * F[1],
             -F[0] - mu * F[1],
-            MIN_LIFTOFF_SPEED - (imp.V @ dqT)[1],
+            MIN_LIFTOFF_SPEED - vz,
         )
     )
     jacobian = np.vstack(
@@ -94,10 +100,32 @@ def transition_rows(
             -FJ[1],  # F_z >= MIN_IMPULSE
             FJ[0] - mu * FJ[1],  # F_x <= mu F_z
             -FJ[0] - mu * FJ[1],  # -F_x <= mu F_z
-            -(imp.V @ DT)[1],  # v_z(old stance foot) >= MIN_LIFTOFF_SPEED
+            -vz_jac,  # v_z(old stance foot) >= MIN_LIFTOFF_SPEED
         )
     )
-    return TransitionRows(dq0 - imp.L @ dqT, D0 - imp.L @ DT, values, jacobian)
+    return values, jacobian
+
+
+def moving_transition_rows(ij, problem: ClimbProblem, mass: float, e, jac: bool) -> TransitionRows:
+    """The rows of :func:`transition_rows` for a step whose touch-down posture moves with x:
+    ``ij`` the strike's :class:`~rabbit_pin.model.impact.ImpactJacobian` at (q(T), dq(T)), ``e``
+    the motion at lift-off and touch-down (two samples, with jq and jdq when ``jac``); the
+    values at x itself (not at x = 0 as for a fixed posture)."""
+    s = mass * 1.0
+    imp = ij.impact
+    nx = e.jq.shape[-1] if jac else 0
+    if jac:
+        jqT, D0, DT = e.jq[1], e.jdq[0], e.jdq[1]
+        plus_j = ij.dq_plus_dq @ jqT + ij.L @ DT
+        FJ = (ij.impulse_dq @ jqT + ij.K @ DT) / s
+        vz_j = (ij.liftoff_dq @ jqT + ij.V @ DT)[1]
+    else:
+        D0 = plus_j = np.zeros((5, nx))
+        FJ, vz_j = np.zeros((2, nx)), np.zeros(nx)
+    values, jacobian = _impact_rows(
+        imp.impulse / s, FJ, imp.liftoff_velocity[1], vz_j, problem.limits.mu, s
+    )
+    return TransitionRows(e.dq[0] - imp.dq, D0 - plus_j, values, jacobian)
 
 
 def impact_metrics(robot: Biped, problem: ClimbProblem, q: np.ndarray, dq: np.ndarray) -> dict:

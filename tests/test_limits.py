@@ -397,7 +397,7 @@ def test_near_rows_are_those_within_their_kinds_threshold_and_those_carried_befo
     slots are apart from the nonlinear ones'."""
     from types import SimpleNamespace
 
-    from rabbit_pin.limits import ROW_THRESHOLDS, Rows, near_rows
+    from rabbit_pin.limits import BOUNDARY_KINDS, ROW_THRESHOLDS, Rows, near_rows
 
     end = 0.5
     form = SimpleNamespace(end=end)  # as a time polynomial of T = 0.5 s
@@ -413,7 +413,7 @@ def test_near_rows_are_those_within_their_kinds_threshold_and_those_carried_befo
             kind.append(k), point.append(p), value.append(0.0), lin_value.append(0.0)
     kind, point, value, lin_value = map(np.array, (kind, point, value, lin_value))
     n = len(kind)
-    fixed = np.isin(kind, ("clearance", "joint_range")) & ((point == 0.0) | (point == end))
+    fixed = np.isin(kind, BOUNDARY_KINDS) & ((point == 0.0) | (point == end))
     limit = np.array([thr[k] for k in kind])
 
     def rows(idx, values):

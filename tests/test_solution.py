@@ -605,7 +605,8 @@ def test_metrics_are_of_the_problems_stance(robot, tmp_path):
 
 def test_violation_scales_of_each_limit(robot):
     """Each limit's scale: torque and speed their limit, the forces the weight, the clearance
-    (and the body) the margin but at least 1 mm, joint ranges 1 rad, the impact the mass."""
+    (and the body) the margin but at least 1 mm, joint ranges and the torso's range 1 rad, the
+    impact the mass."""
     from rabbit_pin.solution import violation_scales
 
     M = robot.total_mass
@@ -614,7 +615,7 @@ def test_violation_scales_of_each_limit(robot):
         got = violation_scales(robot, rp.ClimbProblem(limits=lim))
         assert got == {
             "torque": 120.0, "speed": 8.0, "friction": M * 9.81, "normal": M * 9.81,
-            "clearance": margin, "joint_range": 1.0, "body": margin, "impact": M,
+            "clearance": margin, "joint_range": 1.0, "torso": 1.0, "body": margin, "impact": M,
         }  # fmt: skip
 
 

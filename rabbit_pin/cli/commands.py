@@ -42,6 +42,7 @@ def _problem(args: argparse.Namespace, robot):
             for name in ("torque", "speed", "mu", "tau_v", "normal_force", "clearance")
         },
         clearance_ramp=args.clearance_ramp,
+        torso=args.torso_range,
     )
     return stair_problem(
         robot,
@@ -51,13 +52,17 @@ def _problem(args: argparse.Namespace, robot):
         hip_back=args.hip_back,
         knee_bend=args.knee_bend,
         periodic=args.periodic,
-        duration=args.duration,
+        **({} if args.duration is None else {"duration": args.duration}),
         degree=args.degree,
         limits=limits,
         samples=args.samples,
         zero_dynamics=args.zero_dynamics or "bound",
         dense_factor=args.dense_factor,
         push=args.push_margin,
+        free_posture=args.free_posture,
+        free_duration=args.free_duration,
+        foot_margin=args.foot_margin,
+        speed_target=args.speed_target,
     )
 
 
@@ -126,7 +131,10 @@ def _step(args: argparse.Namespace) -> int:
         st = problem.stairs
 
         def write(tmp):
-            write_replay_html(robot, sol.t, sol.q, problem.stance, st.rise, st.tread, 5, tmp)
+            write_replay_html(
+                robot, sol.t, sol.q, problem.stance, st.rise, st.tread, 5, tmp,
+                foot_offset=sol.problem.stairs.foot_offset,
+            )  # fmt: skip
 
         print(f"wrote {replace_with(html, write)}")
     if not sol.success:
@@ -277,11 +285,15 @@ def _view(args: argparse.Namespace) -> int:
     st, stance = sol.problem.stairs, sol.problem.stance
     if args.html:
         path = write_replay_html(
-            robot, sol.t, sol.q, stance, st.rise, st.tread, args.steps, args.html
-        )
+            robot, sol.t, sol.q, stance, st.rise, st.tread, args.steps, args.html,
+            foot_offset=st.foot_offset,
+        )  # fmt: skip
         print(f"wrote {path}")
     else:
-        serve_replay(robot, sol.t, sol.q, stance, st.rise, st.tread, args.steps, port=args.port)
+        serve_replay(
+            robot, sol.t, sol.q, stance, st.rise, st.tread, args.steps, port=args.port,
+            foot_offset=st.foot_offset,
+        )  # fmt: skip
     return 0
 
 
@@ -296,7 +308,7 @@ def _view_simulation(args: argparse.Namespace) -> int:
     times, frames = simulation_frames(robot, data["samples"])
     st = sol.problem.stairs
     with Viewer(robot, port=args.port) as v:
-        v.set_scene(frames, st.rise, st.tread)
+        v.set_scene(frames, st.rise, st.tread, st.foot_offset)
         if args.html:
             v.record(times, frames, loop=True)
             print(f"wrote {v.write_html(args.html)}")
@@ -337,6 +349,9 @@ def _sweep(args: argparse.Namespace) -> int:
         dense_factor=args.dense_factor,
         maxiter=args.maxiter,
         timeout=args.timeout,
+        periodic=args.periodic,
+        free_posture=args.free_posture,
+        degree=args.degree,
     )
     load_biped(args.robot)  # a bad robot fails here, in one line, not on every worker
     check_output_dir(args.output, "the sweep")

@@ -8,6 +8,7 @@ import argparse
 import dataclasses
 import math
 import re
+import sys
 
 from ..problem import ClimbProblem, Limits
 from ..solver import SOLVERS
@@ -17,8 +18,25 @@ class ArgumentError(Exception):
     """A command line that argparse refuses (printed by ``main`` as one line, exit 1)."""
 
 
+#: Options whose value LO:HI may start with a minus sign, which argparse would take for an
+#: option of its own (``--torso-range -0.35:0.35``).
+RANGE_OPTIONS = ("--torso-range", "--free-duration")
+
+
 class Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are exceptions (one line from ``main``, no usage dump)."""
+
+    def parse_args(self, args=None, namespace=None):
+        args = list(sys.argv[1:] if args is None else args)
+        joined, i = [], 0
+        while i < len(args):  # "--torso-range -0.35:0.35" -> "--torso-range=-0.35:0.35"
+            if args[i] in RANGE_OPTIONS and i + 1 < len(args) and ":" in args[i + 1]:
+                joined.append(f"{args[i]}={args[i + 1]}")
+                i += 2
+            else:
+                joined.append(args[i])
+                i += 1
+        return super().parse_args(joined, namespace)
 
     def error(self, message: str):
         # "argument --stairs: 0: expected ..." -> "--stairs 0: expected ..."
@@ -64,6 +82,17 @@ def nonnegative_int(text: str) -> int:
     if v < 0:
         raise argparse.ArgumentTypeError(f"{v}: expected an integer >= 0")
     return v
+
+
+def value_range(text: str) -> tuple[float, float]:
+    """LO:HI, two finite numbers with LO < HI."""
+    parts = text.split(":")
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected LO:HI, e.g. -0.35:0.35")
+    lo, hi = (finite(v) for v in parts)
+    if not lo < hi:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected LO < HI")
+    return lo, hi
 
 
 def port(text: str) -> int:
@@ -120,7 +149,8 @@ def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
         p.add_argument(
             f"--{name}",
             type=kind,
-            default=_default(ClimbProblem, name),
+            # --duration: None when not given, so that --speed-target can refuse both
+            default=None if name == "duration" else _default(ClimbProblem, name),
             help=f"{text} (default {_default(ClimbProblem, name)})",
         )
     _limit_arguments(p)
@@ -170,9 +200,52 @@ def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
         "along the zero dynamics after a push of +DQ1 and -DQ1 [rad/s] on the stance tibia's "
         "rate at lift-off, as `simulate --perturb` gives (default 0: none)",
     )
+    _free_arguments(p)
     _solve_arguments(p)
     _start_arguments(p)
     _output_arguments(p)
+
+
+def _free_arguments(p: argparse.ArgumentParser) -> None:
+    """The decision variables beyond the path: the posture, the duration; the torso range."""
+    p.add_argument(
+        "--free-posture",
+        action="store_true",
+        help="optimize the boundary posture too (q(0), and q(T) = relabel(q(0)) for a periodic "
+        "step, else its own), and where the feet stand on their treads; the posture options "
+        "(--hip-back, --torso-lean, --knee-bend) then give the first start",
+    )
+    p.add_argument(
+        "--free-duration",
+        type=value_range,
+        default=None,
+        metavar="LO:HI",
+        help="optimize the step duration T within [LO, HI] s (--duration is the start)",
+    )
+    p.add_argument(
+        "--torso-range",
+        type=value_range,
+        default=None,
+        metavar="LO:HI",
+        help="keep the torso's angle from vertical within [LO, HI] rad along the whole step "
+        "(default: no torso limit, as in the paper)",
+    )
+    p.add_argument(
+        "--foot-margin",
+        type=finite,
+        default=_default(ClimbProblem, "foot_margin"),
+        metavar="M",
+        help="with --free-posture: each foot at least M m from its tread's nosing and riser "
+        f"(default {_default(ClimbProblem, 'foot_margin')}; tread/2 keeps the feet mid-tread)",
+    )
+    p.add_argument(
+        "--speed-target",
+        type=positive,
+        default=None,
+        metavar="V",
+        help="with --periodic: the average speed along the stairs [m/s] instead of --duration "
+        "(T = one stair's diagonal / V)",
+    )
 
 
 def _start_arguments(p: argparse.ArgumentParser) -> None:
@@ -278,6 +351,20 @@ def _sweep_parser(sub) -> None:
             help=f"N values from A to B, or one value (default {default})",
         )
     sweep.add_argument("--robot", default="rabbit", help="robot (default rabbit)")
+    sweep.add_argument(
+        "--periodic", action="store_true", help="every point's step repeats through the impact"
+    )
+    sweep.add_argument(
+        "--free-posture",
+        action="store_true",
+        help="optimize every point's boundary posture and foot placement (see climb --help)",
+    )
+    sweep.add_argument(
+        "--degree",
+        type=positive_int,
+        default=_default(ClimbProblem, "degree"),
+        help=f"polynomial degree (default {_default(ClimbProblem, 'degree')})",
+    )
     _solve_arguments(sweep)
     for name, text in (("samples", "constraint samples"), ("dense_factor", "metrics grid")):
         sweep.add_argument(

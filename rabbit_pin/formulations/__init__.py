@@ -11,6 +11,7 @@ from __future__ import annotations
 from ..model import Biped
 from ..problem import ClimbProblem
 from .base import Formulation
+from .free_time import FreeTimePolynomial
 from .phase import PhaseFormulation
 from .time_polynomial import TimePolynomial
 
@@ -23,8 +24,18 @@ FORMULATIONS: dict[str, type[Formulation]] = {
 
 
 def formulation_for(robot: Biped, problem: ClimbProblem) -> Formulation:
-    """The formulation of ``problem``'s zero-dynamics mode, built for ``robot``."""
+    """The formulation of ``problem``'s zero-dynamics mode (with free ends, their variant),
+    built for ``robot``."""
+    if problem.free and problem.zero_dynamics != "exact":
+        return FreeTimePolynomial(robot, problem)
     return FORMULATIONS[problem.zero_dynamics](robot, problem)
 
 
-__all__ = ["FORMULATIONS", "Formulation", "PhaseFormulation", "TimePolynomial", "formulation_for"]
+__all__ = [
+    "FORMULATIONS",
+    "Formulation",
+    "FreeTimePolynomial",
+    "PhaseFormulation",
+    "TimePolynomial",
+    "formulation_for",
+]

@@ -64,6 +64,13 @@ class Formulation(ABC):
         Whether the SLSQP rounds work in the cost's Gauss-Newton-scaled variables
         (:func:`~rabbit_pin.solver.adapters.scaling`): they start near the optimum (a fitted
         seed), where the scaled BFGS model converges in fewer iterations.
+    fixed_ends : bool
+        The boundary postures are fixed (not decision variables): the rows they fix
+        (clearance and joint range at lift-off and touch-down) are left out of the optimizer.
+    multistart_rows : bool
+        The multi-start's local solve carries the formulation's nonlinear step rows (its
+        equalities and inequalities); otherwise a formulation with nonlinear equalities is
+        solved by the rounds from one start.
     """
 
     size: int
@@ -72,6 +79,8 @@ class Formulation(ABC):
     path_kinds: tuple[str, ...]
     affine_kinds: bool
     scaled_rounds: bool = False
+    fixed_ends: bool = True
+    multistart_rows: bool = False
 
     def __init__(self, robot: Biped, problem: ClimbProblem) -> None:
         problem.check_boundary(robot)
@@ -111,6 +120,10 @@ class Formulation(ABC):
     def info(self, x: np.ndarray) -> dict:
         """What a Solution records of the formulation (basis, phase, quadrature)."""
         return {}
+
+    def solved_problem(self, x: np.ndarray) -> ClimbProblem:
+        """The problem as solved at x: with free ends, their values at x filled in."""
+        return self.problem
 
     def extra_metrics(self, x: np.ndarray) -> dict:
         """Metrics of this formulation's own equalities (e.g. the duration error)."""

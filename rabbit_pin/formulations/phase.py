@@ -43,67 +43,34 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InvalidArgumentError
-from ..limits import Rows, path_rows
+from ..limits import Rows
 from ..model import Biped, ImpactMap
 from ..model.dynamics import mass_matrix
-from ..motion import Dynamics, Samples
+from ..motion import Samples
 from ..problem import ClimbProblem
 from ..trajectory import basis
-from ..transition import check_periodic_ends, transition_rows
+from ..transition import check_periodic_ends
 from .base import Formulation, merge_grid
+from .ends import Ends, free_info
+from .phase_steps import PhaseStepRows
+from .push import PushMargin
+from .zero_dynamics import (
+    CHEBYSHEV_DEGREE,
+    ZETA_FLOOR,  # noqa: F401 (named here by the tests)
+    cheb_integral,
+    cheb_nodes,
+    sigma_at,
+    zeta_at,
+)
 
-#: Degree of the Chebyshev interpolants of g1 I and 1/theta_dot over the step.
-CHEBYSHEV_DEGREE = 48
 #: Gauss-Legendre nodes (in theta) of the cost integral.
 COST_NODES = 32
 #: sigma^2 / 2 stays above this fraction of its lift-off value (no stall, no reversal).
 MIN_ZETA_FRACTION = 0.05
-#: zeta never enters a square root below this fraction of its lift-off value (keeps every
-#: quantity finite when a trial point stalls; the momentum rows report the violation).
-ZETA_FLOOR = 1e-9
-#: The limits the pushed motions keep (``problem.push``): the contact, and the torques it takes.
-PUSH_KINDS = ("torque", "friction", "normal")
 PHASE_BASIS = "bernstein in s = (theta - theta+) / (theta- - theta+), shape (5, degree+1)"
 
 
-def cheb_integral(points: np.ndarray, degree: int = CHEBYSHEV_DEGREE) -> np.ndarray:
-    """W (len(points), degree + 1): int_0^s f ds ~= W @ f(nodes) for the Chebyshev interpolant
-    of f on [0, 1] through :func:`cheb_nodes`."""
-    C = np.polynomial.chebyshev
-    order = degree + 1
-    xk = C.chebpts1(order)
-    values_to_coef = C.chebvander(xk, degree).T
-    values_to_coef[0] /= order
-    values_to_coef[1:] /= 0.5 * order
-    xs = 2.0 * np.asarray(points, dtype=float) - 1.0
-    integ = np.column_stack(
-        [0.5 * C.chebval(xs, C.chebint(np.eye(order)[j], lbnd=-1.0)) for j in range(order)]
-    )
-    return integ @ values_to_coef
-
-
-def cheb_nodes(degree: int = CHEBYSHEV_DEGREE) -> np.ndarray:
-    return 0.5 * (np.polynomial.chebyshev.chebpts1(degree + 1) + 1.0)
-
-
-def _zeta(zeta0, f, W, span, dzeta0=None, df=None):
-    """zeta = sigma^2 / 2 at the points of the integral matrix W, and d/dx (with dzeta0)."""
-    zeta = zeta0 - span * (W @ f)
-    return zeta, (None if dzeta0 is None else dzeta0[None, :] - span * (W @ df))
-
-
-def _sigma(sign, zeta0, zeta, dzeta0=None, dzeta=None):
-    """sigma = sign sqrt(2 zeta), zeta floored at ``ZETA_FLOOR * zeta0``, and d/dx."""
-    floor = ZETA_FLOOR * max(zeta0, 1e-12)
-    live = zeta > floor
-    sigma = sign * np.sqrt(2.0 * np.where(live, zeta, floor))
-    if dzeta is None:
-        return sigma, None
-    dfloor = (ZETA_FLOOR * dzeta0 if zeta0 > 1e-12 else 0.0 * dzeta0)[None, :]
-    return sigma, np.where(live[:, None], dzeta, dfloor) / sigma[:, None]
-
-
-class PhaseFormulation(Formulation):
+class PhaseFormulation(PushMargin, PhaseStepRows, Formulation):
     """Cost and constraints of a step with virtual constraints and exact zero dynamics."""
 
     affine_kinds = False
@@ -133,8 +100,21 @@ class PhaseFormulation(Formulation):
             )
         self.degree = problem.degree
         self.qa_start, self.qa_end = q0[1:], q1[1:]
-        self.size = 4 * (self.degree - 1) + 1
-        self.impact = ImpactMap.at(robot, q1, problem.stance) if problem.periodic else None
+        #: theta_dot at lift-off: x[rate], after the free Bezier coefficients
+        self.rate = 4 * (self.degree - 1)
+        self.size = self.rate + 1
+        # free ends (:mod:`.ends`): the postures and the foot offset after theta_dot+; the
+        # duration is the zero dynamics' own (free_duration bounds it), not a variable
+        self.ends = Ends.of(robot, problem, self.size, timed=False) if problem.free else None
+        if self.ends is not None:
+            self.size = self.ends.size
+            self.fixed_ends = not problem.free_posture
+            self.path_kinds = (*self.path_kinds, *(("body",) if problem.free_posture else ()))
+            self._coef_map = self._coefficient_map()
+        moving = self.ends is not None and problem.free_posture
+        self.impact = (
+            ImpactMap.at(robot, q1, problem.stance) if problem.periodic and not moving else None
+        )
         x, w = np.polynomial.legendre.leggauss(COST_NODES)
         self.cost_s, self.cost_w = 0.5 * (x + 1.0), 0.5 * w
         self.nodes = cheb_nodes()
@@ -158,18 +138,37 @@ class PhaseFormulation(Formulation):
 
     def alpha(self, x: np.ndarray) -> np.ndarray:
         a = np.empty((4, self.degree + 1))
-        a[:, 0], a[:, -1] = self.qa_start, self.qa_end
-        a[:, 1:-1] = np.asarray(x[:-1], dtype=float).reshape(4, self.degree - 1)
+        if self.ends is None:
+            a[:, 0], a[:, -1] = self.qa_start, self.qa_end
+        else:
+            a[:, 0], a[:, -1] = self.ends.q_start(x)[1:], self.ends.q_end(x)[1:]
+        a[:, 1:-1] = np.asarray(x[: self.rate], dtype=float).reshape(4, self.degree - 1)
         return a
+
+    def phase_range(self, x: np.ndarray) -> tuple[float, float, np.ndarray | None]:
+        """(theta+, theta- - theta+, d(theta- - theta+)/dx or None when the ends are fixed)."""
+        if self.ends is None or not self.problem.free_posture:
+            return self.theta_plus, self.span, None
+        q0, qT = self.ends.q_start(x), self.ends.q_end(x)
+        return float(self.c @ q0), float(self.c @ (qT - q0)), self.c @ (self.ends.ET - self.ends.E0)
 
     def coefficients(self, x: np.ndarray) -> np.ndarray:
         """q(s) as Bernstein coefficients in s (5, M+1): exact (theta is degree 1 in s)."""
         a = self.alpha(x)
-        theta_k = self.theta_plus + self.span * np.arange(self.degree + 1) / self.degree
+        theta_plus, span, _ = self.phase_range(x)
+        theta_k = theta_plus + span * np.arange(self.degree + 1) / self.degree
         return np.vstack((theta_k + self.w * a[0], a))
 
+    def _coefficient_map(self) -> np.ndarray:
+        """d coefficients / d x (5, M+1, nx): they are affine in x."""
+        c0 = self.coefficients(np.zeros(self.size))
+        return np.stack([self.coefficients(e) - c0 for e in np.eye(self.size)], axis=-1)
+
     def geometry(self, x: np.ndarray, s: np.ndarray):
-        """q, dq/dtheta, d2q/dtheta2 at phases s, and their (constant) d/dx, (N, 5, nx)."""
+        """q, dq/dtheta, d2q/dtheta2 at phases s, and their d/dx, (N, 5, nx) (constant when the
+        ends are fixed; with a free posture dq/dtheta = dq/ds / span moves with span)."""
+        if self.ends is not None:
+            return self._free_geometry(x, np.asarray(s, dtype=float))
         b = basis(self.degree, self.span, np.asarray(s, dtype=float) * self.span)
         c = self.coefficients(x).T
         n, nf = len(b.t), self.degree - 1
@@ -181,6 +180,20 @@ class PhaseFormulation(Formulation):
             J[:, 0, :nf] = self.w * f[:, 1:-1]
             jac.append(J)
         return (b.b0 @ c, b.b1 @ c, b.b2 @ c), jac
+
+    def _free_geometry(self, x: np.ndarray, s: np.ndarray):
+        _, span, dspan = self.phase_range(x)
+        b = basis(self.degree, 1.0, s)  # derivatives in s
+        c = self.coefficients(x).T
+        G = self._coef_map
+        q, qp, qpp = b.b0 @ c, (b.b1 @ c) / span, (b.b2 @ c) / span**2
+        jq = np.einsum("ji,kix->jkx", b.b0, G)
+        jqp = np.einsum("ji,kix->jkx", b.b1, G) / span
+        jqpp = np.einsum("ji,kix->jkx", b.b2, G) / span**2
+        if dspan is not None:
+            jqp = jqp - (qp / span)[:, :, None] * dspan
+            jqpp = jqpp - (2.0 * qpp / span)[:, :, None] * dspan
+        return (q, qp, qpp), [jq, jqp, jqpp]
 
     def _integral(self, s: np.ndarray) -> np.ndarray:
         key = np.asarray(s, dtype=float).tobytes()
@@ -222,17 +235,18 @@ class PhaseFormulation(Formulation):
         (q, qp, _), (jq, jqp, _) = self.geometry(x, ends)
         inertia, g1, dI, dg1 = self._inertia(q, qp, jq, jqp, True)
         i0, inertia, g1 = inertia[-1], inertia[:-1], g1[:-1]
-        sigma0 = i0 * float(x[-1])
+        sigma0 = i0 * float(x[self.rate])
         zeta0 = 0.5 * sigma0**2
         sign = 1.0 if sigma0 >= 0.0 else -1.0
         Wn = self._integral(self.nodes)
         f = g1 * inertia
         e = np.zeros(self.size)
-        e[-1] = 1.0
-        dzeta0 = sigma0 * (dI[-1] * float(x[-1]) + i0 * e)
+        e[self.rate] = 1.0
+        dzeta0 = sigma0 * (dI[-1] * float(x[self.rate]) + i0 * e)
         df = dg1[:-1] * inertia[:, None] + g1[:, None] * dI[:-1]
-        zeta, dzeta = _zeta(zeta0, f, Wn, self.span, dzeta0, df)
-        sigma, dsigma = _sigma(sign, zeta0, zeta, dzeta0, dzeta)
+        _, span, dspan = self.phase_range(x)
+        zeta, dzeta = zeta_at(zeta0, f, Wn, span, dzeta0, df, dspan)
+        sigma, dsigma = sigma_at(sign, zeta0, zeta, dzeta0, dzeta)
         drate = dI[:-1] / sigma[:, None] - (inertia / sigma**2)[:, None] * dsigma
         out = {
             "zeta0": zeta0, "sign": sign, "f": f, "rate": inertia / sigma,
@@ -248,13 +262,14 @@ class PhaseFormulation(Formulation):
         zd = self.zero_dynamics(x, jac)
         ends = np.concatenate((s, [1.0]))
         W = self._integral(ends)
-        t_all = self.span * (W @ zd["rate"])
+        _, span, dspan = self.phase_range(x)
+        t_all = span * (W @ zd["rate"])
         (q, qp, qpp), (jq, jqp, jqpp) = self.geometry(x, s)
         inertia, _, dI, _ = self._inertia(q, qp, jq, jqp, jac)
-        zeta, dzeta = _zeta(
-            zd["zeta0"], zd["f"], W[:-1], self.span, *((zd["dzeta0"], zd["df"]) if jac else ())
+        zeta, dzeta = zeta_at(
+            zd["zeta0"], zd["f"], W[:-1], span, *((zd["dzeta0"], zd["df"], dspan) if jac else ())
         )
-        sigma, dsigma = _sigma(zd["sign"], zd["zeta0"], zeta, zd.get("dzeta0"), dzeta)
+        sigma, dsigma = sigma_at(zd["sign"], zd["zeta0"], zeta, zd.get("dzeta0"), dzeta)
         rate = sigma / inertia
         dq = qp * rate[:, None]
         a0 = qpp * rate[:, None] ** 2
@@ -264,8 +279,9 @@ class PhaseFormulation(Formulation):
         ddq = a0 + qp * acc[:, None]
         interior = (s > 0.0) & (s < 1.0)
         T = float(t_all[-1])
+        off = self.ends.foot_offset(x) if self._free_offset else None
         if not jac:
-            return Samples(s, t_all[:-1], q, dq, ddq, T, interior)
+            return Samples(s, t_all[:-1], q, dq, ddq, T, interior, foot_offset=off)
         drate = dsigma / inertia[:, None] - (sigma / inertia**2)[:, None] * dI
         jdq = jqp * rate[:, None, None] + qp[:, :, None] * drate[:, None, :]
         ja0 = (
@@ -279,19 +295,30 @@ class PhaseFormulation(Formulation):
         )
         dacc = -dtv / inertia[:, None] + (tv.tau_v / inertia**2)[:, None] * dI
         jddq = ja0 + jqp * acc[:, None, None] + qp[:, :, None] * dacc[:, None, :]
-        dt_all = self.span * (W @ zd["drate"])
+        dt_all = span * (W @ zd["drate"])
+        if dspan is not None:
+            dt_all = dt_all + (W @ zd["rate"])[:, None] * dspan
+        doff = self.ends.unit(self.ends.offset) if self._free_offset else None
         return Samples(
-            s, t_all[:-1], q, dq, ddq, T, interior, jq, jdq, jddq, dt_all[:-1], dt_all[-1]
-        )
+            s, t_all[:-1], q, dq, ddq, T, interior, jq, jdq, jddq, dt_all[:-1], dt_all[-1],
+            off, doff,
+        )  # fmt: skip
+
+    @property
+    def _free_offset(self) -> bool:
+        return self.ends is not None and self.ends.offset is not None
 
     def quadrature(self, x, jac=False):
         s = self.samples(x, self.cost_s, jac)
         rate = s.dq @ self.c  # theta_dot
-        w = self.span * self.cost_w / rate
+        _, span, dspan = self.phase_range(x)
+        w = span * self.cost_w / rate
         dw = None
         if jac:
             drate = np.einsum("k,nkx->nx", self.c, s.jdq)
             dw = -(w / rate)[:, None] * drate
+            if dspan is not None:
+                dw = dw + (self.cost_w / rate)[:, None] * dspan
         return s, w, dw
 
     # ---------------------------------------------------------------- rows of its own
@@ -307,8 +334,9 @@ class PhaseFormulation(Formulation):
         outer x) when given."""
         zd = self.zero_dynamics(x, jac)
         W = self._integral(np.concatenate((points, [1.0])))[:-1]
-        zeta, dzeta = _zeta(
-            zd["zeta0"], zd["f"], W, self.span, *((zd["dzeta0"], zd["df"]) if jac else ())
+        _, span, dspan = self.phase_range(x)
+        zeta, dzeta = zeta_at(
+            zd["zeta0"], zd["f"], W, span, *((zd["dzeta0"], zd["df"], dspan) if jac else ())
         )
         z0 = max(zd["zeta0"], 1e-9)
         val = (MIN_ZETA_FRACTION * zd["zeta0"] - zeta) / z0
@@ -321,117 +349,75 @@ class PhaseFormulation(Formulation):
         n = len(val)
         return Rows(val, J, np.full(n, kind), points, np.ones(n), np.full(n, slot))
 
-    def pushed(self, x, sign: float, jac: bool):
-        """x of the motion after a push of sign * problem.push on dq1 at lift-off (the module
-        docstring), and d x_pushed / d x (or None)."""
-        (q, qp, _), (jq, jqp, _) = self.geometry(x, np.array([0.0]))
-        inertia, _, dI, _ = self._inertia(q, qp, jq, jqp, jac)
-        xp = np.array(x, dtype=float, copy=True)
-        xp[-1] += sign * self.push_sigma / inertia[0]
-        if not jac:
-            return xp, None
-        D = np.eye(self.size)
-        D[-1] -= sign * self.push_sigma / inertia[0] ** 2 * dI[0]
-        return xp, D
-
-    def push_rows(self, x, points, jac) -> list[Rows]:
-        """Friction, normal-force and momentum rows along both pushed motions at ``points``."""
-        out = []
-        for k, sign in enumerate((1.0, -1.0)):
-            xp, D = self.pushed(x, sign, jac)
-            s = self.samples(xp, points, jac)
-            if jac:
-                s = Samples(
-                    s.points, s.t, s.q, s.dq, s.ddq, s.duration, s.interior,
-                    *(a @ D for a in (s.jq, s.jdq, s.jddq, s.dt_dx)), s.dT_dx @ D,
-                )  # fmt: skip
-            dyn = Dynamics.along(self.robot, self.problem.stance, s, jac)
-            r = path_rows(self.robot, self.problem, s, dyn, PUSH_KINDS, jac)
-            kind = np.char.add("push ", r.kind.astype(str))
-            slot = r.slot + 30_000 + k * 100
-            out.append(Rows(r.values, r.jacobian, kind, r.point, r.scale, slot))
-            out.append(self._momentum_rows(xp, points, jac, D, "push momentum", 20_001 + k))
-        return out
-
-    def _ends(self, x, jac):
-        """The motion at lift-off and touch-down, with d/dx (cached per x: the optimizer asks
-        for the equalities, the inequalities and their Jacobians at the same point)."""
-        hit = self._ends_cache
-        if hit is None or not np.array_equal(hit[0], x):
-            hit = (np.array(x, dtype=float, copy=True), self.samples(x, np.array([0.0, 1.0]), True))
-            self._ends_cache = hit
-        return hit[1]
-
-    def has_equalities(self) -> bool:
-        return True  # the duration (and the periodicity)
-
-    def has_inequalities(self) -> bool:
-        return self.impact is not None
-
-    def equalities(self, x, jac=True):
-        """T - duration [s], and (periodic) dq(0) - impact(q(T), dq(T)).dq [rad/s]."""
-        e = self._ends(x, jac)
-        vals = [np.array([e.duration - self.problem.duration])]
-        jacs = [e.dT_dx[None, :]] if jac else []
-        if self.impact is not None:
-            tr = self._transition(e, jac)
-            vals.append(tr.eq_values)
-            jacs.append(tr.eq_jacobian)
-        return np.concatenate(vals), (np.vstack(jacs) if jac else None)
-
-    def inequalities(self, x, jac=True):
-        if self.impact is None:
-            return None
-        tr = self._transition(self._ends(x, jac), jac)
-        return tr.values, (tr.jacobian if jac else None)
-
-    def _transition(self, e: Samples, jac: bool):
-        zeros = np.zeros((5, self.size))
-        D0, DT = (e.jdq[0], e.jdq[1]) if jac else (zeros, zeros)
-        return transition_rows(
-            self.impact, self.problem, self.robot.total_mass, e.dq[0], e.dq[1], D0, DT
-        )
-
     # ---------------------------------------------------------------- reporting, seeding
     def extra_metrics(self, x):
+        if self.problem.free_duration is not None:
+            return {}
         return {"duration_error": float(self._ends(x, False).duration - self.problem.duration)}
 
     def info(self, x):
-        return {
+        theta_plus, span, _ = self.phase_range(x)
+        out = {
             "formulation": "virtual constraints in theta = c.q, exact zero dynamics",
             "phase": {
                 "c": self.c.tolist(),
-                "theta_plus": self.theta_plus,
-                "theta_minus": self.theta_minus,
-                "theta_dot_plus": float(x[-1]),
+                "theta_plus": theta_plus,
+                "theta_minus": theta_plus + span if self._moving() else self.theta_minus,
+                "theta_dot_plus": float(x[self.rate]),
             },
             "quadrature": f"Gauss-Legendre in theta, {COST_NODES} nodes; Chebyshev degree "
             f"{CHEBYSHEV_DEGREE} for the zero dynamics",
         }
+        if self.ends is not None:
+            out["free"] = free_info(self.solved_problem(x), self.ends, x)
+        return out
+
+    def solved_problem(self, x: np.ndarray) -> ClimbProblem:
+        if self.ends is None:
+            return self.problem
+        p = self.ends.solved_problem(x)
+        if self.problem.free_duration is not None:  # the zero dynamics' own T
+            p = p.with_(duration=float(self._ends(x, False).duration))
+        return p
 
     def seed_problem(self) -> ClimbProblem:
         """The time-polynomial problem whose solution, fitted to the phase, starts this one."""
         return self.problem.with_(zero_dynamics="bound", push=0.0)  # no push rows there
 
-    def fit(self, t: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    def fit(self, t: np.ndarray, q: np.ndarray, dq: np.ndarray, problem=None) -> np.ndarray:
         """x from a sampled motion (e.g. a time-polynomial solution of the same step): least
-        squares of the Bezier coefficients against q2..q5 over its phase, theta_dot(0) from dq."""
+        squares of the Bezier coefficients against q2..q5 over its phase, theta_dot(0) from dq.
+        With free ends, their variables take the motion's postures and ``problem``'s (the
+        motion's solved problem) foot offset."""
+        tail = self._tail(q[0], q[-1], problem)
+        x0 = np.concatenate((np.zeros(self.rate + 1), tail))
+        theta_plus, span, _ = self.phase_range(x0)
+        a = self.alpha(x0)
         theta = q @ self.c
-        s = (theta - self.theta_plus) / self.span
+        s = (theta - theta_plus) / span
         keep = (s >= -1e-9) & (s <= 1 + 1e-9)
         if not np.all(np.diff(s[keep]) > 0):
             raise InvalidArgumentError("the initial motion's phase theta does not increase")
         b = basis(self.degree, 1.0, np.clip(s[keep], 0.0, 1.0)).b0
         qa = q[keep, 1:]
-        rhs = qa - b[:, :1] * self.qa_start - b[:, -1:] * self.qa_end
+        rhs = qa - b[:, :1] * a[:, 0] - b[:, -1:] * a[:, -1]
         inner = np.linalg.lstsq(b[:, 1:-1], rhs, rcond=None)[0]  # (M-1, 4)
-        return np.concatenate((inner.T.ravel(), [float(dq[0] @ self.c)]))
+        return np.concatenate((inner.T.ravel(), [float(dq[0] @ self.c)], tail))
+
+    def _tail(self, q0, qT, problem=None) -> np.ndarray:
+        """The free ends' variables at postures q0, qT (problem: its offset and T), or none."""
+        if self.ends is None:
+            return np.zeros(0)
+        ends = self.ends if problem is None else Ends.of(self.robot, problem, self.rate + 1, False)
+        x = np.concatenate((np.zeros(self.rate + 1), ends.initial()))
+        return ends.with_posture(x, np.asarray(q0), np.asarray(qT))[self.rate + 1 :]
 
     def straight_line(self, theta_dot: float = 1.0) -> np.ndarray:
         """x of the straight-line virtual constraints q_start -> q_end, starting at theta_dot."""
         s = np.arange(1, self.degree) / self.degree
         inner = self.qa_start[:, None] + (self.qa_end - self.qa_start)[:, None] * s
-        return np.concatenate((inner.ravel(), [theta_dot]))
+        tail = self._tail(self.problem.q_start, self.problem.q_end)
+        return np.concatenate((inner.ravel(), [theta_dot], tail))
 
     def decision(self, initial: np.ndarray) -> np.ndarray:
         return np.asarray(initial, dtype=float)

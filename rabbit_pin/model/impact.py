@@ -122,3 +122,92 @@ class ImpactMap:
             V=np.column_stack([c.liftoff_velocity for c in cols]),
             q_plus=cols[0].q,
         )
+
+
+@dataclass(frozen=True)
+class ImpactJacobian:
+    """A strike and its derivatives with respect to the pre-impact state (paper coordinates).
+
+    The strike of a step whose end posture is a decision variable (a free posture) moves with
+    q(T) as well as with dq(T): with angles = A q + angles0 and K(q) [v+; F] = [M v-; 0],
+    K = [[M, -J_sw^T], [J_sw, 0]], differentiating gives
+
+        K d[v+; F]/d angles = [dM/d angles (v- - v+) + M dv-/d angles + d(J_sw^T F)/d angles;
+                               -d(J_sw v+)/d angles]
+
+    where dM/d angles . w is d RNEA(x, 0, w)/dx - d g/dx (Pinocchio's derivatives), and the
+    foot terms are the closed-form planar ones (:mod:`.kinematics`, R(c_k . angles) r_k):
+    d(J w)/d angles = -sum_k r_k (c_k . w) c_k^T and d(J^T f)/d angles = -sum_k (f . r_k) c_k
+    c_k^T; v- = [-J_st A dq; A dq]. In dq- everything is linear (:class:`ImpactMap`).
+
+    Attributes
+    ----------
+    impact : Impact
+    dq_plus_dq, L : (5, 5) arrays
+        d dq+ / d q- and d dq+ / d dq- (dq+ relabeled, the new stance's coordinates).
+    impulse_dq, K : (2, 5) arrays
+        d impulse / d q- and d impulse / d dq- [N s / rad, N s^2 / rad].
+    liftoff_dq, V : (2, 5) arrays
+        d (old stance foot velocity after the strike) / d q- and / d dq-.
+    """
+
+    impact: Impact
+    dq_plus_dq: np.ndarray
+    L: np.ndarray
+    impulse_dq: np.ndarray
+    K: np.ndarray
+    liftoff_dq: np.ndarray
+    V: np.ndarray
+
+
+def _foot_chain(robot: Biped, angles: np.ndarray, point: str) -> tuple[np.ndarray, np.ndarray]:
+    """The terms (c_k rows (k, n), rotated r_k (k, 2)) of a model point's planar chain."""
+    pp = robot.planar_points
+    keep = pp.incidence[pp.index(point)] > 0
+    return pp.angle_rows[keep], pp.terms(angles[None])[0, keep]
+
+
+def impact_jacobian(robot: Biped, q: object, dq: object, stance: str = "left") -> ImpactJacobian:
+    """:func:`impact` and its derivatives with respect to q- and dq- (:class:`ImpactJacobian`)."""
+    from .kinematics import perp
+
+    imp = impact(robot, q, dq, stance)
+    model, data = robot.model, robot.data
+    nv = model.nv
+    m = robot.stance_map(stance)
+    new = robot.stance_map(other_leg(stance))
+    x, vm, vp, F = imp.q_pin, imp.v_minus, imp.v_plus, imp.impulse
+    angles, wm, wp = x[2:], vm[2:], vp[2:]
+    c_st, r_st = _foot_chain(robot, angles, m.point_names["stance_foot"])
+    c_sw, r_sw = _foot_chain(robot, angles, m.point_names["swing_foot"])
+
+    def full(c, r):  # the foot's (2, nv) Jacobian: base translation, then the angles
+        return np.hstack((np.eye(2), perp(r).T @ c))
+
+    def d_jw(c, r, w):  # d (J w) / d angles at fixed w, (2, n)
+        return -(r.T * (c @ w)) @ c
+
+    J_st, J_sw = full(c_st, r_st), full(c_sw, r_sw)
+    M = pin.crba(model, data, x).copy()
+    kkt = np.block([[M, -J_sw.T], [J_sw, np.zeros((2, 2))]])
+    w = vm - vp
+    dmw = pin.computeRNEADerivatives(model, data, x, np.zeros(nv), w)[0].copy()
+    dmw -= pin.computeGeneralizedGravityDerivatives(model, data, x).copy()
+    dvm = np.zeros((nv, nv - 2))
+    dvm[:2] = -d_jw(c_st, r_st, wm)  # v-'s base part is -J_st w-
+    top = dmw[:, 2:] + M @ dvm
+    top[2:] -= (c_sw.T * (r_sw @ F)) @ c_sw  # + d(J_sw^T F)/d angles
+    rhs = np.vstack((top, -d_jw(c_sw, r_sw, wp)))
+    dy = np.linalg.solve(kkt, rhs) @ m.A  # d [v+; F] / d q
+    dvm_ddq = np.vstack((-J_st[:, 2:] @ m.A, m.A))
+    dy_ddq = np.linalg.solve(kkt, np.vstack((M @ dvm_ddq, np.zeros((2, 5)))))
+    lift = d_jw(c_st, r_st, wp) @ m.A + J_st @ dy[:nv]
+    return ImpactJacobian(
+        impact=imp,
+        dq_plus_dq=new.A_inv @ dy[2:nv],
+        L=new.A_inv @ dy_ddq[2:nv],
+        impulse_dq=dy[nv:],
+        K=dy_ddq[nv:],
+        liftoff_dq=lift,
+        V=J_st @ dy_ddq[:nv],
+    )

@@ -142,10 +142,11 @@ def world_xml(stairs, n_stairs: int, radius: float, margin: float, contact_attrs
         ]
     world = []
     w, h = float(stairs.tread), float(stairs.rise)
+    off = float(stairs.foot_offset)  # every foot stands at this offset on its tread
     bottom = min(-h, (n_stairs + 1) * h) - r - 0.5
     for j in range(-1, n_stairs + 2):
-        lo = (j - 0.5) * w - (2.0 if j == -1 else 0.0)
-        hi = (j + 0.5) * w + (2.0 if j == n_stairs + 1 else 0.0)
+        lo = (j - 0.5) * w - off - (2.0 if j == -1 else 0.0)
+        hi = (j + 0.5) * w - off + (2.0 if j == n_stairs + 1 else 0.0)
         top = j * h - r - 2 * margin  # margin on the foot and on the tread: the
         # contact acts from 2 margins above the box, i.e. at the paper's tread height
         world.append(

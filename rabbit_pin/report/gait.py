@@ -32,7 +32,7 @@ def replay_html(sol: rp.Solution, robot, viewer=None, steps: int = REPLAY_STEPS)
     times, frames = chain_steps(robot, sol.t, sol.q, sol.problem.stance, st.rise, st.tread, steps)
     ctx = Viewer(robot) if viewer is None else contextlib.nullcontext(viewer)
     with ctx as v:
-        v.set_scene(frames, st.rise, st.tread)
+        v.set_scene(frames, st.rise, st.tread, st.foot_offset)
         v.record(times, frames, fps=30.0, loop=True)
         return v.static_html("rabbit_pin replay")
 

@@ -247,9 +247,11 @@ class Simulator:
             rep.impact_normal = float(F[1])
             rep.impact_friction = float(abs(F[0]) / F[1]) if F[1] > 0 else float("inf")
             rep.liftoff_speed = float(imp.liftoff_velocity[1])
-            rep.valid_impact = bool(
-                F[1] > 0 and abs(F[0]) <= self.mu * F[1] and imp.liftoff_velocity[1] > 0
-            )
+            # inside the cone up to the contact events' tolerance (1e-6 relative, as for the
+            # stance foot's slip below): an optimum whose impulse is on the cone's edge, feasible
+            # to the planner's tolerance, is not refused for its last digits
+            edge = self.mu * F[1] + 1e-6 * max(1.0, abs(float(F[1])))
+            rep.valid_impact = bool(F[1] > 0 and abs(F[0]) <= edge and imp.liftoff_velocity[1] > 0)
             nxt = (imp.q, imp.dq, imp.stance)
             if not rep.valid_impact:
                 rep.ending = "bad-impact"
@@ -301,7 +303,8 @@ class Simulator:
         tol = 1e-6 * max(1.0, float(np.abs(fz).max()))
         cone = self.mu < np.inf and np.any(np.abs(fx) > self.mu * fz + tol)
         rep.slipped = bool(fz.min() < -tol or cone)
-        if td and abs(foot[0] - self.stairs.tread) > 0.5 * self.stairs.tread:
+        w = self.stairs.tread  # the next tread's middle is at w - foot_offset
+        if td and abs(foot[0] + self.stairs.foot_offset - w) > 0.5 * w:
             rep.scuffed = True  # landed off the next tread
         return rep
 

@@ -43,7 +43,7 @@ from ..solution import FEASIBILITY_TOL, Solution, metrics, verdict
 from .adapters import SOLVERS, hessian_name
 from .dense import dense_check
 from .rounds import Rounds
-from .starts import DEFAULT_STARTS, initial_guess, multistart, start_points
+from .starts import default_starts, initial_guess, multistart, start_points
 
 DERIVATIVES = ("analytic", "fd")
 
@@ -135,8 +135,9 @@ def _start(
             seed_info["seed_message"] = seed_sol.message
             x = form.straight_line(float(seed_sol.dq[0] @ form.c))
             return x, records, None, seed_info
-        return form.fit(seed_sol.t, seed_sol.q, seed_sol.dq), records, None, seed_info
-    if not sqp_first or form.has_equalities():
+        x = form.fit(seed_sol.t, seed_sol.q, seed_sol.dq, problem=seed_sol.problem)
+        return x, records, None, seed_info
+    if not sqp_first or (form.has_equalities() and not form.multistart_rows):
         # the solver's own rounds from one start (nonlinear equalities: the multi-start's
         # local solve does not carry them)
         x = initial_guess(form) if x is None else x
@@ -144,7 +145,7 @@ def _start(
     if starts == 1 and x is not None:  # the given start alone
         points = [x]
     else:
-        points = start_points(form, DEFAULT_STARTS if starts is None else starts, seed, x)
+        points = start_points(form, default_starts(form) if starts is None else starts, seed, x)
     points = [_project(form, z) for z in points]
     hook = None if early is None else (lambda r: early(r, len(points)))
     best, records = multistart(form, points, workers, hook)
@@ -346,8 +347,9 @@ def _start_count(records: list[dict]) -> int:
 
 
 def _dense_report(form: Formulation, x: np.ndarray) -> tuple:
-    """The motion at x on the dense grid, its inverse dynamics and its metrics."""
-    p, robot = form.problem, form.robot
+    """The motion at x on the dense grid, its inverse dynamics and its metrics (those of the
+    problem as solved: with free ends, at their values at x)."""
+    p, robot = form.solved_problem(x), form.robot
     s = form.motion(x, form.dense_grid)
     idd = robot.inverse_dynamics(s.q, s.dq, s.ddq, p.stance)
     met = metrics(robot, p, s.t, s.q, s.dq, s.ddq, form.extra_metrics(x), idd)
@@ -358,7 +360,7 @@ def _dense_report(form: Formulation, x: np.ndarray) -> tuple:
 def _make_solution(
     form, x, robot, solver, derivatives, run, wall, guess_time, records, seed_info, early=None
 ) -> Solution:
-    p = form.problem
+    p = form.solved_problem(x)
     report = None if early is None else early.report(x)  # computed while the starts ran
     s, idd, met = _dense_report(form, x) if report is None else report
     feasible = met["max_violation"] <= FEASIBILITY_TOL

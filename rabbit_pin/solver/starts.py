@@ -22,7 +22,7 @@ import numpy as np
 from scipy.optimize import least_squares, minimize
 from threadpoolctl import threadpool_limits
 
-from ..formulations import TimePolynomial
+from ..formulations import TimePolynomial, formulation_for
 from ..formulations.base import Formulation, RowCache, merge_grid
 from ..limits import near_rows
 from ..motion import Dynamics
@@ -145,15 +145,18 @@ EXCHANGE_ROUNDS = 10
 START_FTOL = 1e-9
 
 
-def bent_line(tr: TimePolynomial, d_hip: float, d_knee: float) -> np.ndarray:
-    """The straight line with the swing hip and swing knee coefficients bent (knee the way
-    the robot's knees bend)."""
-    nf = tr.param.degree - 1
-    z = tr.straight_line().reshape(5, nf).copy()
-    prof = np.sin(np.pi * np.arange(1, nf + 1) / tr.param.degree)
+def bent_line(tr: TimePolynomial, d_hip: float, d_knee: float, line=None) -> np.ndarray:
+    """The straight line (``line``, default the formulation's) with the swing hip and swing
+    knee coefficients bent (knee the way the robot's knees bend); the variables after the
+    path's (free ends) are kept."""
+    degree = tr.problem.degree
+    nf = degree - 1
+    line = tr.straight_line() if line is None else line
+    z = line[: 5 * nf].reshape(5, nf).copy()
+    prof = np.sin(np.pi * np.arange(1, nf + 1) / degree)
     z[3] += d_hip * prof
     z[4] += d_knee * tr.robot.knee_direction * prof
-    return z.ravel()
+    return np.concatenate((z.ravel(), line[5 * nf :]))
 
 
 def bent_starts(tr: TimePolynomial) -> tuple[tuple[float, float], ...]:
@@ -164,15 +167,30 @@ def bent_starts(tr: TimePolynomial) -> tuple[tuple[float, float], ...]:
 
 def start_points(tr: TimePolynomial, starts: int, seed: int, first=None) -> list:
     """The multi-start's starting points: ``first`` (if given), then the bent lines
-    (:func:`bent_starts`), then seeded random ones around the straight line, ``starts`` in all
-    (plus ``first``)."""
+    (:func:`bent_starts`) of each starting posture (a free posture's ``posture_starts``: the
+    problem's and the posture rules'; otherwise the problem's alone), each bend for every
+    posture before the next bend, then seeded random ones around the straight line (its path
+    variables), ``starts`` in all (plus ``first``)."""
     out = [] if first is None else [np.asarray(first, dtype=float)]
-    out += [bent_line(tr, *d) for d in bent_starts(tr)[:starts]]
+    lines = tr.posture_starts() if hasattr(tr, "posture_starts") else [tr.straight_line()]
+    bent = [bent_line(tr, *d, line=line) for d in bent_starts(tr) for line in lines]
+    out += bent[:starts]
     rng = np.random.default_rng(seed)
     line = tr.straight_line()
+    path = 5 * (tr.problem.degree - 1)
     while len(out) < starts + (first is not None):
-        out.append(line + START_SPREAD * rng.standard_normal(line.shape))
+        noise = np.zeros(line.shape)
+        noise[:path] = START_SPREAD * rng.standard_normal(path)
+        out.append(line + noise)
     return out
+
+
+def default_starts(tr: Formulation) -> int:
+    """The multi-start's starts when none are asked for: :data:`DEFAULT_STARTS` (one per core
+    of a 2-core machine), for each starting posture of a free posture."""
+    if hasattr(tr, "posture_starts") and tr.problem.free_posture:
+        return len(tr.posture_starts()) * DEFAULT_STARTS
+    return DEFAULT_STARTS
 
 
 def _slsqp_rows(tr: TimePolynomial, z: np.ndarray, mask=None, lmask=None, maxiter: int = 200):
@@ -204,6 +222,8 @@ def _slsqp_rows(tr: TimePolynomial, z: np.ndarray, mask=None, lmask=None, maxite
     if (ineq := tr.linear_inequalities()) is not None:
         Gp, hp = ineq
         cons.append({"type": "ineq", "fun": lambda y: hp - Gp @ (T @ y), "jac": lambda y: -Gp @ T})
+    if tr.multistart_rows:  # the formulation's nonlinear step rows (free ends)
+        cons += _step_constraints(tr, T)
     with np.errstate(all="ignore"):
         res = minimize(
             lambda y: tr.cost(T @ y) / scale,
@@ -218,6 +238,29 @@ def _slsqp_rows(tr: TimePolynomial, z: np.ndarray, mask=None, lmask=None, maxite
         res.status, res.message = 0, "cost settled, every carried row within the tolerance"
     res.x = T @ res.x
     return res
+
+
+def _step_constraints(tr: Formulation, T: np.ndarray) -> list[dict]:
+    """SLSQP's constraints (in y, x = T y) of the formulation's nonlinear equalities and
+    inequalities (c <= 0)."""
+    cons = []
+    if tr.has_equalities():
+        cons.append(
+            {
+                "type": "eq",
+                "fun": lambda y: tr.equalities(T @ y, False)[0],
+                "jac": lambda y: tr.equalities(T @ y)[1] @ T,
+            }
+        )
+    if tr.has_inequalities():
+        cons.append(
+            {
+                "type": "ineq",
+                "fun": lambda y: -tr.inequalities(T @ y, False)[0],
+                "jac": lambda y: -tr.inequalities(T @ y)[1] @ T,
+            }
+        )
+    return cons
 
 
 #: SLSQP stops (:func:`_settled`) once its cost has moved less than this, relative, over two
@@ -322,7 +365,7 @@ def _run_start(job) -> dict:
     formulation's grid or on ``grid`` (a retry)."""
     robot, problem, k, z0, grid = job
     t0 = time.perf_counter()
-    tr = TimePolynomial(robot, problem)
+    tr = formulation_for(robot, problem)
     if grid is not None:
         tr.set_grid(grid)
     with threadpool_limits(limits=1, user_api="blas"):

@@ -55,6 +55,9 @@ class SweepSpec:
     dense_factor: int = 10
     maxiter: int = 3000
     timeout: float = 300.0  # wall-time limit per point [s]
+    periodic: bool = False  # every point's step repeats through the impact
+    free_posture: bool = False  # every point's posture is optimized (ClimbProblem.free_posture)
+    degree: int = 4
 
     def __post_init__(self) -> None:
         for k in self.axes:
@@ -62,7 +65,11 @@ class SweepSpec:
                 raise InvalidArgumentError(f"unknown sweep axis {k!r}; expected one of {AXES}")
         if not self.timeout > 0:
             raise InvalidArgumentError(f"timeout={self.timeout}; expected > 0 seconds")
-        for name, low in (("samples", 3), ("dense_factor", 1), ("maxiter", 1)):
+        for name in ("periodic", "free_posture"):
+            if not isinstance(getattr(self, name), bool):
+                value = getattr(self, name)
+                raise InvalidArgumentError(f"{name}={value!r}; expected True or False")
+        for name, low in (("samples", 3), ("dense_factor", 1), ("maxiter", 1), ("degree", 2)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise InvalidArgumentError(f"{name}={v!r}; expected an integer >= {low}")
@@ -103,7 +110,13 @@ class SweepSpec:
             "dense_factor": self.dense_factor,
             "maxiter": self.maxiter,
             "timeout": self.timeout,
+            # newer settings only when set: a sweep written before them resumes as it was
+            **{k: getattr(self, k) for k, v in STEP_SETTINGS.items() if getattr(self, k) != v},
         }
+
+
+#: Settings of every point's step with their defaults (saved only when they differ).
+STEP_SETTINGS = {"periodic": False, "free_posture": False, "degree": 4}
 
 
 def point_key(p: dict) -> tuple:

@@ -86,6 +86,9 @@ def solve_point(
             limits=limits_for(robot, mu=point["mu"]),
             samples=settings["samples"],
             dense_factor=settings["dense_factor"],
+            periodic=settings.get("periodic", False),
+            free_posture=settings.get("free_posture", False),
+            degree=settings.get("degree", 4),
         )
         return solve(
             problem,

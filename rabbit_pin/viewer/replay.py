@@ -24,6 +24,7 @@ def write_replay_html(
     steps: int = 5,
     path: str | os.PathLike[str] = "replay.html",
     fps: float = 30.0,
+    foot_offset: float = 0.0,
 ) -> Path:
     """Write one HTML file that replays the step chained ``steps`` times, looping, offline.
 
@@ -35,7 +36,7 @@ def write_replay_html(
     times, frames = chain_steps(robot, t, q, stance, rise, tread, steps)  # check before starting
     check_output_file(path, "the replay")
     with Viewer(robot) as v:
-        v.set_scene(frames, rise, tread)
+        v.set_scene(frames, rise, tread, foot_offset)
         v.record(times, frames, fps=fps, loop=True)
         return v.write_html(path)
 
@@ -52,6 +53,7 @@ def serve_replay(
     speed: float = 1.0,
     loops: int | None = None,
     out: IO[str] | None = None,
+    foot_offset: float = 0.0,
 ) -> None:
     """Serve a live replay on 127.0.0.1: print the URL, loop the motion until Ctrl-C (or
     ``loops`` passes), then stop the server.
@@ -62,7 +64,7 @@ def serve_replay(
     out = sys.stdout if out is None else out
     times, frames = chain_steps(robot, t, q, stance, rise, tread, steps)
     with Viewer(robot, port=port) as v:
-        v.set_scene(frames, rise, tread)
+        v.set_scene(frames, rise, tread, foot_offset)
         print(f"Meshcat replay at {v.url}  (Ctrl-C to stop)", file=out, flush=True)
         try:
             v.play(times, frames, loop=True, realtime=True, speed=speed, loops=loops)

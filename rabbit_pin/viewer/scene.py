@@ -19,12 +19,15 @@ STAIR_COLORS = (0xD8CCB8, 0xC8BBA5)
 TREAD_COLOR = 0x7A5C3E
 
 
-def stair_boxes(rise: float, tread: float, first: int, last: int) -> list[tuple]:
+def stair_boxes(
+    rise: float, tread: float, first: int, last: int, foot_offset: float = 0.0
+) -> list[tuple]:
     """(name, meshcat Box, colour, centre (3,)) of treads k = first..last.
 
-    Tread k covers x in [(k - 1/2) w, (k + 1/2) w] with its top at z = k h, solid down to below
+    Tread k covers x in [(k - 1/2) w - d, (k + 1/2) w - d] with its top at z = k h (d the
+    feet's ``foot_offset`` on their treads, :class:`~rabbit_pin.Stairs`), solid down to below
     the lowest tread (a block capped by a darker tread plate), so the risers are the boxes'
-    faces at x = (k +- 1/2) w. The stairs span y in [-STAIR_DEPTH / 2, STAIR_DEPTH / 2].
+    faces at x = (k +- 1/2) w - d. The stairs span y in [-STAIR_DEPTH / 2, STAIR_DEPTH / 2].
     """
     if not (math.isfinite(tread) and tread > 0):
         raise InvalidArgumentError(f"tread={tread!r}; expected a finite tread > 0 m")
@@ -41,7 +44,7 @@ def stair_boxes(rise: float, tread: float, first: int, last: int) -> list[tuple]
             ("block", bottom, k * rise - TREAD_PLATE, STAIR_COLORS[k % 2]),
             ("plate", k * rise - TREAD_PLATE, k * rise, TREAD_COLOR),
         ):
-            centre = np.array([k * tread, 0.0, 0.5 * (z0 + z1)])
+            centre = np.array([k * tread - foot_offset, 0.0, 0.5 * (z0 + z1)])
             box = mg.Box([tread, STAIR_DEPTH, z1 - z0])
             out.append((f"tread_{k - first:03d}/{part}", box, color, centre))
     return out

@@ -213,11 +213,11 @@ class Viewer:
                 self.clear_animation()
             self._viz.display(q_pin)
 
-    def draw_stairs(self, rise: float, tread: float, first: int, last: int) -> None:
+    def draw_stairs(self, rise, tread, first: int, last: int, foot_offset=0.0) -> None:
         """Draw treads k = first..last as boxes (:func:`~rabbit_pin.viewer.scene.stair_boxes`)."""
         import meshcat.geometry as mg
 
-        boxes = stair_boxes(rise, tread, first, last)
+        boxes = stair_boxes(rise, tread, first, last, foot_offset)
         with self._talking():
             self.vis[STAIRS_NODE].delete()
             for name, box, color, centre in boxes:
@@ -275,17 +275,20 @@ class Viewer:
             self.vis["/Cameras/default/rotated/<object>"].set_property("fov", float(fov))
         self.set_camera(target, position)
 
-    def set_scene(self, q_pin: ArrayLike, rise: float, tread: float) -> tuple[int, int]:
+    def set_scene(
+        self, q_pin: ArrayLike, rise: float, tread: float, foot_offset: float = 0.0
+    ) -> tuple[int, int]:
         """Draw the stairs under the whole motion (one more tread at each end), the foot paths
         and the first posture, and frame the camera on them.
 
         Returns
         -------
-        (first, last) : the tread indices drawn (tread k centred at x = k * tread, z = k * rise)
+        (first, last) : the tread indices drawn (tread k's middle at k * (tread, rise), less
+        ``foot_offset`` in x)
         """
         qp, _ = as_samples(q_pin, "q_pin", self.robot.model.nq)
         first, last = stair_range(self.robot, qp, tread, margin=1)
-        self.draw_stairs(rise, tread, first, last)
+        self.draw_stairs(rise, tread, first, last, foot_offset)
         self.draw_paths(qp)
         self.display(qp[0])
         head = float(np.max(qp[:, 1])) + self.robot.torso_length + 0.1
@@ -406,21 +409,21 @@ class Viewer:
         steps: int = 5,
         fps: float = 30.0,
         record: bool = True,
+        foot_offset: float = 0.0,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Show one solved step chained ``steps`` times on its stairs (see :func:`chain_steps`),
         recorded as a looping animation unless ``record`` is False. Returns (times, frames)."""
         times, frames = chain_steps(self.robot, t, q, stance, rise, tread, steps)
-        self.set_scene(frames, rise, tread)
+        self.set_scene(frames, rise, tread, foot_offset)
         if record:
             self.record(times, frames, fps=fps, loop=True)
         return times, frames
 
     def replay_solution(self, solution, steps: int = 5, fps: float = 30.0, record: bool = True):
         """:meth:`replay` of a :class:`rabbit_pin.Solution` on its own stairs."""
-        st = solution.problem.stairs
-        return self.replay(
-            solution.t, solution.q, solution.problem.stance, st.rise, st.tread, steps, fps, record
-        )
+        st, s = solution.problem.stairs, solution
+        args = (s.t, s.q, s.problem.stance, st.rise, st.tread, steps, fps, record, st.foot_offset)
+        return self.replay(*args)
 
     # ------------------------------------------------------------------ export
     def static_html(self, title: str = "rabbit_pin replay") -> str:
