@@ -5,7 +5,8 @@ The public API, in the order data flows:
 * the robot: :func:`load_rabbit`, :func:`load_biped`, :class:`Biped`;
 * the problem: :class:`Stairs`, :class:`Limits`, :func:`limits_for`, :class:`ClimbProblem`,
   :func:`stair_problem`;
-* solving: :func:`solve` -> :class:`Solution` (``Solution.load`` reads a saved one);
+* solving: :func:`solve` -> :class:`Solution` (``Solution.load`` reads a saved one), and
+  :class:`Planner` for re-solves over a family of problems;
 * using a gait: :class:`Simulator`, :class:`Viewer`, :func:`write_replay_html`,
   :func:`write_report`, and sweeps (:class:`SweepSpec`, :func:`run_sweep`);
 * the errors: :class:`RabbitPinError` and its subclasses.
@@ -45,7 +46,7 @@ from .model import (
 from .problem import ClimbProblem, Limits, limits_for, stair_problem
 from .simulate import Simulator
 from .solution import Solution
-from .solver import solve
+from .solver import Planner, solve
 from .stairs import Stairs
 
 __version__ = "0.1.0"
@@ -82,6 +83,7 @@ __all__ = [
     "Leg",
     "LegStructureError",
     "Limits",
+    "Planner",
     "PointKinematics",
     "RabbitPinError",
     "ReportError",

@@ -100,14 +100,16 @@ def test_an_infeasible_exact_request_ends_fast_with_the_binding_limit(tmp_path, 
     ],
 )
 def test_the_default_command_reaches_the_best_known_optimum(tmp_path, args, best):
-    """No extra flag: the default multi-start and trust-constr's certificate (the bound is the
-    best optimum known, from the issue's independent IPOPT implementation)."""
+    """No extra flag: the default multi-start and the trust-region SQP's certificate (the bound
+    is the best optimum known, from the issue's independent IPOPT implementation), first-order
+    optimal on the dense grid."""
     assert main(["climb", *args, "-o", str(tmp_path), "-q", "--no-figures"]) == 0
     sol = rp.Solution.load(tmp_path)
     assert sol.success and sol.metrics["max_violation"] <= 1e-6
     assert sol.cost <= best
-    assert sol.solver["method"] == "trust-constr"
+    assert sol.solver["method"] == "sqp"
     assert any(r.get("certify") for r in sol.solver["rounds"])
+    assert sol.solver["kkt"]["residual"] < 1e-4
 
 
 def test_a_start_leaves_out_far_rows_but_ends_feasible_on_all_of_them(robot):
@@ -243,7 +245,7 @@ def test_only_starts_whose_re_solve_failed_on_a_grown_grid_are_solved_again(robo
     calls = []
 
     def stand_in(job):
-        _, _, k, z0, grid = job
+        _, _, k, z0, grid, _local = job
         calls.append((k, None if grid is None else len(grid)))
         outcome = ("re-solve failed", "failed", "re-solve failed")[k] if grid is None else "done"
         feasible = grid is not None or (k == 2 and converged_third)
@@ -298,7 +300,7 @@ def test_the_exchange_adds_each_runs_ends_and_peak_then_the_whole_run_if_that_fa
     def run_exchange(run, fail_thinned, fail_whole=False):
         checks = [check_with(run), check_with([])]
 
-        def solve(tr, z, kept):
+        def solve(tr, z, kept, maxiter):
             grids.append(set(tr.grid) - base)
             whole = set(dense[run]) <= set(tr.grid)
             ok = len(grids) == 1 or (whole and not fail_whole) or not fail_thinned
@@ -355,12 +357,13 @@ def test_the_level_walk_is_solved_by_the_multistart(robot):
 def test_the_early_certificate_is_the_certificate_the_solve_would_make(robot):
     """The first feasible start is certified while the others run: the same trust-constr
     computation as :meth:`Rounds.certify` afterwards (x, iterations, records, message)."""
-    from rabbit_pin.solver.driver import _dense_report, _EarlyCertificate, _found_by_multistart
+    from rabbit_pin.solver.driver import _EarlyCertificate, _found_by_multistart
+    from rabbit_pin.solver.outcome import dense_report
     from rabbit_pin.solver.rounds import Rounds
 
     form = formulation_for(robot, rp.ClimbProblem())
     best, _ = multistart(form, start_points(form, 1, 0), 1)
-    early = _EarlyCertificate(form, "analytic", 2000)
+    early = _EarlyCertificate(form, "trust-constr", "analytic", 2000)
     early(best, 2)
     assert early.result(best) is not None
     assert early.result({**best, "start": best["start"] + 1}) is None  # another start
@@ -375,7 +378,7 @@ def test_the_early_certificate_is_the_certificate_the_solve_would_make(robot):
     assert early.run.message == run.message and "start 0 of 2" in run.message
     assert [h["cost"] for h in early.run.history] == [h["cost"] for h in run.history]
     s, idd, met = early.report(x)  # the dense-grid report, computed early too
-    s2, idd2, met2 = _dense_report(form, x)
+    s2, idd2, met2 = dense_report(form, x)
     np.testing.assert_array_equal(idd.tau, idd2.tau)
     assert met == met2
     assert early.report(x + 1e-9) is None

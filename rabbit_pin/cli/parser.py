@@ -324,8 +324,10 @@ def _solve_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--solver",
         choices=tuple(SOLVERS),
-        default="trust-constr",
-        help="the optimizer: scipy's trust-region interior point or SLSQP (default trust-constr)",
+        default="sqp",
+        help="the optimizer that certifies the multi-start's best and runs the rounds: sqp (this "
+        "package's trust-region SQP, default), trust-constr (scipy's trust-region interior "
+        "point) or SLSQP",
     )
     p.add_argument(
         "--maxiter",

@@ -121,6 +121,27 @@ class Formulation(ABC):
         """What a Solution records of the formulation (basis, phase, quadrature)."""
         return {}
 
+    def warm_start(self, solution) -> np.ndarray:
+        """x of a neighbouring problem's :class:`~rabbit_pin.Solution` (same formulation and
+        degree): its Bernstein coefficients through :meth:`decision`.
+
+        Raises
+        ------
+        InvalidArgumentError
+            If the solution's coefficients do not fit this formulation."""
+        from ..errors import InvalidArgumentError
+
+        c = np.asarray(solution.coefficients, dtype=float)
+        want = (5, self.problem.degree + 1)
+        if c.shape != want or solution.basis != self.basis_description:
+            raise InvalidArgumentError(
+                f"initial: a solution with coefficients {c.shape} in the basis "
+                f"{solution.basis!r}; expected {want} in {self.basis_description!r} (the same "
+                f"formulation and degree as the problem: zero_dynamics="
+                f"{self.problem.zero_dynamics!r}, degree={self.problem.degree})"
+            )
+        return np.asarray(self.decision(c), dtype=float)
+
     def solved_problem(self, x: np.ndarray) -> ClimbProblem:
         """The problem as solved at x: with free ends, their values at x filled in."""
         return self.problem

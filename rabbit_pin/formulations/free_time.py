@@ -195,6 +195,18 @@ class FreeTimePolynomial(Formulation):
         x[: self.ends.path] = c[:, 1:-1].ravel()
         return x
 
+    def warm_start(self, solution) -> np.ndarray:
+        """x of a neighbouring solution: its coefficients and postures, its foot offset and T
+        (each kept within this problem's bounds)."""
+        x = super().warm_start(solution)
+        p, e = self.problem, self.ends
+        if e.offset is not None:
+            half = 0.5 * p.stairs.tread - p.foot_margin
+            x[e.offset] = float(np.clip(solution.problem.stairs.foot_offset, -half, half))
+        if e.duration is not None:
+            x[e.duration] = float(np.clip(solution.problem.duration, *p.free_duration))
+        return x
+
     # ---------------------------------------------------------------- step rows
     def _end_rows(self, x: np.ndarray):
         hit = self._ends_cache

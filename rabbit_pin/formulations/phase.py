@@ -421,3 +421,18 @@ class PhaseFormulation(PushMargin, PhaseStepRows, Formulation):
 
     def decision(self, initial: np.ndarray) -> np.ndarray:
         return np.asarray(initial, dtype=float)
+
+    def warm_start(self, solution) -> np.ndarray:
+        """x of a neighbouring exact solution: its free Bezier coefficients, theta_dot+ and
+        (free ends) its postures and foot offset."""
+        from ..errors import InvalidArgumentError
+
+        c = np.asarray(solution.coefficients, dtype=float)
+        phase = (solution.solver or {}).get("phase")
+        if c.shape != (5, self.degree + 1) or phase is None:
+            raise InvalidArgumentError(
+                f"initial: a solution with coefficients {c.shape} and phase {phase is not None}; "
+                f"expected an exact (virtual-constraint) solution of degree {self.degree}"
+            )
+        tail = self._tail(solution.problem.q_start, solution.problem.q_end, solution.problem)
+        return np.concatenate((c[1:, 1:-1].ravel(), [float(phase["theta_dot_plus"])], tail))

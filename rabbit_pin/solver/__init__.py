@@ -6,7 +6,10 @@ Inside, in the order one solve runs them:
 * :mod:`.starts`: the starting points, the multi-start and its local SLSQP solve;
 * :mod:`.rounds`: optimizer runs on a growing grid, and trust-constr's certificate;
 * :mod:`.adapters`: one optimizer run of a round for each solver (:data:`SOLVERS`);
-* :mod:`.dense`: the dense-grid check and where the grid gains points.
+* :mod:`.dense`: the dense-grid check and where the grid gains points;
+* :mod:`.sqp`: the trust-region SQP on DAQP, and the KKT check on the dense grid;
+* :mod:`.outcome`: the motion on the dense grid, its metrics, the Solution;
+* :mod:`.warm` and :mod:`.planner`: re-solves from a neighbouring problem's optimum.
 
 The rest of the package sees only what this module exports.
 """
@@ -15,6 +18,7 @@ from __future__ import annotations
 
 from .adapters import SOLVERS
 from .driver import DERIVATIVES, solve
+from .planner import Planner
 from .starts import DEFAULT_STARTS
 
-__all__ = ["DEFAULT_STARTS", "DERIVATIVES", "SOLVERS", "solve"]
+__all__ = ["DEFAULT_STARTS", "DERIVATIVES", "SOLVERS", "Planner", "solve"]

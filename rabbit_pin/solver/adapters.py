@@ -96,6 +96,8 @@ class RoundSetup:
 def hessian_name(solver: str, derivatives: str) -> str:
     if solver == "SLSQP":
         return "SLSQP's own BFGS"
+    if solver == "sqp":
+        return "Gauss-Newton (cost), then damped BFGS of the Lagrangian"
     if derivatives == "fd":
         return "BFGS (cost and constraints)"
     return "Gauss-Newton (cost), constraint curvature omitted"
@@ -329,8 +331,38 @@ def _in_scaled(con: dict, T: np.ndarray) -> dict:
     return out
 
 
+def _sqp(s: RoundSetup, f: _Functions):
+    """One round by the trust-region SQP (:mod:`.sqp`) on the round's rows; options: the
+    initial ``radius`` (scaled variables) and ``maxiter``."""
+    from .sqp import formulation_model, trust_region_sqp
+
+    options = dict(s.options or {})
+    T, evaluate = formulation_model(s.form, s.x, s.mask, s.G, s.h, margin=s.margin)
+
+    def record(y, model):
+        s.record(T @ y, model.worst(), model.f * max(s.form.cost(s.x), 1.0))
+
+    with np.errstate(all="ignore"):
+        result = trust_region_sqp(
+            evaluate,
+            np.linalg.solve(T, s.x),
+            min(s.maxiter, options.get("maxiter", s.maxiter)),
+            radius=options.get("radius", 1.0),
+            record=record,
+        )
+    result.x = T @ result.x
+    f.nfev, f.njev = result.nfev, result.nfev
+    return result, result.status == 0
+
+
 #: solver name -> one round's optimizer run
-SOLVERS = {"trust-constr": _trust_constr, "SLSQP": _slsqp}
+SOLVERS = {"trust-constr": _trust_constr, "SLSQP": _slsqp, "sqp": _sqp}
+#: The solvers that certify the multi-start's best (SLSQP's) optimum, with their certificate's
+#: options (tried in order) and their name in a solution's message.
+CERTIFIERS = {
+    "trust-constr": (CERTIFY_ATTEMPTS, "trust-constr"),
+    "sqp": (({"radius": 1e-2, "maxiter": 100},), "the trust-region SQP"),
+}
 
 
 def run_round(s: RoundSetup):

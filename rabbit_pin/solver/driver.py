@@ -1,33 +1,41 @@
 """Solve a :class:`~rabbit_pin.problem.ClimbProblem`: one driver for every formulation.
 
-Driver. ``scipy.optimize.minimize(method="trust-constr")`` (or ``"SLSQP"``, the
-variable-metric SQP family the paper used) with the analytic gradient and constraint Jacobians
-of the problem's formulation (:mod:`rabbit_pin.formulations`). trust-constr's Hessian model is
-the Gauss-Newton matrix of the cost, 2 sum w (du/dx)^T (du/dx), with the constraints
-linearized (their curvature left out; a BFGS update of it stalled at tiny trust radii); with
-``derivatives="fd"`` it falls back to BFGS, and SLSQP keeps its own BFGS. trust-constr slows
-steeply with the number of inequality rows, so a round passes it only the path rows that are
-near their limit at the round's start (``ROW_THRESHOLDS``; every tau_v row always); after each
-round every row is checked on the dense grid (``dense_factor`` times finer) and the points where
-one is violated join the optimizer's grid for the next round, warm-started; rows that joined a
-round stay in the later ones; from the third round on, a kind of limit still violated between
-samples is enforced at the samples that much (plus 0.1 %, ``ROUND_MARGIN``) inside its limit,
-so the overshoot stays inside it (faded to 0 at lift-off and touch-down for clearance and joint
-ranges). A solution is a success only if the optimizer converged *and* no limit is violated on
-the dense grid.
+Solvers (:data:`~.adapters.SOLVERS`). ``"sqp"`` (default): this package's trust-region SQP
+(:mod:`.sqp`: DAQP's QPs, the cost's Gauss-Newton Hessian then damped BFGS of the Lagrangian,
+an l1 merit with second-order corrections). ``"trust-constr"``: scipy's trust-region interior
+point, with the Gauss-Newton matrix of the cost, 2 sum w (du/dx)^T (du/dx), and the constraints
+linearized (their curvature left out; a BFGS update of it stalled at tiny trust radii).
+``"SLSQP"``: scipy's variable-metric SQP (the family the paper used), its own BFGS. With
+``derivatives="fd"`` scipy's solvers take finite differences and BFGS. A round passes the
+optimizer only the path rows that are near their limit at the round's start
+(``ROW_THRESHOLDS``; every tau_v row always); after each round every row is checked on the dense
+grid (``dense_factor`` times finer) and the points where one is violated join the optimizer's
+grid for the next round, warm-started; rows that joined a round stay in the later ones; from the
+third round on, a kind of limit still violated between samples is enforced at the samples that
+much (plus 0.1 %, ``ROUND_MARGIN``) inside its limit, so the overshoot stays inside it (faded to
+0 at lift-off and touch-down for clearance and joint ranges). A solution is a success only if
+the optimizer converged *and* no limit is violated on the dense grid; its first-order optimality
+on the dense grid (KKT, :func:`~.sqp.kkt_check`) is measured and reported either way.
 
 Strategy (default). The time polynomial's starts (deterministic bent straight lines,
 :func:`~.starts.start_points`) are each solved by SLSQP on the rows near their limit with row
 and dense-grid exchange (:func:`~.starts.local_solve`), in parallel; the cheapest feasible one
-is certified by trust-constr kept strictly feasible from it (:meth:`~.rounds.Rounds.certify`);
-the rounds above run only if no start converges (from the least-squares guess
-:func:`~.starts.initial_guess`) or the certificate fails. ``sqp_first=False`` runs the rounds
-from one start instead. A formulation with a ``seed_problem`` (the phase formulation) starts
-from the solution of that problem, fitted.
+is certified by the solver (the trust-region SQP, or trust-constr kept strictly feasible) from
+it (:meth:`~.rounds.Rounds.certify`); the rounds above run only if no start converges (from the
+least-squares guess :func:`~.starts.initial_guess`) or the certificate fails. ``sqp_first=False``
+runs the rounds from one start instead. A formulation with a ``seed_problem`` (the phase
+formulation) starts from the solution of that problem, fitted.
+
+Warm start. ``initial`` may be a :class:`~rabbit_pin.Solution` of a neighbouring problem (other
+stairs, duration or limits; the same formulation and degree): the re-solve starts from its
+optimum on its grid (the dense-grid points that joined it, scaled to the new duration), with no
+multi-start, by the trust-region SQP's rounds (:func:`warm_solve`); if that fails, the cold
+solve runs and the message says so. :class:`Planner` chains such re-solves over a family.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from collections.abc import Callable
@@ -39,13 +47,17 @@ from ..errors import InvalidArgumentError
 from ..formulations import Formulation, formulation_for
 from ..model import Biped, load_rabbit
 from ..problem import ClimbProblem
-from ..solution import FEASIBILITY_TOL, Solution, metrics, verdict
-from .adapters import SOLVERS, hessian_name
+from ..solution import FEASIBILITY_TOL, Solution
+from .adapters import CERTIFIERS, SOLVERS
 from .dense import dense_check
+from .outcome import dense_report, make_solution
 from .rounds import Rounds
-from .starts import default_starts, initial_guess, multistart, start_points
+from .starts import START_MAXITER, default_starts, initial_guess, multistart, start_points
+from .warm import warm_solve
 
 DERIVATIVES = ("analytic", "fd")
+#: ``Solution.status`` of a feasible optimum its certificate could not confirm (then reported).
+NOT_CERTIFIED = 3
 
 
 def _check_arguments(
@@ -148,12 +160,13 @@ def _start(
         points = start_points(form, default_starts(form) if starts is None else starts, seed, x)
     points = [_project(form, z) for z in points]
     hook = None if early is None else (lambda r: early(r, len(points)))
-    best, records = multistart(form, points, workers, hook)
+    cap = min(maxiter, START_MAXITER)
+    best, records = multistart(form, points, workers, hook, cap)
     if best is None and not fallback:
         return points[0], records, None, seed_info
     if best is None:  # no start converged: the least-squares guess as one more start
         guess = _project(form, initial_guess(form))
-        best, more = multistart(form, [guess], 1)
+        best, more = multistart(form, [guess], 1, None, cap)
         k = _start_count(records)
         records += [{**r, "start": k} for r in more]
         if best is None:  # and if it fails too, the rounds from it
@@ -170,7 +183,7 @@ def _start(
 def solve(
     problem: ClimbProblem | None = None,
     robot: Biped | None = None,
-    solver: str = "trust-constr",
+    solver: str = "sqp",
     derivatives: str = "analytic",
     initial: np.ndarray | None = None,
     max_rounds: int = 6,
@@ -188,11 +201,12 @@ def solve(
     ----------
     problem : ClimbProblem, default the paper's climb
     robot : Biped, default RABBIT
-    solver : "trust-constr" or "SLSQP"
+    solver : "sqp" (the trust-region SQP), "trust-constr" or "SLSQP"
     derivatives : "analytic" or "fd" (scipy's finite differences; for comparison only)
-    initial : x, or Bernstein coefficients (5, n+1) of a time polynomial, optional
-        Default: :func:`~rabbit_pin.solver.starts.initial_guess` (the phase formulation: the
-        time-polynomial solution of the same step, fitted).
+    initial : Solution, x, or Bernstein coefficients (5, n+1) of a time polynomial, optional
+        A :class:`~rabbit_pin.Solution` of a neighbouring problem: a warm re-solve (the module
+        docstring). Default: :func:`~rabbit_pin.solver.starts.initial_guess` (the phase
+        formulation: the time-polynomial solution of the same step, fitted).
     max_rounds : int
         Rounds of the dense-grid check (see the module docstring).
     maxiter : int
@@ -228,12 +242,14 @@ def solve(
     problem = ClimbProblem() if problem is None else problem
     robot = load_rabbit() if robot is None else robot
     _check_arguments(solver, derivatives, starts, seed, max_rounds, maxiter, workers, sqp_first)
+    if isinstance(initial, Solution):
+        return _from_neighbour(problem, robot, initial, locals())
     if derivatives == "fd":  # finite differences are for comparison: one start, the rounds
         starts, sqp_first = 1, False
     start = time.perf_counter()
     form = formulation_for(robot, problem)
     workers = workers or os.cpu_count() or 1
-    early = _EarlyCertificate(form, derivatives, maxiter) if solver == "trust-constr" else None
+    early = _EarlyCertificate(form, solver, derivatives, maxiter) if solver in CERTIFIERS else None
     x, records, best, seed_info = _start(
         form, problem, robot, initial, starts, seed, maxiter, workers, sqp_first, fallback, early
     )
@@ -244,9 +260,26 @@ def solve(
     else:
         x = _optimize(run, x, best, records, seed_info, max_rounds, sqp_first, early)
     wall = time.perf_counter() - start
-    return _make_solution(
+    return make_solution(
         form, x, robot, solver, derivatives, run, wall, guess_time, records, seed_info, early
     )
+
+
+def _from_neighbour(problem, robot, neighbour: Solution, args: dict) -> Solution:
+    """A warm re-solve (:func:`~.warm.warm_solve`); if it fails, the cold solve, saying so."""
+    warm = warm_solve(
+        problem, robot, neighbour, args["derivatives"], args["maxiter"], args["max_rounds"],
+        args["progress"],
+    )  # fmt: skip
+    if warm.success:
+        return warm
+    cold = solve(
+        problem, robot, args["solver"], args["derivatives"], None, args["max_rounds"],
+        args["maxiter"], args["progress"], args["starts"], args["seed"], args["workers"],
+        args["sqp_first"], args["fallback"],
+    )  # fmt: skip
+    why = f"the warm re-solve failed ({warm.message}); solved cold: {cold.message}"
+    return dataclasses.replace(cold, message=why, wall_time=cold.wall_time + warm.wall_time)
 
 
 def _optimize(
@@ -270,7 +303,7 @@ def _optimize(
         )
     elif best is not None:  # the multi-start's best: SLSQP converged, feasible on the dense grid
         _found_by_multistart(run, best, _start_count(records))
-        if solver == "trust-constr":
+        if solver in CERTIFIERS:
             done = None if early is None else early.result(best)
             if done is not None:  # certified while the other starts ran
                 x = done
@@ -280,16 +313,35 @@ def _optimize(
                 for entry in early.run.history if run.progress is not None else ():
                     run.progress(entry)
             else:
+                found, grid = x, form.grid
                 x = run.certify(x, max_rounds)
-    elif solver == "trust-constr" and seed_info and sqp_first:  # phase: find, then certify
+                x = _no_worse(run, x, found, grid)
+    elif solver in CERTIFIERS and seed_info and sqp_first:  # phase: find, then certify
         finder = Rounds(form, "SLSQP", run.derivatives, run.maxiter, run.progress)
         x = finder.rounds(x, max_rounds)
         run.adopt(finder)
         if finder.converged and dense_check(form, x, FEASIBILITY_TOL).worst <= FEASIBILITY_TOL:
-            x = run.certify(x, max_rounds)
+            found, grid = x, form.grid
+            x = _no_worse(run, run.certify(x, max_rounds), found, grid)
     else:  # one start through the rounds
         x = run.rounds(x, max_rounds)
     return x
+
+
+def _no_worse(run: Rounds, x: np.ndarray, found: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """x, unless the certificate (and the rounds after it) ended short of a feasible optimum:
+    then ``found``, the feasible SLSQP optimum it started from (on its ``grid``), is what is
+    reported, as not certified (never a worse point than the best feasible one found)."""
+    form = run.form
+    if run.converged and dense_check(form, x, FEASIBILITY_TOL).worst <= FEASIBILITY_TOL:
+        return x
+    form.set_grid(grid)
+    run.converged, run.status = False, NOT_CERTIFIED
+    run.message = (
+        f"the certificate did not end at a feasible optimum ({run.message}); reported instead, "
+        f"not certified: the best feasible point found, SLSQP's optimum J = {form.cost(found):.6g}"
+    )
+    return found
 
 
 def _found_by_multistart(run: Rounds, best: dict, count: int) -> None:
@@ -310,8 +362,8 @@ class _EarlyCertificate:
     message), so the result does not depend on whether it ran. Only the certificate's own
     attempts run here; if they fail, the solve certifies (and falls back) as usual."""
 
-    def __init__(self, form: Formulation, derivatives: str, maxiter: int) -> None:
-        self.form, self.derivatives, self.maxiter = form, derivatives, maxiter
+    def __init__(self, form: Formulation, solver: str, derivatives: str, maxiter: int) -> None:
+        self.form, self.solver, self.derivatives, self.maxiter = form, solver, derivatives, maxiter
         self.start: int | None = None
         self.run: Rounds | None = None
         self.x: np.ndarray | None = None
@@ -320,16 +372,16 @@ class _EarlyCertificate:
 
     def __call__(self, candidate: dict, count: int) -> None:
         self.form.set_grid(candidate["grid"])
-        run = Rounds(self.form, "trust-constr", self.derivatives, self.maxiter, None)
+        run = Rounds(self.form, self.solver, self.derivatives, self.maxiter, None)
         _found_by_multistart(run, candidate, count)
         self.x, _ = run.certificate(candidate["z"])
         self.start, self.run, self.grid = candidate["start"], run, self.form.grid
         # the dense-grid report too, while the other starts still run (it is the same
         # computation the solve makes for the x it returns)
-        self._report = None if self.x is None else _dense_report(self.form, self.x)
+        self._report = None if self.x is None else dense_report(self.form, self.x)
 
     def report(self, x: np.ndarray) -> tuple | None:
-        """:func:`_dense_report` of x if x is the early certificate's."""
+        """:func:`~.outcome.dense_report` of x if x is the early certificate's."""
         if self.x is None or not np.array_equal(x, self.x):
             return None
         return self._report
@@ -344,58 +396,3 @@ class _EarlyCertificate:
 def _start_count(records: list[dict]) -> int:
     """The multi-start's starts (a start solved again counts once)."""
     return sum(not r.get("retry", False) for r in records)
-
-
-def _dense_report(form: Formulation, x: np.ndarray) -> tuple:
-    """The motion at x on the dense grid, its inverse dynamics and its metrics (those of the
-    problem as solved: with free ends, at their values at x)."""
-    p, robot = form.solved_problem(x), form.robot
-    s = form.motion(x, form.dense_grid)
-    idd = robot.inverse_dynamics(s.q, s.dq, s.ddq, p.stance)
-    met = metrics(robot, p, s.t, s.q, s.dq, s.ddq, form.extra_metrics(x), idd)
-    met["cost_quadrature"] = form.cost(x)
-    return s, idd, met
-
-
-def _make_solution(
-    form, x, robot, solver, derivatives, run, wall, guess_time, records, seed_info, early=None
-) -> Solution:
-    p = form.solved_problem(x)
-    report = None if early is None else early.report(x)  # computed while the starts ran
-    s, idd, met = _dense_report(form, x) if report is None else report
-    feasible = met["max_violation"] <= FEASIBILITY_TOL
-    where = f" after {len(run.records)} rounds"
-    msg = verdict(run.converged, feasible, run.status, run.message, met, where)
-    return Solution(
-        success=bool(run.converged and feasible),
-        status=run.status,
-        message=msg,
-        iterations=run.iterations,
-        evaluations={"nfev": run.nfev, "njev": run.njev},
-        wall_time=wall,
-        cost=met["cost_quadrature"],
-        metrics=met,
-        problem=p,
-        solver={
-            "method": solver,
-            "derivatives": derivatives,
-            "hessian": hessian_name(solver, derivatives),
-            "initial_guess_time": guess_time,
-            "starts": list(records),
-            "certified_early": run.certified_early,
-            "rounds": run.records,
-            **form.info(x),
-            **seed_info,
-        },
-        coefficients=form.coefficients(x),
-        t=s.t,
-        q=s.q,
-        dq=s.dq,
-        ddq=s.ddq,
-        u=idd.u,
-        tau_v=idd.tau_v,
-        grf=idd.grf,
-        robot=robot.model.name,
-        history=run.history,
-        basis=form.basis_description,
-    )

@@ -10,7 +10,7 @@ import numpy as np
 from ..formulations import Formulation
 from ..limits import BOUNDARY_KINDS, Rows, near_rows
 from ..solution import FEASIBILITY_TOL
-from .adapters import CERTIFY_ATTEMPTS, RoundSetup, run_round
+from .adapters import CERTIFIERS, RoundSetup, run_round
 from .dense import DenseCheck, dense_check
 from .starts import torque_unit
 
@@ -87,7 +87,7 @@ class Rounds:
         self.form.set_grid(start_grid)
         x = self.rounds(x, max_rounds)
         self.message = (
-            f"trust-constr's rounds from {found}, after its certificate failed ("
+            f"{CERTIFIERS[self.solver][1]}'s rounds from {found}, after its certificate failed ("
             + "; ".join(tried)
             + f"): {self.message}"
         )
@@ -103,7 +103,8 @@ class Rounds:
         found = self._found(x)
         tried = []
         start_grid = self.form.grid
-        for options in CERTIFY_ATTEMPTS:
+        attempts, name = CERTIFIERS[self.solver]
+        for options in attempts:
             x_try = x
             self.form.set_grid(start_grid)
             for _ in range(CERTIFY_EXCHANGES):  # converged but violated between samples
@@ -116,14 +117,14 @@ class Rounds:
                         if abs(J - J0) <= 1e-6 * max(abs(J0), 1.0)
                         else f"started at {found}, converged to J = {J:.6g}"
                     )
-                    self.message = f"trust-constr {what}: {result.message}"
+                    self.message = f"{name} {what}: {result.message}"
                     return result.x, tried
                 if not converged:
                     break
                 self.form.set_grid(np.concatenate((self.form.grid, check.bad_points)))
                 x_try = result.x
             tried.append(
-                f"{result.message} after {result.nit} iterations"
+                f"{name}: {result.message} after {result.nit} iterations"
                 + ("" if not converged else f", violated on the dense grid by {check.worst:.2g}")
             )
         return None, tried

@@ -143,6 +143,8 @@ START_SPREAD = 0.5
 EXCHANGE_ROUNDS = 10
 #: SLSQP's stopping tolerance on the scaled cost in the multi-start.
 START_FTOL = 1e-9
+#: The iteration limit of each SLSQP solve of a start (the solve's ``maxiter`` caps it).
+START_MAXITER = 200
 
 
 def bent_line(tr: TimePolynomial, d_hip: float, d_knee: float, line=None) -> np.ndarray:
@@ -193,7 +195,9 @@ def default_starts(tr: Formulation) -> int:
     return DEFAULT_STARTS
 
 
-def _slsqp_rows(tr: TimePolynomial, z: np.ndarray, mask=None, lmask=None, maxiter: int = 200):
+def _slsqp_rows(
+    tr: TimePolynomial, z: np.ndarray, mask=None, lmask=None, maxiter: int = START_MAXITER
+):
     """SLSQP on the path rows ``mask`` (default all) and linear path rows ``lmask`` at the
     optimizer's samples, in scaled variables.
 
@@ -296,7 +300,7 @@ def _settled(cost: Callable, cons: list) -> Callable:
 ROW_EXCHANGES = 6
 
 
-def _pruned_solve(tr: TimePolynomial, z: np.ndarray, kept: set):
+def _pruned_solve(tr: TimePolynomial, z: np.ndarray, kept: set, maxiter: int = START_MAXITER):
     """SLSQP on the rows near their limit (:func:`~rabbit_pin.limits.near_rows`), re-solved
     warm with more rows while a row it left out is violated at the samples: SLSQP's work
     grows with its rows, and most of the ~2000 rows of a step are far from their limits."""
@@ -309,7 +313,7 @@ def _pruned_solve(tr: TimePolynomial, z: np.ndarray, kept: set):
             left_out = np.concatenate((rows.values[~mask], lin[~lmask]))
             if left_out.max(initial=-np.inf) <= FEASIBILITY_TOL:
                 return res, nit
-        res = _slsqp_rows(tr, z, mask, lmask)
+        res = _slsqp_rows(tr, z, mask, lmask, maxiter)
         nit += int(res.nit)
         if res.status != 0 or not np.all(np.isfinite(res.x)):
             return res, nit
@@ -318,12 +322,12 @@ def _pruned_solve(tr: TimePolynomial, z: np.ndarray, kept: set):
     return res, nit
 
 
-def local_solve(tr: TimePolynomial, z: np.ndarray) -> tuple[np.ndarray, bool, int]:
+def local_solve(tr: TimePolynomial, z: np.ndarray, maxiter: int = START_MAXITER) -> tuple:
     """One start: SLSQP on the rows near their limit at the samples (re-solved with more
     while one it left out is violated), then the dense-grid exchange (the violated dense
     points join ``tr``'s grid and SLSQP re-solves warm, no margins). Returns z, converged
     (SLSQP status 0 and feasible on the dense grid) and the iterations."""
-    z, outcome, nit = _exchange(tr, z)
+    z, outcome, nit = _exchange(tr, z, maxiter)
     return z, outcome == "converged", nit
 
 
@@ -332,12 +336,12 @@ def _solved(tr: TimePolynomial, res) -> bool:
     return res.status == 0 and bool(np.isfinite(tr.cost(res.x)))
 
 
-def _exchange(tr: TimePolynomial, z: np.ndarray) -> tuple[np.ndarray, str, int]:
+def _exchange(tr: TimePolynomial, z: np.ndarray, maxiter: int = START_MAXITER) -> tuple:
     """:func:`local_solve`'s solve and dense-grid exchange from z: (z, outcome, iterations),
     outcome "converged", "failed" (the first solve) or "re-solve failed" (after an
     exchange; z is then the last converged one)."""
     kept: set = set()
-    res, nit = _pruned_solve(tr, z, kept)
+    res, nit = _pruned_solve(tr, z, kept, maxiter)
     if res.status != 0 or not np.all(np.isfinite(res.x)):
         return res.x, "failed", nit
     z = res.x
@@ -348,11 +352,11 @@ def _exchange(tr: TimePolynomial, z: np.ndarray) -> tuple[np.ndarray, str, int]:
         # the runs' ends and peaks first; the whole runs if that re-solve fails
         every = merge_grid(np.concatenate((tr.grid, check.bad_points)), tr.end)
         tr.set_grid(np.concatenate((tr.grid, check.run_points())))
-        res, more = _pruned_solve(tr, z, kept)
+        res, more = _pruned_solve(tr, z, kept, maxiter)
         nit += more
         if not _solved(tr, res) and len(every) > len(tr.grid):
             tr.set_grid(every)
-            res, more = _pruned_solve(tr, z, kept)
+            res, more = _pruned_solve(tr, z, kept, maxiter)
             nit += more
         if not _solved(tr, res):
             return z, "re-solve failed", nit
@@ -363,13 +367,13 @@ def _exchange(tr: TimePolynomial, z: np.ndarray) -> tuple[np.ndarray, str, int]:
 def _run_start(job) -> dict:
     """One start of :func:`multistart` (runs in a worker process, or here): from z0, on the
     formulation's grid or on ``grid`` (a retry)."""
-    robot, problem, k, z0, grid = job
+    robot, problem, k, z0, grid, maxiter = job
     t0 = time.perf_counter()
     tr = formulation_for(robot, problem)
     if grid is not None:
         tr.set_grid(grid)
     with threadpool_limits(limits=1, user_api="blas"):
-        z, outcome, nit = _exchange(tr, z0)
+        z, outcome, nit = _exchange(tr, z0, maxiter)
         finite = bool(np.all(np.isfinite(z)))
         viol = dense_check(tr, z, FEASIBILITY_TOL).worst if finite else np.inf
         cost = tr.cost(z) if finite else np.inf
@@ -389,7 +393,11 @@ def _run_start(job) -> dict:
 
 
 def multistart(
-    tr: TimePolynomial, points: list, workers: int = 1, early: Callable[[dict], None] | None = None
+    tr: TimePolynomial,
+    points: list,
+    workers: int = 1,
+    early: Callable[[dict], None] | None = None,
+    maxiter: int = START_MAXITER,
 ) -> tuple[dict | None, list]:
     """Solve every start (:func:`local_solve`) and return the best converged one and a record
     per start (``start``, ``cost``, ``violation``, ``feasible``, ``iterations``, ``time``,
@@ -405,13 +413,14 @@ def multistart(
     ``early`` (optional) is called here, in this process, with the first feasible result that
     arrives while other starts are still running on the workers and a core is idle, before
     they end: a solve certifies that candidate meanwhile (the best is often the first to
-    finish). It never changes which start is best.
+    finish). It never changes which start is best. ``maxiter`` caps every SLSQP solve of a
+    start (the solve's own iteration limit, honoured here too).
     """
-    jobs = [(tr.robot, tr.problem, k, z, None) for k, z in enumerate(points)]
+    jobs = [(tr.robot, tr.problem, k, z, None, maxiter) for k, z in enumerate(points)]
     results = _run_jobs(jobs, workers, early)
     if not any(r["feasible"] for r in results):
         again = [
-            (tr.robot, tr.problem, r["start"], r["z0"], r["grid"])
+            (tr.robot, tr.problem, r["start"], r["z0"], r["grid"], maxiter)
             for r in results
             if r["outcome"] == "re-solve failed" and len(r["grid"]) > len(tr.grid)
         ]
