@@ -80,6 +80,16 @@ class SolutionFileError(RabbitPinError):
     """A solution.json (or simulation.json) is missing, unreadable or not a rabbit_pin file."""
 
 
+class RobotMismatchError(RabbitPinError, ValueError):
+    """A solution (or simulation) meets another robot than the one it was made for: the
+    recorded robot fingerprint differs (the message names both robots)."""
+
+
+class RabbitPinWarning(UserWarning):
+    """Something worth one line that does not stop the work (e.g. a file from an older
+    rabbit_pin without a robot fingerprint); the CLI prints it as ``warning: ...``."""
+
+
 class ViewerError(RabbitPinError):
     """The Meshcat server could not be started, or stopped answering."""
 

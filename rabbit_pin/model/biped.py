@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -79,6 +80,9 @@ class Biped:
         Where those came from (spec file, "built-in" or the URDF), for error messages.
     knee_direction : float
         +1 if the knees bend forward (human-like, q2, q5 >= 0), -1 backward.
+    fingerprint : str
+        A hash of the robot's physics (:mod:`rabbit_pin.model.identity`): equal for two
+        robots with the same model, limits, locks and legs, whatever their file or name.
     """
 
     def __init__(
@@ -120,6 +124,13 @@ class Biped:
         )
 
     # ------------------------------------------------------------------ description
+    @cached_property
+    def fingerprint(self) -> str:
+        """The hash of this robot's physics (:func:`rabbit_pin.model.identity.fingerprint`)."""
+        from .identity import fingerprint
+
+        return fingerprint(self)
+
     def __repr__(self) -> str:
         return f"Biped({self.model.name!r}, {self.urdf_path}, mass={self.total_mass:.3f} kg)"
 
