@@ -424,7 +424,7 @@ def test_load_rejects_another_format(paper, tmp_path, fmt):
         d["format"] = fmt
     bad = tmp_path / "solution.json"
     bad.write_text(json.dumps(d))
-    with pytest.raises(SolutionFileError, match="bad or missing field: 'format'"):
+    with pytest.raises(SolutionFileError, match="field 'format'"):
         rp.Solution.load(bad)
     bad.write_text(json.dumps([d]))  # not an object at all
     with pytest.raises(SolutionFileError, match="not a rabbit_pin solution"):
@@ -487,7 +487,10 @@ def test_robot_and_basis_come_back_and_default_for_older_files(paper, tmp_path):
     from rabbit_pin.formulations.phase import PHASE_BASIS
     from rabbit_pin.solution import TIME_BASIS
 
-    other = dataclasses.replace(paper, robot="bolt", basis=PHASE_BASIS)
+    phase = {"c": [1.0, 0.0, 0.0, 0.0, 0.0], "theta_plus": 0.1, "theta_minus": 0.4}
+    other = dataclasses.replace(
+        paper, robot="bolt", basis=PHASE_BASIS, solver={**paper.solver, "phase": phase}
+    )
     back = rp.Solution.load(other.save(tmp_path / "other"))
     assert back.robot == "bolt" and back.basis == PHASE_BASIS
     d = json.loads((tmp_path / "other" / "solution.json").read_text())
@@ -676,6 +679,11 @@ def test_a_file_of_whole_numbers_loads_as_float_arrays(paper, tmp_path):
     for key in ("t", "q", "dq", "ddq", "u", "tau_v", "grf"):
         d[key] = np.rint(np.array(d[key]) * 10.0).astype(int).tolist()
     d["t"] = list(range(len(d["t"])))
+    d["problem"]["duration"] = len(d["t"]) - 1  # t runs from 0 to the duration
+    for key, values in (("max_abs_u", "u"), ("max_abs_dq", "dq"), ("max_abs_tau_v", "tau_v")):
+        extreme = np.abs(np.array(d[values])).max(axis=0 if key == "max_abs_u" else None)
+        d["metrics"][key] = extreme.tolist()  # the metrics of the samples in the file
+    d["metrics"]["min_fz"] = int(np.array(d["grf"])[:, 1].min())
     d["coefficients"]["bernstein"] = np.rint(paper.coefficients).astype(int).tolist()
     path = tmp_path / "solution.json"
     path.write_text(json.dumps(d))

@@ -35,6 +35,8 @@ COMMANDS = {
 #: Keys whose values are timings or depend on them (differ from run to run): whether the
 #: certificate ran while the other starts solved depends on which start ends first.
 TIMING_KEYS = {"wall_time", "time", "initial_guess_time", "certified_early"}
+#: The robot record holds its URDF's path on this machine (the golden files predate it).
+MACHINE_KEYS = {"robot_model"}
 
 
 def run(name: str, directory: Path) -> dict:
@@ -49,7 +51,7 @@ def run(name: str, directory: Path) -> dict:
 
 def strip_timings(x):
     if isinstance(x, dict):
-        return {k: strip_timings(v) for k, v in x.items() if k not in TIMING_KEYS}
+        return {k: strip_timings(v) for k, v in x.items() if k not in TIMING_KEYS | MACHINE_KEYS}
     if isinstance(x, list):
         return [strip_timings(v) for v in x]
     return x

@@ -121,7 +121,8 @@ def solve_point(
         row.update({k: float(sol.metrics[k]) for k in METRIC_COLUMNS})
         row.update(zip(U_COLUMNS, map(float, sol.metrics["max_abs_u"]), strict=True))
         row["coefficients"] = np.asarray(sol.coefficients).tolist()
-        row["solution"] = sol.to_dict()  # saved by the driver under DIR/points/<key>/
+        # saved by the driver under DIR/points/<key>/, with the robot's fingerprint
+        row["solution"] = sol.for_robot(_robot(settings["robot"])).to_dict()
     except _Timeout:
         row.update(_failed(f"timed out after {settings['timeout']:g} s"))
     except Exception as exc:  # a failed point is a row, the sweep goes on
