@@ -44,7 +44,7 @@ def run_cli(args, robot, sol) -> int:
         "push": args.perturb,
         "torque_limit": limit,
     }
-    path = write_simulation(args.output or args.dir, robot.model.name, reports, samples, extra)
+    path = write_simulation(args.output or args.dir, robot, reports, samples, extra)
     print(f"wrote {path}")
     if not extra["clean"]:
         bad = reports[-1]

@@ -5,11 +5,12 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import warnings
 from pathlib import Path
 
 import rabbit_pin as rp
-from rabbit_pin.errors import OutputError, ReportError, SolutionFileError
-from rabbit_pin.outputs import check_output_file
+from rabbit_pin.errors import OutputError, RabbitPinWarning, ReportError, SolutionFileError
+from rabbit_pin.outputs import check_output_file, check_replaceable, owned_output
 from rabbit_pin.sweep import point_dir
 
 from .atlas import atlas_page, sweep_rows
@@ -18,23 +19,35 @@ from .page import write_page
 
 
 class Robots:
-    """Robots by name, loaded once (the solution names its robot); ``robot`` if one is given."""
+    """The robot of each solution: ``robot`` if one is given (checked against the solution's
+    recorded fingerprint), else the robot the solution records (its own URDF, fingerprint
+    checked: :meth:`~rabbit_pin.Solution.load_robot`), loaded once per robot."""
 
     def __init__(self, robot=None):
         self.given, self.cache = robot, {}
 
-    def __call__(self, name: str):
+    def __call__(self, sol):
         if self.given is not None:
+            note = sol.check_robot(self.given, "the")
+            _warn(note)
             return self.given
-        if name not in self.cache:
+        rec = sol.robot_model
+        key = rec["fingerprint"] if rec is not None else f"name:{sol.robot}"
+        if key not in self.cache:
             try:
-                self.cache[name] = rp.load_biped(name)
-            except rp.RabbitPinError as exc:
+                robot, note = sol.load_robot()
+            except rp.RobotSpecError as exc:
                 raise ReportError(
-                    f"the solution was solved for robot {name!r}, which cannot be loaded by name "
-                    f"({exc}); pass the robot: write_report(DIR, robot=load_biped(URDF))"
+                    f"{exc}; pass the robot: write_report(DIR, robot=load_biped(URDF))"
                 ) from None
-        return self.cache[name]
+            _warn(note)
+            self.cache[key] = robot
+        return self.cache[key]
+
+
+def _warn(note: str | None) -> None:
+    if note:
+        warnings.warn(note, RabbitPinWarning, stacklevel=3)
 
 
 def write_report(directory: str | os.PathLike[str], html=None, robot=None) -> Path:
@@ -49,14 +62,21 @@ def write_report(directory: str | os.PathLike[str], html=None, robot=None) -> Pa
     html : path, optional
         The (atlas) page to write; default ``DIR/report.html``.
     robot : Biped, optional
-        The robot the solution was solved for; default the built-in robot it names.
+        The robot the solution was solved for; default the robot the solution records (built
+        again from its own URDF; a solution older than the fingerprint: the built-in robot it
+        names, with a :class:`~rabbit_pin.errors.RabbitPinWarning`).
 
     Raises
     ------
     ReportError
         No such directory, or the page cannot be written.
+    OutputError
+        The page would replace a file that rabbit_pin did not write
+        (:func:`~rabbit_pin.outputs.check_replaceable`).
     SolutionFileError
         The directory holds no readable solution.
+    RobotMismatchError
+        ``robot`` is not the robot a solution was solved for (naming both).
     """
     d = Path(directory)
     if not d.is_dir():
@@ -71,8 +91,11 @@ def write_report(directory: str | os.PathLike[str], html=None, robot=None) -> Pa
     robots = Robots(robot)
     if (d / "rows.jsonl").exists() or (d / "atlas.csv").exists():
         return write_sweep(d, out, robots)
+    check_replaceable(out, "report")  # before the page is built
     sol = rp.Solution.load(d)
-    return write_page(out, gait_page(sol, robots(sol.robot)))
+    page = gait_page(sol, robots(sol))
+    with owned_output(out, "report"):
+        return write_page(out, page)
 
 
 def write_sweep(d: Path, out: Path, robots: Robots) -> Path:
@@ -92,7 +115,7 @@ def write_sweep(d: Path, out: Path, robots: Robots) -> Path:
             except SolutionFileError as exc:  # one bad point does not sink the atlas
                 notes[i] = f"(unreadable solution: {exc})"
                 continue
-            robot = robots(sol.robot)
+            robot = robots(sol)
             if viewer is None or viewer.robot is not robot:
                 from rabbit_pin.viewer import Viewer
 

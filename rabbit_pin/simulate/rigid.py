@@ -114,7 +114,15 @@ class Simulator:
     ) -> None:
         """``torque_limit``: the controller's saturation [N m]; ``mu``: the friction the
         ground offers (``inf``: no friction limit, only F_z > 0 holds the contact); each
-        defaults to the solution's limit (the plan may keep a margin below both)."""
+        defaults to the solution's limit (the plan may keep a margin below both).
+
+        Raises
+        ------
+        RobotMismatchError
+            ``robot`` is not the robot ``sol`` was solved for (its recorded fingerprint, or
+            its robot name: :meth:`~rabbit_pin.Solution.check_robot`).
+        """
+        sol.check_robot(robot)
         if not omega > 0:
             raise InvalidArgumentError(f"omega={omega}; expected a positive bandwidth [rad/s]")
         self.robot, self.sol = robot, sol
