@@ -21,7 +21,13 @@ from helpers import FAST_FAILURE
 
 from rabbit_pin.cli import EXIT_BAD_INPUT, EXIT_FAILED, get_argument_parser, main
 from rabbit_pin.errors import OutputError
-from rabbit_pin.outputs import FAILED_NAME, RunDirectory, check_output_dir, check_output_file
+from rabbit_pin.outputs import (
+    FAILED_NAME,
+    RunDirectory,
+    check_output_dir,
+    check_output_file,
+    record_files,
+)
 
 REPO = Path(__file__).resolve().parent.parent
 #: A solve that fails fast (one iteration), with what it writes.
@@ -142,12 +148,19 @@ def test_output_checks_as_functions(tmp_path):
 
 
 # ------------------------------------------------------------------ one run per directory
+def _as_written_by_a_run(folder: Path, *names: str) -> None:
+    """Record hand-written files in the folder's manifest, as a run would have written them
+    (a file the package did not write is never replaced: tests/test_output_safety.py)."""
+    record_files(folder, [folder / n for n in names], "test")
+
+
 def _mark_success(folder: Path) -> bytes:
     """Turn a folder's solution.json into a successful one (the policy reads its verdict)."""
     path = folder / "solution.json"
     d = json.loads(path.read_text())
     d["success"] = True
     path.write_text(json.dumps(d))
+    _as_written_by_a_run(folder, "solution.json")
     return path.read_bytes()
 
 
@@ -155,11 +168,14 @@ def test_a_failed_run_does_not_replace_an_earlier_success(work, capsys):
     assert main([*FAST, "-o", "run"]) == EXIT_FAILED
     good = _mark_success(work / "run")
     (work / "run" / "stick.png").write_bytes(b"the good run's figure")
+    _as_written_by_a_run(work / "run", "stick.png")
     before = snapshot(work / "run")
     assert main([*FAST_FAILURE, "-o", "run"]) == EXIT_FAILED
     err = capsys.readouterr().err
     assert "kept the earlier successful run" in err and FAILED_NAME in err
     after = snapshot(work / "run")
+    after.pop(".rabbit_pin-run.json")  # the manifest now lists solution.failed.json too
+    before.pop(".rabbit_pin-run.json")
     assert after["solution.json"] == good
     assert after["stick.png"] == b"the good run's figure"  # no figure of the failure over it
     failed = json.loads(after.pop(FAILED_NAME))
@@ -171,13 +187,16 @@ def test_a_failed_run_does_not_replace_an_earlier_success(work, capsys):
 def test_a_new_run_replaces_every_file_of_the_previous_one(work, capsys):
     run = work / "run"
     run.mkdir()
-    for name in ("solution.json", "torques.png", "stick.png", "simulation.json", "report.html"):
+    old = ("solution.json", "torques.png", "stick.png", "simulation.json", "report.html")
+    for name in old:
         (run / name).write_text("old run")
+    _as_written_by_a_run(run, *old)
     (run / "my_notes.txt").write_text("not a run file")
     assert main([*FAST, "-o", "run"]) == EXIT_FAILED  # the old run was no success: replaced
     assert "this run replaces the earlier one in run" in capsys.readouterr().out
     names = sorted(p.name for p in run.iterdir())
-    assert names == ["my_notes.txt", "solution.json"]  # no stale figure or simulation
+    # no stale figure or simulation (the manifest and the lock are the package's)
+    assert names == [".lock", ".rabbit_pin-run.json", "my_notes.txt", "solution.json"]
     assert json.loads((run / "solution.json").read_text())["format"] == "rabbit_pin.solution/1"
 
 
@@ -186,8 +205,10 @@ def test_an_interrupted_run_leaves_the_directory_as_it_was(work, capsys, monkeyp
 
     run = work / "run"
     run.mkdir()
-    for name in ("solution.json", "torques.png", "friction.png", "angles.png", "stick.png"):
+    old = ("solution.json", "torques.png", "friction.png", "angles.png", "stick.png")
+    for name in old:
         (run / name).write_text(f"old {name}")
+    _as_written_by_a_run(run, *old)
     before = snapshot(run)
 
     def interrupted(robot, sol, directory):
@@ -197,8 +218,9 @@ def test_an_interrupted_run_leaves_the_directory_as_it_was(work, capsys, monkeyp
     monkeypatch.setattr(plots, "write_figures", interrupted)
     assert main([*FAST_FAILURE, "-o", "run"]) == 130
     assert "interrupted" in capsys.readouterr().err
-    assert snapshot(run) == before
-    assert sorted(p.name for p in run.iterdir()) == sorted(before)  # no staging folder left
+    assert snapshot(run) == {**before, ".lock": (run / ".lock").read_bytes()}
+    # no staging folder left
+    assert sorted(p.name for p in run.iterdir()) == sorted([*before, ".lock"])
 
 
 def test_run_directory_commit_and_discard(tmp_path):
@@ -208,7 +230,12 @@ def test_run_directory_commit_and_discard(tmp_path):
         assert not (tmp_path / "d" / "solution.json").exists()  # staged, not yet in
         paths = run.commit(True)
     assert sorted(p.name for p in paths) == ["solution.json", "stick.png"]
-    assert sorted(p.name for p in (tmp_path / "d").iterdir()) == ["solution.json", "stick.png"]
+    assert sorted(p.name for p in (tmp_path / "d").iterdir()) == [
+        ".lock",
+        ".rabbit_pin-run.json",
+        "solution.json",
+        "stick.png",
+    ]
     with RunDirectory(tmp_path / "d") as run:
         run.file("solution.json").write_text('{"success": false}')
         assert [p.name for p in run.commit(False)] == [FAILED_NAME]

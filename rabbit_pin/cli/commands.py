@@ -7,10 +7,19 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+import warnings
 from pathlib import Path
 
-from ..errors import InvalidArgumentError, RabbitPinError, RobotSpecError
-from ..outputs import RunDirectory, check_output_dir, check_output_file, replace_with
+from ..errors import InvalidArgumentError, RabbitPinError, RabbitPinWarning
+from ..outputs import (
+    RunDirectory,
+    check_kind,
+    check_output_dir,
+    check_output_file,
+    check_replaceable,
+    owned_output,
+    replace_owned,
+)
 
 #: Exit codes: 0 success, 1 bad input (one line on stderr), 2 the run itself failed.
 EXIT_FAILED = 2
@@ -65,10 +74,14 @@ def _step(args: argparse.Namespace) -> int:
     from ..plots import write_figures
     from ..solve import solve
 
-    check_output_dir(args.output, "the run's files", create=False)  # before the model, the solve
+    # before the model, the solve
+    check_output_dir(args.output, "the run's files", create=False)
+    check_kind(args.output, "step", args.command)
     robot = _load_robot(args)
     problem = _problem(args, robot)
     html = None if args.html is None else check_output_file(args.html, "--html", (".html",))
+    if html is not None:
+        check_replaceable(html, "--html")
     print(
         f"rabbit-pin {args.command}: robot {robot.name}, rise {problem.stairs.rise} m, "
         f"tread {problem.stairs.tread} m,"
@@ -83,7 +96,7 @@ def _step(args: argparse.Namespace) -> int:
                 flush=True,
             )
 
-    with RunDirectory(args.output) as run:
+    with RunDirectory(args.output, args.command) as run:
         sol = solve(
             problem,
             robot,
@@ -94,7 +107,7 @@ def _step(args: argparse.Namespace) -> int:
             seed=args.seed,
             workers=args.workers,
             sqp_first=args.sqp_first,
-        )
+        ).for_robot(robot)
         for rec in sol.solver.get("starts", []):
             print(
                 f"  start {rec['start']:3d}: cost {rec['cost']:12.6g}  violation "
@@ -128,7 +141,7 @@ def _step(args: argparse.Namespace) -> int:
         def write(tmp):
             write_replay_html(robot, sol.t, sol.q, problem.stance, st.rise, st.tread, 5, tmp)
 
-        print(f"wrote {replace_with(html, write)}")
+        print(f"wrote {replace_owned(html, write, '--html')}")
     if not sol.success:
         print(f"rabbit-pin {args.command}: FAILED: {sol.message}", file=sys.stderr)
         return EXIT_FAILED
@@ -163,12 +176,15 @@ def _simulate(args: argparse.Namespace) -> int:
     if not np.isfinite(args.perturb):
         raise InvalidArgumentError(f"--perturb {args.perturb}; expected a finite push [rad/s]")
     sol = Solution.load(args.dir)
-    robot = _solution_robot(args, sol, args.dir)
+    robot = _solution_robot(args, sol)
     out = args.output or args.dir
     if Path(out).suffix.lower() == ".json":
-        check_output_file(out, "simulation.json", (".json",))
+        target = check_output_file(out, "simulation.json", (".json",))
     else:
-        check_output_dir(out, "simulation.json")
+        target = check_output_dir(out, "simulation.json") / "simulation.json"
+    if target.resolve() == Path(sol.source).resolve():
+        raise InvalidArgumentError(f"-o {out}: is the solution simulated; expected another file")
+    check_replaceable(target, "simulate")  # before the simulation
     if args.engine == "mujoco":
         from ..mujoco import run_cli
 
@@ -209,7 +225,7 @@ def _simulate(args: argparse.Namespace) -> int:
     if not args.no_poincare and all(r.ok for r in reports) and len(states) >= 2:
         stance = sol.problem.stance if len(states) % 2 == 1 else other_leg(sol.problem.stance)
         _poincare(sim, states, stance, extra)
-    path = write_simulation(out, robot.model.name, reports, samples, extra)
+    path = write_simulation(out, robot, reports, samples, extra)
     print(f"wrote {path}")
     if not clean:
         bad = next((r for r in reports if not r.ok), None)
@@ -242,25 +258,17 @@ def _poincare(sim, states, stance, extra: dict) -> None:
         )
 
 
-def _solution_robot(args: argparse.Namespace, sol, where) -> object:
-    """The robot a solution was solved for: built in by name, else --robot/--spec."""
-    from ..model.spec import BUILTIN_ROBOTS
-
+def _solution_robot(args: argparse.Namespace, sol) -> object:
+    """The robot a solution was solved for: --robot/--spec if given (checked against the
+    solution's recorded fingerprint), else the robot the solution records (its own URDF,
+    fingerprint checked; an older file: the built-in robot it names, with a warning line)."""
     if args.robot is None and args.spec is None:
-        if sol.robot not in BUILTIN_ROBOTS:
-            raise RobotSpecError(
-                where,
-                f"the solution was solved for robot {sol.robot!r}, not a built-in one "
-                f"{BUILTIN_ROBOTS}; expected --robot URDF_OR_SPEC",
-            )
-        args.robot = sol.robot
-    robot = _load_robot(args)
-    if robot.model.name != sol.robot:
-        raise RobotSpecError(
-            where,
-            f"the solution was solved for robot {sol.robot!r} but --robot loads "
-            f"{robot.model.name!r}; expected the same robot",
-        )
+        robot, note = sol.load_robot()
+    else:
+        robot = _load_robot(args)
+        note = sol.check_robot(robot, "the")
+    if note:
+        print(f"rabbit-pin {args.command}: warning: {note}", file=sys.stderr)
     return robot
 
 
@@ -270,15 +278,17 @@ def _view(args: argparse.Namespace) -> int:
 
     if args.html is not None:
         check_output_file(args.html, "--html", (".html",))
+        check_replaceable(args.html, "view --html")
     if args.simulation:
         return _view_simulation(args)
     sol = Solution.load(args.dir)
-    robot = _solution_robot(args, sol, args.dir)
+    robot = _solution_robot(args, sol)
     st, stance = sol.problem.stairs, sol.problem.stance
     if args.html:
-        path = write_replay_html(
-            robot, sol.t, sol.q, stance, st.rise, st.tread, args.steps, args.html
-        )
+        with owned_output(args.html, "view --html"):
+            path = write_replay_html(
+                robot, sol.t, sol.q, stance, st.rise, st.tread, args.steps, args.html
+            )
         print(f"wrote {path}")
     else:
         serve_replay(robot, sol.t, sol.q, stance, st.rise, st.tread, args.steps, port=args.port)
@@ -287,19 +297,24 @@ def _view(args: argparse.Namespace) -> int:
 
 def _view_simulation(args: argparse.Namespace) -> int:
     from ..simulate import read_simulation
+    from ..simulate.files import check_simulated_solution
     from ..solution import Solution
     from ..viewer import Viewer, simulation_frames
 
     data, solution_path = read_simulation(args.dir)
+    where = Path(args.dir) / "simulation.json" if Path(args.dir).is_dir() else Path(args.dir)
     sol = Solution.load(solution_path)
-    robot = _solution_robot(args, sol, Path(args.dir) / "simulation.json")
+    check_simulated_solution(data, solution_path, sol, where)
+    robot = _solution_robot(args, sol)
     times, frames = simulation_frames(robot, data["samples"])
     st = sol.problem.stairs
     with Viewer(robot, port=args.port) as v:
         v.set_scene(frames, st.rise, st.tread)
         if args.html:
             v.record(times, frames, loop=True)
-            print(f"wrote {v.write_html(args.html)}")
+            with owned_output(args.html, "view --html"):
+                path = v.write_html(args.html)
+            print(f"wrote {path}")
         else:
             print(f"Meshcat replay at {v.url}  (Ctrl-C to stop)", flush=True)
             try:
@@ -340,6 +355,7 @@ def _sweep(args: argparse.Namespace) -> int:
     )
     load_biped(args.robot)  # a bad robot fails here, in one line, not on every worker
     check_output_dir(args.output, "the sweep")
+    check_kind(args.output, "sweep", "the sweep")
     n = len(spec.points())
     start = time.perf_counter()
     with executor_for(args.scheduler) as executor:
@@ -374,7 +390,15 @@ def _report(args: argparse.Namespace) -> int:
 
     if args.html is not None:
         check_output_file(args.html, "the report", (".html",))
-    print(f"wrote {write_report(args.dir, args.html)}")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RabbitPinWarning)
+        path = write_report(args.dir, args.html)
+    for w in caught:
+        if issubclass(w.category, RabbitPinWarning):
+            print(f"rabbit-pin report: warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+    print(f"wrote {path}")
     return 0
 
 

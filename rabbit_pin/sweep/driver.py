@@ -13,7 +13,7 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 from ..errors import InvalidArgumentError, SweepError
-from ..outputs import check_output_dir
+from ..outputs import check_kind, check_output_dir, locked_directory
 from ..processes import die_with_parent
 from ..solution import write_atomically
 from .atlas import write_table
@@ -21,7 +21,6 @@ from .grid import AXES, SweepSpec, point_dir, point_key
 from .point import solve_point
 from .refine import refine
 
-LOCK_NAME = ".lock"
 #: The refinement pass's rows (:mod:`rabbit_pin.sweep.refine`), applied over rows.jsonl.
 REFINED_NAME = "refined.jsonl"
 
@@ -40,55 +39,13 @@ def _save_point(out: Path, row: dict, solution: dict) -> None:
         )
 
 
-#: How long a sweep waits for the lock of a driver that is gone (its workers are dying) [s].
-LOCK_GRACE = 10.0
-
-
-def _holder_alive(holder: str) -> bool:
-    """Whether the process named in the lock file ('pid N') still runs."""
-    try:
-        pid = int(holder.split()[-1])
-        os.kill(pid, 0)
-    except (ValueError, IndexError, ProcessLookupError):
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 @contextlib.contextmanager
 def locked(out: Path):
-    """Hold DIR/.lock (fcntl.flock) for the sweep's run: a second sweep into the same
-    directory is refused instead of solving every point twice."""
-    try:
-        import fcntl
-    except ImportError:  # not POSIX: no lock
+    """Hold DIR/.lock for the sweep's run (:func:`rabbit_pin.outputs.locked_directory`, the
+    lock step runs take too): a second sweep into the same directory is refused instead of
+    solving every point twice."""
+    with locked_directory(out, "sweep", SweepError):
         yield
-        return
-    fh = open(out / LOCK_NAME, "a+")
-    try:
-        deadline = time.monotonic() + LOCK_GRACE
-        while True:
-            try:
-                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                break
-            except BlockingIOError:
-                fh.seek(0)
-                holder = fh.read().strip() or "another process"
-                # a killed driver's workers hold the lock until they have died with it
-                if _holder_alive(holder) or time.monotonic() > deadline:
-                    raise SweepError(
-                        f"{out}: another sweep ({holder}) is running into this directory; wait "
-                        "for it or choose another -o"
-                    ) from None
-                time.sleep(0.1)
-        fh.seek(0)
-        fh.truncate()
-        fh.write(f"pid {os.getpid()}\n")
-        fh.flush()
-        yield
-    finally:
-        fh.close()
 
 
 def check_grid(spec: SweepSpec, out: Path) -> None:
@@ -184,6 +141,7 @@ def run_sweep(
             f"workers={workers!r}; expected an integer >= 1 (or None: all cores)"
         )
     out = check_output_dir(output, "the sweep")
+    check_kind(out, "sweep", "the sweep")
     with locked(out):
         check_grid(spec, out)
         write_atomically(
