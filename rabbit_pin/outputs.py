@@ -523,15 +523,19 @@ class RunDirectory:
         self.stage: Path | None = None
         self._lock: contextlib.AbstractContextManager | None = None
 
+    def _check_previous(self) -> None:
+        foreign = self._foreign(self._previous())
+        if foreign:
+            raise OutputError(_foreign_message(self.path, foreign, self.command))
+
     def __enter__(self) -> RunDirectory:
+        self._check_previous()  # a refusal leaves the folder as it was (no lock file made)
         self._lock = locked_directory(self.path, self.command)
         self._lock.__enter__()
         try:
             check_kind(self.path, "step", self.command)
             remove_stale_stages(self.path)
-            foreign = self._foreign(self._previous())
-            if foreign:
-                raise OutputError(_foreign_message(self.path, foreign, self.command))
+            self._check_previous()  # again, now that no other run can change the folder
             token = start_token(os.getpid())
             self.stage = Path(
                 tempfile.mkdtemp(dir=self.path, prefix=f"{STAGE_PREFIX}{os.getpid()}-{token}-")
@@ -723,6 +727,7 @@ def owned_output(path: str | os.PathLike, command: str) -> Iterator[Path]:
     if not _guarded(path):
         yield path
         return
+    check_replaceable(path, command)  # a refusal leaves the folder as it was (no lock file)
     with locked_directory(path.parent, command):
         check_replaceable(path, command)
         yield path
