@@ -326,7 +326,7 @@ class Solution:
                     f"{BUILTIN_ROBOTS}, and records no robot file; expected --robot URDF_OR_SPEC",
                 )
             robot = load_biped(self.robot)
-            return robot, self.check_robot(robot)
+            return robot, self.check_robot(robot, "the")
         found = None
         try:
             found = load_recorded(rec)
