@@ -412,3 +412,30 @@ def test_a_read_only_folder_is_refused_before_the_solve(work, capsys, no_solve):
         one_error_line(capsys.readouterr().err, "ro", "cannot write")
     finally:
         (work / "ro").chmod(0o700)
+
+
+def test_links_where_the_lock_or_a_staging_folder_would_be(work, capsys, no_solve):
+    """A symbolic link named .lock is refused (never followed); one named like a staging
+    folder is never removed, nor what it points at."""
+    (work / "target").mkdir()
+    (work / "target" / "keep.txt").write_text("mine")
+    (work / "run").mkdir()
+    (work / "run" / ".lock").symlink_to(work / "target" / "keep.txt")
+    before = snapshot(work)
+    assert main(["climb", "-o", "run"]) == EXIT_BAD_INPUT
+    one_error_line(capsys.readouterr().err, "run/.lock", "lock file", "not a regular file")
+    assert snapshot(work) == before
+    (work / "run" / ".lock").unlink()
+    (work / "run" / ".run-1-2-linked").symlink_to(work / "target")
+    assert remove_stale_stages(work / "run") == []
+    assert (work / "target" / "keep.txt").read_text() == "mine"
+
+
+def test_a_directory_where_simulation_json_is_expected(work, capsys, paper, robot):
+    paper.for_robot(robot).save(work / "run")
+    (work / "run" / "simulation.json").mkdir()
+    assert main(["view", "run", "--simulation", "--html", "x.html"]) == EXIT_BAD_INPUT
+    one_error_line(capsys.readouterr().err, "run/simulation.json", "is a directory")
+    assert main(["simulate", "run", "--stairs", "1"]) == EXIT_BAD_INPUT
+    one_error_line(capsys.readouterr().err, "run/simulation.json", "a directory")
+    assert not (work / "x.html").exists()
