@@ -9,19 +9,18 @@ every limit is met on the dense grid (``metrics["max_violation"] <= FEASIBILITY_
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
-from dataclasses import fields as dataclass_fields
 from pathlib import Path
 
 import numpy as np
 
 from .body import body_scale, least_body_clearance
-from .errors import RabbitPinError, RobotMismatchError, SolutionFileError
+from .errors import RabbitPinError, SolutionFileError
 from .limits import joint_ranges, required_clearance
 from .model import Biped
 from .outputs import replace_with
 from .problem import ClimbProblem
+from .solution_file import SOLUTION_FORMAT, FieldError, check_solution_dict
 from .trajectory import Polynomial
 from .transition import MIN_IMPULSE, MIN_LIFTOFF_SPEED, impact_metrics
 
@@ -33,8 +32,6 @@ FEASIBILITY_TOL = 1e-6
 NOT_STARTED = -1
 #: How ``Solution.coefficients`` parametrize q: Bernstein polynomials in normalized time.
 TIME_BASIS = "bernstein in s = t/T, shape (5, degree+1)"
-#: The ``format`` marker of a ``solution.json``.
-SOLUTION_FORMAT = "rabbit_pin.solution/1"
 
 
 @dataclass(frozen=True)
@@ -253,11 +250,10 @@ class Solution:
         return replace(self, robot=robot.model.name, robot_model=robot_record(robot))
 
     def check_robot(self, robot: Biped, what: str = "this") -> str | None:
-        """Refuse another robot than the one this solution was solved for.
-
-        With a recorded fingerprint (:meth:`for_robot`, every ``solution.json`` the CLI and
-        the sweeps write) it must equal ``robot.fingerprint``; without one (an older file, or
-        a solution in memory not given its robot) only the names can be compared.
+        """Refuse another robot than the one this solution was solved for: its recorded
+        fingerprint (:meth:`for_robot`; every ``solution.json`` the CLI and the sweeps write)
+        against ``robot.fingerprint``, or without one (an older file, a solution in memory not
+        given its robot) the names (:func:`~rabbit_pin.model.identity.compare_robot`).
 
         Returns
         -------
@@ -270,38 +266,15 @@ class Solution:
         RobotMismatchError
             Naming both robots.
         """
-        from .model.identity import describe, describe_robot
+        from .model.identity import compare_robot
 
-        source = f"{self.source}: " if self.source else ""
-        rec = self.robot_model
-        if rec is not None:
-            if rec["fingerprint"] == robot.fingerprint:
-                return None
-            raise RobotMismatchError(
-                f"{source}{what} solution was solved for robot {describe(rec)}, not for robot "
-                f"{describe_robot(robot)}: another robot's physics; expected the same robot"
-            )
-        if robot.model.name != self.robot:
-            raise RobotMismatchError(
-                f"{source}{what} solution was solved for robot {self.robot!r}, not for robot "
-                f"{robot.model.name!r} ({robot.urdf_path}); expected the same robot"
-            )
-        if self.source is None:  # in memory, not yet given its robot: nothing more to check
-            return None
-        return (
-            f"{source}{what} solution records no robot fingerprint (written by an older "
-            f"rabbit_pin); robot {self.robot!r} ({robot.urdf_path}) is taken by its name, "
-            "unverified"
-        )
+        return compare_robot(self.robot_model, self.robot, robot, self.source, what)
 
     def load_robot(self) -> tuple[Biped, str | None]:
-        """The robot this solution was solved for, and :meth:`check_robot`'s note.
-
-        A recorded robot is built again from its own URDF, legs, locks and spec defaults
-        (:func:`~rabbit_pin.model.identity.load_recorded`) and must have the recorded
-        fingerprint; if that URDF is gone or changed, the built-in robot of the same name is
-        taken if it has the fingerprint (a solution moved to another machine). A solution
-        without a record names a built-in robot (as before the fingerprint; the note says so).
+        """The robot this solution was solved for, and :meth:`check_robot`'s note: the
+        recorded robot built again from its own URDF, fingerprint checked
+        (:func:`~rabbit_pin.model.load.load_recorded`); a solution without a record names a
+        built-in robot (as before the fingerprint; the note says so).
 
         Raises
         ------
@@ -311,42 +284,22 @@ class Solution:
         RobotSpecError
             A solution without a record names no built-in robot.
         """
-        from .errors import RobotSpecError, URDFError
+        from .errors import RobotSpecError
         from .model import load_biped
-        from .model.identity import describe, describe_robot, load_recorded
+        from .model.load import load_recorded
         from .model.spec import BUILTIN_ROBOTS
 
         where = self.source or "the solution"
-        rec = self.robot_model
-        if rec is None:
-            if self.robot not in BUILTIN_ROBOTS:
-                raise RobotSpecError(
-                    where,
-                    f"the solution was solved for robot {self.robot!r}, not a built-in one "
-                    f"{BUILTIN_ROBOTS}, and records no robot file; expected --robot URDF_OR_SPEC",
-                )
-            robot = load_biped(self.robot)
-            return robot, self.check_robot(robot, "the")
-        found = None
-        try:
-            found = load_recorded(rec)
-        except URDFError as exc:
-            problem = f"its URDF cannot be loaded now ({exc})"
-        else:
-            if found.fingerprint == rec["fingerprint"]:
-                return found, None
-            problem = f"that URDF now describes robot {describe_robot(found)}"
-        if rec["name"] in BUILTIN_ROBOTS:
-            try:
-                builtin = load_biped(rec["name"])
-            except RabbitPinError:
-                builtin = None
-            if builtin is not None and builtin.fingerprint == rec["fingerprint"]:
-                return builtin, None
-        raise RobotMismatchError(
-            f"{where}: the solution was solved for robot {describe(rec)}, but {problem}; "
-            "expected that robot (restore its URDF, or pass it: --robot URDF_OR_SPEC)"
-        )
+        if self.robot_model is not None:
+            return load_recorded(self.robot_model, where), None
+        if self.robot not in BUILTIN_ROBOTS:
+            raise RobotSpecError(
+                where,
+                f"the solution was solved for robot {self.robot!r}, not a built-in one "
+                f"{BUILTIN_ROBOTS}, and records no robot file; expected --robot URDF_OR_SPEC",
+            )
+        robot = load_biped(self.robot)
+        return robot, self.check_robot(robot, "the")
 
     def save(self, path: str | Path) -> Path:
         """Write ``solution.json`` atomically (``path`` may be a directory); an unusable path
@@ -365,7 +318,7 @@ class Solution:
     @classmethod
     def load(cls, path: str | Path) -> Solution:
         """Read a ``solution.json`` (or the directory holding one), every field checked
-        (:func:`check_solution_dict`).
+        (:func:`~rabbit_pin.solution_file.check_solution_dict`).
 
         Raises
         ------
@@ -388,8 +341,8 @@ class Solution:
                 f"{path}: nested too deeply; not a rabbit_pin solution"
             ) from None
         try:
-            fields_ = check_solution_dict(d)
-        except _FieldError as exc:
+            fields_ = check_solution_dict(d, FEASIBILITY_TOL, TIME_BASIS)
+        except FieldError as exc:
             raise SolutionFileError(f"{path}: {exc}") from None
         return cls(**fields_, source=str(path))
 
@@ -486,310 +439,3 @@ def write_atomically(path: Path, text: str) -> Path:
     """Write ``text`` to ``path`` through a temporary file in the same folder and a rename, so
     that a reader (or a crash) never sees a half-written file."""
     return replace_with(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
-
-
-class _FieldError(Exception):
-    """A field of a solution file that is not what :func:`check_solution_dict` expects."""
-
-
-def _show(value: object, limit: int = 60) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-def _is_number(v: object) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
-def _number(d: dict, key: str, where: str, finite: bool = True, low: float | None = None):
-    v = d.get(key)
-    if not _is_number(v) or (finite and not math.isfinite(v)) or (low is not None and v < low):
-        what = "a finite number" if finite else "a number"
-        what += "" if low is None else f" >= {low:g}"
-        raise _FieldError(f"field '{where}{key}' = {_show(v)}; expected {what}")
-    return float(v)
-
-
-def _integer(d: dict, key: str, where: str, low: int | None = None) -> int:
-    v = d.get(key)
-    if isinstance(v, bool) or not isinstance(v, int) or (low is not None and v < low):
-        raise _FieldError(
-            f"field '{where}{key}' = {_show(v)}; expected an integer"
-            + ("" if low is None else f" >= {low}")
-        )
-    return v
-
-
-def _typed_like(default: object, value: object, name: str) -> None:
-    """``value`` (from JSON) has the type of a dataclass field whose default is ``default``."""
-    if isinstance(default, bool):
-        ok, what = isinstance(value, bool), "true or false"
-    elif isinstance(default, int):
-        ok, what = isinstance(value, int) and not isinstance(value, bool), "an integer"
-    elif isinstance(default, float):
-        ok, what = _is_number(value), "a number"
-    elif isinstance(default, str):
-        ok, what = isinstance(value, str), "a string"
-    elif isinstance(default, tuple):
-        ok = isinstance(value, list) and len(value) == len(default)
-        ok = ok and all(_is_number(v) for v in value)
-        what = f"a list of {len(default)} numbers"
-    elif default is None:  # Limits.knee: None or (lower, upper)
-        ok = value is None or (
-            isinstance(value, list) and len(value) == 2 and all(_is_number(v) for v in value)
-        )
-        what = "null or [lower, upper]"
-    else:  # pragma: no cover - every field's default is one of the above
-        ok, what = True, ""
-    if not ok:
-        raise _FieldError(f"field '{name}' = {_show(value)}; expected {what}")
-
-
-def _check_problem(p: object) -> ClimbProblem:
-    """The problem of a solution file, each field's type checked against the dataclasses
-    (``ClimbProblem.from_dict`` alone would take ``"periodic": "false"`` as true)."""
-    from .stairs import Stairs
-
-    if not isinstance(p, dict):
-        raise _FieldError(f"field 'problem' = {_show(p)}; expected an object")
-    parts = {"problem": (ClimbProblem(), p)}
-    for key, cls in (("stairs", Stairs), ("limits", ClimbProblem().limits.__class__)):
-        if not isinstance(p.get(key), dict):
-            raise _FieldError(f"field 'problem.{key}' = {_show(p.get(key))}; expected an object")
-        parts[f"problem.{key}"] = (cls(), p[key])
-    for where, (default, given) in parts.items():
-        known = {f.name for f in dataclass_fields(default)}
-        unknown = sorted(set(given) - known)
-        if unknown:
-            raise _FieldError(f"'{where}' has unknown fields {unknown}; expected some of {known}")
-        for f in dataclass_fields(default):
-            if f.name in given and f.name not in ("stairs", "limits"):
-                _typed_like(getattr(default, f.name), given[f.name], f"{where}.{f.name}")
-    try:
-        return ClimbProblem.from_dict(p)
-    except (RabbitPinError, TypeError, ValueError, KeyError) as exc:
-        raise _FieldError(f"field 'problem': {exc}") from None
-
-
-def _array(d: dict, key: str, shape: tuple, name: str | None = None) -> np.ndarray:
-    name = name or key
-    try:
-        a = np.array(d[key], dtype=float)
-    except KeyError:
-        raise _FieldError(f"no field '{name}'; expected an array of shape {shape}") from None
-    except (TypeError, ValueError):
-        raise _FieldError(
-            f"field '{name}' = {_show(d[key])}; expected an array of numbers, shape {shape}"
-        ) from None
-    if a.shape != shape:
-        raise _FieldError(f"field '{name}' has shape {a.shape}; expected {shape}")
-    if not np.all(np.isfinite(a)):
-        raise _FieldError(f"field '{name}' holds NaN or infinite values; expected finite numbers")
-    return a
-
-
-def _check_metric_value(value: object, name: str) -> None:
-    """A metric: a number (NaN allowed), a list of numbers, or an object of those; text only
-    for the names of segments."""
-    if _is_number(value):
-        return
-    if isinstance(value, list) and all(_is_number(v) for v in value):
-        return
-    if isinstance(value, dict):
-        for k, v in value.items():
-            _check_metric_value(v, f"{name}.{k}")
-        return
-    if isinstance(value, str) and name.endswith("_segment"):
-        return
-    raise _FieldError(f"field '{name}' = {_show(value)}; expected a number")
-
-
-#: Metrics every solution has (what ``Solution.table`` prints), with the length of a list.
-REQUIRED_METRICS = {
-    "max_abs_u": 4,
-    "max_abs_dq": None,
-    "max_friction": None,
-    "min_fz": None,
-    "max_abs_tau_v": None,
-    "min_clearance": None,
-    "boundary_error": None,
-    "max_violation": None,
-    "violations": dict,
-    "normalized_violations": dict,
-}
-#: Metrics that come together: when the first is there, so are the others.
-METRIC_GROUPS = (
-    ("periodicity_residual", {"impact_impulse": 2, "impact_friction": None, "liftoff_speed": None}),
-    ("min_body_clearance", {"min_body_clearance_segment": str}),
-)
-
-
-def _check_metrics(m: object, arr: dict) -> dict:
-    if not isinstance(m, dict):
-        raise _FieldError(f"field 'metrics' = {_show(m)}; expected an object")
-    required = dict(REQUIRED_METRICS)
-    for first, rest in METRIC_GROUPS:
-        if first in m:
-            required.update({first: None, **rest})
-    for key, kind in required.items():
-        name = f"metrics.{key}"
-        if key not in m:
-            raise _FieldError(f"no field '{name}'; expected it in every solution")
-        v = m[key]
-        if kind is None and not _is_number(v):
-            raise _FieldError(f"field '{name}' = {_show(v)}; expected a number")
-        if isinstance(kind, int) and not (
-            isinstance(v, list) and len(v) == kind and all(_is_number(x) for x in v)
-        ):
-            raise _FieldError(f"field '{name}' = {_show(v)}; expected a list of {kind} numbers")
-        if kind is dict and not isinstance(v, dict):
-            raise _FieldError(f"field '{name}' = {_show(v)}; expected an object of numbers")
-        if kind is str and not isinstance(v, str):
-            raise _FieldError(f"field '{name}' = {_show(v)}; expected a segment's name")
-    for key, value in m.items():
-        _check_metric_value(value, f"metrics.{key}")
-    # the extremes of the saved dense samples are the ones reported
-    own = {
-        "max_abs_u": np.abs(arr["u"]).max(axis=0),
-        "max_abs_dq": np.abs(arr["dq"]).max(),
-        "max_abs_tau_v": np.abs(arr["tau_v"]).max(),
-        "min_fz": arr["grf"][:, 1].min(),
-    }
-    for key, value in own.items():
-        if not np.allclose(m[key], value, rtol=1e-9, atol=1e-12):
-            raise _FieldError(
-                f"field 'metrics.{key}' = {_show(m[key])} but the saved samples give "
-                f"{_show(np.round(value, 12).tolist())}; expected the metrics of these samples"
-            )
-    return m
-
-
-def check_solution_dict(d: object) -> dict:
-    """The fields of :class:`Solution` from a parsed ``solution.json``, every one checked: the
-    format marker, the types (``"success": "false"`` is refused, not read as true), the array
-    shapes against each other and the problem's degree, ``t`` strictly increasing from 0 to
-    the step's duration, finite samples, numeric metrics equal to the samples' extremes, and
-    ``success`` consistent with ``metrics.max_violation``.
-
-    Raises
-    ------
-    _FieldError
-        Naming the field, the value and what was expected (``Solution.load`` adds the file).
-    """
-    if not isinstance(d, dict):
-        raise _FieldError(
-            f"holds a {type(d).__name__} {_show(d)}; not a rabbit_pin solution (expected an "
-            f"object with format {SOLUTION_FORMAT!r})"
-        )
-    if d.get("format") != SOLUTION_FORMAT:
-        raise _FieldError(
-            f"field 'format' = {_show(d.get('format'))}; expected {SOLUTION_FORMAT!r} (not a "
-            "rabbit_pin solution)"
-        )
-    if not isinstance(d.get("success"), bool):
-        raise _FieldError(f"field 'success' = {_show(d.get('success'))}; expected true or false")
-    for key in ("message", "robot"):
-        if key in d or key == "message":
-            if not isinstance(d.get(key), str):
-                raise _FieldError(f"field '{key}' = {_show(d.get(key))}; expected a string")
-    for key, kind in (("evaluations", dict), ("solver", dict), ("history", list)):
-        if key in d or key != "history":
-            if not isinstance(d.get(key), kind):
-                what = "an object" if kind is dict else "a list"
-                raise _FieldError(f"field '{key}' = {_show(d.get(key))}; expected {what}")
-    for key, value in d["evaluations"].items():
-        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-            raise _FieldError(
-                f"field 'evaluations.{key}' = {_show(value)}; expected an integer >= 0"
-            )
-    success = d["success"]
-    problem = _check_problem(d.get("problem"))
-    n_t = d.get("t")
-    if not isinstance(n_t, list) or len(n_t) < 2:
-        raise _FieldError(f"field 't' = {_show(n_t)}; expected a list of at least 2 times [s]")
-    n = len(n_t)
-    coefficients = d.get("coefficients")
-    if not isinstance(coefficients, dict) or "bernstein" not in coefficients:
-        raise _FieldError(
-            f"field 'coefficients' = {_show(coefficients)}; expected an object with 'bernstein'"
-        )
-    basis = coefficients.get("basis", TIME_BASIS)
-    if not isinstance(basis, str):
-        raise _FieldError(f"field 'coefficients.basis' = {_show(basis)}; expected a string")
-    shapes = {
-        "t": (n,),
-        "q": (n, 5),
-        "dq": (n, 5),
-        "ddq": (n, 5),
-        "u": (n, 4),
-        "tau_v": (n,),
-        "grf": (n, 2),
-    }
-    arr = {k: _array(d, k, shape) for k, shape in shapes.items()}
-    arr["coefficients"] = _array(coefficients, "bernstein", (5, problem.degree + 1), "coefficients")
-    metrics_ = _check_metrics(d.get("metrics"), arr)
-    t, T = arr["t"], problem.duration
-    duration_error = metrics_.get("duration_error", 0.0)
-    if not _is_number(duration_error) or not math.isfinite(duration_error):
-        raise _FieldError(
-            f"field 'metrics.duration_error' = {_show(duration_error)}; expected a number"
-        )
-    end, tol = T + duration_error, 1e-6 * max(1.0, T)
-    if abs(t[0]) > tol or abs(t[-1] - end) > tol or np.any(np.diff(t) <= 0.0):
-        raise _FieldError(
-            f"field 't' runs from {t[0]:.9g} to {t[-1]:.9g} s"
-            + (" and is not strictly increasing" if np.any(np.diff(t) <= 0.0) else "")
-            + f"; expected strictly increasing times from 0 to the step's duration {end:.9g} s"
-        )
-    if basis != TIME_BASIS:
-        ph = d["solver"].get("phase")
-        if (
-            not isinstance(ph, dict)
-            or not (isinstance(ph.get("c"), list) and len(ph["c"]) == 5)
-            or not all(_is_number(v) and math.isfinite(v) for v in ph["c"])
-            or not all(
-                _is_number(ph.get(k)) and math.isfinite(ph[k])
-                for k in ("theta_plus", "theta_minus")
-            )
-            or ph["theta_plus"] == ph["theta_minus"]
-        ):
-            raise _FieldError(
-                f"field 'solver.phase' = {_show(ph)}; expected c (5 numbers) and distinct finite "
-                f"theta_plus, theta_minus for the basis {basis!r}"
-            )
-    cost = _number(d, "cost", "", finite=success)
-    if success and not metrics_["max_violation"] <= FEASIBILITY_TOL:
-        raise _FieldError(
-            f"field 'success' = true but 'metrics.max_violation' = {metrics_['max_violation']:.3g}"
-            f" > {FEASIBILITY_TOL:g}; expected a success to meet every limit"
-        )
-    robot_model = d.get("robot_model")
-    if robot_model is not None:
-        from .model.identity import check_record
-
-        try:
-            robot_model = check_record(robot_model, "field 'robot_model'")
-        except RabbitPinError as exc:
-            raise _FieldError(str(exc)) from None
-        if "robot" in d and d["robot"] != robot_model["model_name"]:
-            raise _FieldError(
-                f"field 'robot' = {d['robot']!r} but 'robot_model.model_name' = "
-                f"{robot_model['model_name']!r}; expected the same robot"
-            )
-    return {
-        "success": success,
-        "status": _integer(d, "status", ""),
-        "message": d["message"],
-        "iterations": _integer(d, "iterations", "", low=0),
-        "evaluations": dict(d["evaluations"]),
-        "wall_time": _number(d, "wall_time", "", low=0.0),
-        "cost": cost,
-        "metrics": metrics_,
-        "problem": problem,
-        "solver": dict(d["solver"]),
-        "robot": d.get("robot", "rabbit"),
-        "history": list(d.get("history", [])),
-        "basis": basis,
-        "robot_model": robot_model,
-        **arr,
-    }

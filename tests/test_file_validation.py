@@ -69,7 +69,7 @@ EDITS = [
     (_set("problem.colour", "red"), ("'problem' has unknown fields", "colour")),
     (_set("problem.duration", -1.0), ("'problem'", "duration")),
     (_t_scaled, ("'t'", "to 50 s", "duration 0.5 s")),
-    (_t_reversed_middle, ("'t'", "not strictly increasing")),
+    (_t_reversed_middle, ("'t'", "decreases somewhere")),
     (_set("metrics.max_friction", "high"), ("'metrics.max_friction'", "'high'", "a number")),
     (_set("metrics.violations.torque", "0"), ("'metrics.violations.torque'", "a number")),
     (_set("metrics.max_abs_u", [1.0, 2.0]), ("'metrics.max_abs_u'", "4 numbers")),

@@ -20,7 +20,8 @@ from test_outputs import cli, one_error_line, snapshot
 import rabbit_pin as rp
 from rabbit_pin.cli import EXIT_BAD_INPUT, EXIT_FAILED, main
 from rabbit_pin.errors import RobotMismatchError, SolutionFileError
-from rabbit_pin.model.identity import check_record, fingerprint, load_recorded, robot_record
+from rabbit_pin.model.identity import check_record, fingerprint, robot_record
+from rabbit_pin.model.load import load_recorded
 from rabbit_pin.model.spec import rabbit_urdf_path
 
 FAST = [*FAST_FAILURE, "--no-figures"]

@@ -675,7 +675,7 @@ def test_history_comes_back_from_the_file(paper, tmp_path):
 def test_a_file_of_whole_numbers_loads_as_float_arrays(paper, tmp_path):
     """JSON does not tell 1 from 1.0 (another writer may write 2.0 as 2): every array of a
     file whose numbers are all whole loads as floats, as from any other file."""
-    d = paper.to_dict()
+    d = json.loads(json.dumps(paper.to_dict()))  # a copy: the session's solution stays as is
     for key in ("t", "q", "dq", "ddq", "u", "tau_v", "grf"):
         d[key] = np.rint(np.array(d[key]) * 10.0).astype(int).tolist()
     d["t"] = list(range(len(d["t"])))

@@ -528,7 +528,7 @@ def test_a_steps_samples_are_evenly_spaced_in_its_two_parts(robot, periodic):
 def test_the_swing_height_is_that_of_the_stance_given(lopsided, periodic):
     """Simulator.swing_height: the swing foot's height above the next tread in the stance
     given, for a robot whose right tibia is 5 cm longer (the two stances differ)."""
-    sol = periodic[1]
+    sol = periodic[1].for_robot(lopsided)  # RABBIT's states, given to the lopsided robot
     sim = Simulator(lopsided, sol)
     x = np.concatenate((sol.q[10], sol.dq[10]))
     h = {}

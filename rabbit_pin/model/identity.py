@@ -19,8 +19,9 @@ another machine gives the same fingerprint.
 
 :func:`robot_record` is what ``solution.json`` and ``simulation.json`` store under
 ``"robot_model"``: the name, the fingerprint, and how the robot was built (the URDF path, legs,
-head frame, locks, spec defaults), so that :func:`load_recorded` builds the same robot again
-from its own URDF, not a built-in one of the same name.
+head frame, locks, spec defaults), so that :func:`rabbit_pin.model.load.load_recorded` builds
+the same robot again from its own URDF, not a built-in one of the same name;
+:func:`compare_robot` refuses another robot.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import RabbitPinError
+from ..errors import RabbitPinError, RobotMismatchError
 
 if TYPE_CHECKING:  # pragma: no cover
     from .biped import Biped
@@ -204,27 +205,38 @@ def check_record(record: object, where: str) -> dict:
     return out
 
 
-def load_recorded(record: Mapping) -> Biped:
-    """The robot a (checked, :func:`check_record`) record was made from, built again from its
-    own URDF with its legs, head frame, locks and spec defaults.
+def compare_robot(
+    record: Mapping | None, name: str, robot: Biped, source: str | None, what: str = "this"
+) -> str | None:
+    """Refuse ``robot`` for a solution of the robot ``record`` (its fingerprint) or, without a
+    record, of the model ``name``; ``source``: the solution's file, if it was read from one.
+
+    Returns
+    -------
+    str or None
+        A note when a solution read from a file could only be compared by name.
 
     Raises
     ------
-    URDFError
-        If the URDF is gone or no longer builds (the caller says which file recorded it).
+    RobotMismatchError
+        Naming both robots.
     """
-    from .biped import Biped
-
-    limits = dict(record["limit_defaults"])
-    if isinstance(limits.get("knee"), list):
-        limits["knee"] = tuple(limits["knee"])
-    return Biped(
-        record["urdf"],
-        {side: tuple(names) for side, names in record["legs"].items()},
-        record["head_frame"],
-        lock=dict(record["lock"]),
-        name=record["name"],
-        limit_defaults=limits,
-        knee_direction=float(record["knee_direction"]),
-        spec_source=record["spec_source"],
+    where = f"{source}: " if source else ""
+    if record is not None:
+        if record["fingerprint"] == robot.fingerprint:
+            return None
+        raise RobotMismatchError(
+            f"{where}{what} solution was solved for robot {describe(record)}, not for robot "
+            f"{describe_robot(robot)}: another robot's physics; expected the same robot"
+        )
+    if robot.model.name != name:
+        raise RobotMismatchError(
+            f"{where}{what} solution was solved for robot {name!r}, not for robot "
+            f"{robot.model.name!r} ({robot.urdf_path}); expected the same robot"
+        )
+    if source is None:  # in memory, not yet given its robot: nothing more to check
+        return None
+    return (
+        f"{where}{what} solution records no robot fingerprint (written by an older rabbit_pin); "
+        f"robot {name!r} ({robot.urdf_path}) is taken by its name, unverified"
     )

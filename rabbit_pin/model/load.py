@@ -6,8 +6,10 @@ from collections.abc import Mapping
 from dataclasses import replace
 from pathlib import Path
 
+from ..errors import RabbitPinError, RobotMismatchError, URDFError
 from .biped import Biped
-from .spec import KNEE_DIRECTIONS, rabbit_urdf_path, resolve_spec
+from .identity import describe, describe_robot
+from .spec import BUILTIN_ROBOTS, KNEE_DIRECTIONS, rabbit_urdf_path, resolve_spec
 
 
 def load_biped(
@@ -63,3 +65,52 @@ def load_rabbit(urdf_path: str | Path | None = None) -> Biped:
     if urdf_path is None:
         return Biped(rabbit_urdf_path(), name="rabbit")
     return Biped(urdf_path)
+
+
+def _from_record(record: Mapping) -> Biped:
+    limits = dict(record["limit_defaults"])
+    if isinstance(limits.get("knee"), list):
+        limits["knee"] = tuple(limits["knee"])
+    return Biped(
+        record["urdf"],
+        {side: tuple(names) for side, names in record["legs"].items()},
+        record["head_frame"],
+        lock=dict(record["lock"]),
+        name=record["name"],
+        limit_defaults=limits,
+        knee_direction=float(record["knee_direction"]),
+        spec_source=record["spec_source"],
+    )
+
+
+def load_recorded(record: Mapping, where: str = "the solution") -> Biped:
+    """The robot a file records (:func:`~rabbit_pin.model.identity.robot_record`, checked by
+    :func:`~rabbit_pin.model.identity.check_record`), built again from its own URDF with its
+    legs, head frame, locks and spec defaults, with the recorded fingerprint. If that URDF is
+    gone or changed, the built-in robot of the recorded name is taken if it has the
+    fingerprint (a file moved to another machine).
+
+    Raises
+    ------
+    RobotMismatchError
+        Naming ``where`` (the file), the recorded robot and what was found instead.
+    """
+    try:
+        found = _from_record(record)
+    except URDFError as exc:
+        problem = f"its URDF cannot be loaded now ({exc})"
+    else:
+        if found.fingerprint == record["fingerprint"]:
+            return found
+        problem = f"that URDF now describes robot {describe_robot(found)}"
+    if record["name"] in BUILTIN_ROBOTS:
+        try:
+            builtin = load_biped(record["name"])
+        except RabbitPinError:
+            builtin = None
+        if builtin is not None and builtin.fingerprint == record["fingerprint"]:
+            return builtin
+    raise RobotMismatchError(
+        f"{where}: the solution was solved for robot {describe(record)}, but {problem}; "
+        "expected that robot (restore its URDF, or pass it: --robot URDF_OR_SPEC)"
+    )
