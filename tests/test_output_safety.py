@@ -1,5 +1,5 @@
 """Issue #29, files: nothing lost, nothing mixed. Only files a run of the package wrote (its
-manifest, rabbit_pin/outputs.py) are replaced; a step run and a sweep never write into each
+manifest, rabbit_pin/outputs/) are replaced; a step run and a sweep never write into each
 other's folder; a killed run's staging folder is removed by the next run; two runs into one
 folder at once: the second is refused at once.
 
