@@ -8,8 +8,9 @@ every limit is met on the dense grid (``metrics["max_violation"] <= FEASIBILITY_
 
 from __future__ import annotations
 
+import copy
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -211,23 +212,33 @@ class Solution:
         return Phase(np.asarray(ph["c"], float), float(ph["theta_plus"]), float(ph["theta_minus"]))
 
     def to_dict(self) -> dict:
+        """The ``solution.json`` content as plain JSON values (copies, not this solution's)."""
         coefficients = {"basis": self.basis, "bernstein": self.coefficients.tolist()}
         if self.basis == TIME_BASIS:
             coefficients["monomial"] = self.polynomial.monomial().tolist()
+        own = dict(
+            zip(
+                ("evaluations", "metrics", "solver", "history", "robot_model"),
+                copy.deepcopy(
+                    [self.evaluations, self.metrics, self.solver, self.history, self.robot_model]
+                ),
+                strict=True,
+            )
+        )
         return {
             "format": SOLUTION_FORMAT,
             "robot": self.robot,
-            **({} if self.robot_model is None else {"robot_model": self.robot_model}),
+            **({} if self.robot_model is None else {"robot_model": own["robot_model"]}),
             "success": self.success,
             "status": self.status,
             "message": self.message,
             "iterations": self.iterations,
-            "evaluations": self.evaluations,
+            "evaluations": own["evaluations"],
             "wall_time": self.wall_time,
             "cost": self.cost,
-            "metrics": self.metrics,
+            "metrics": own["metrics"],
             "problem": self.problem.to_dict(),
-            "solver": self.solver,
+            "solver": own["solver"],
             "coefficients": coefficients,
             "t": self.t.tolist(),
             "q": self.q.tolist(),
@@ -236,15 +247,13 @@ class Solution:
             "u": self.u.tolist(),
             "tau_v": self.tau_v.tolist(),
             "grf": self.grf.tolist(),
-            "history": self.history,
+            "history": own["history"],
         }
 
     def for_robot(self, robot: Biped) -> Solution:
         """This solution with the record of the robot it was solved for (name, fingerprint,
         URDF and how it was built: :func:`~rabbit_pin.model.identity.robot_record`), which
         :meth:`save` writes and :meth:`check_robot` compares."""
-        from dataclasses import replace
-
         from .model.identity import robot_record
 
         return replace(self, robot=robot.model.name, robot_model=robot_record(robot))

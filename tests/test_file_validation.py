@@ -170,3 +170,14 @@ def test_a_directory_named_solution_json_is_refused(tmp_path):
     (tmp_path / "d" / "solution.json").mkdir(parents=True)
     with pytest.raises(SolutionFileError, match="is a directory; expected a solution.json file"):
         rp.Solution.load(tmp_path / "d")
+
+
+def test_to_dict_gives_copies(walk):
+    sol = rp.Solution.load(walk)
+    d = sol.to_dict()
+    d["metrics"]["max_violation"] = 9.0
+    d["solver"]["method"] = "edited"
+    d["evaluations"]["nfev"] = -1
+    d["robot_model"]["name"] = "edited"
+    assert sol.metrics["max_violation"] != 9.0 and sol.solver["method"] != "edited"
+    assert sol.evaluations["nfev"] >= 0 and sol.robot_model["name"] == "rabbit"

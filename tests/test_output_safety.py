@@ -439,3 +439,14 @@ def test_a_directory_where_simulation_json_is_expected(work, capsys, paper, robo
     assert main(["simulate", "run", "--stairs", "1"]) == EXIT_BAD_INPUT
     one_error_line(capsys.readouterr().err, "run/simulation.json", "a directory")
     assert not (work / "x.html").exists()
+
+
+def test_a_folder_removed_during_the_run_is_one_error(tmp_path):
+    import shutil
+
+    d = tmp_path / "d"
+    with pytest.raises(OutputError, match="cannot move this run's files in"):
+        with RunDirectory(d, "climb") as run:
+            run.file("solution.json").write_text('{"success": true}')
+            shutil.rmtree(d)
+            run.commit(True)

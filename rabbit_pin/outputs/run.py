@@ -132,6 +132,15 @@ class RunDirectory:
         """
         if self.stage is None:
             return []
+        try:
+            return self._commit(success)
+        except OSError as exc:  # the folder removed or made read-only during the run
+            raise OutputError(
+                f"{self.path}: cannot move this run's files in ({exc.strerror or exc}); the "
+                "folder changed during the run"
+            ) from None
+
+    def _commit(self, success: bool) -> list[Path]:
         staged = sorted(p for p in self.stage.iterdir() if regular_file(p))
         staged = [p for p in staged if p.name != MANIFEST_NAME]
         previous = self._previous()
