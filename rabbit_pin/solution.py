@@ -16,12 +16,12 @@ from pathlib import Path
 import numpy as np
 
 from .body import body_scale, least_body_clearance
-from .errors import RabbitPinError, SolutionFileError
-from .limits import joint_ranges, required_clearance
+from .errors import RabbitPinError
+from .limits import TORSO_ROW, joint_ranges, required_clearance
 from .model import Biped
 from .outputs import replace_with
 from .problem import ClimbProblem
-from .solution_file import SOLUTION_FORMAT, FieldError, check_solution_dict
+from .solution_file import SOLUTION_FORMAT, read_solution_file
 from .trajectory import Polynomial
 from .transition import MIN_IMPULSE, MIN_LIFTOFF_SPEED, impact_metrics
 
@@ -54,7 +54,8 @@ def metrics(
     ``max_abs_dq`` [rad/s], ``max_friction`` (max |F_x|/F_z), ``min_fz`` [N], ``max_abs_tau_v``
     [N m], ``min_clearance`` [m] (exact swing-tibia distance to the stairs where the full margin
     applies), ``min_clearance_slack`` [m] (clearance minus the ramped requirement, over the whole
-    swing), the body's (:func:`_body_metrics`), ``joint_range_slack`` [rad], ``boundary_error``
+    swing), the body's (:func:`_body_metrics`), ``joint_range_slack`` [rad],
+    ``torso_lean_range`` (the least and the largest phi3 = q1 - q2 - q3 [rad]), ``boundary_error``
     [rad], ``cost_trapezoid``, ``violations`` (per limit, physical units, 0 when met),
     ``normalized_violations`` (each divided by its limit's scale) and ``max_violation`` (the
     largest of these). ``extra`` (a formulation's own equality
@@ -72,6 +73,7 @@ def metrics(
     full = (t >= ramp) & (t <= T - ramp)
     body = _body_metrics(least)
     range_slack, range_violation = _joint_range_margins(robot, problem, q)
+    lean = q @ TORSO_ROW
     violations = {
         "torque": max(0.0, float(np.abs(u).max() - lim.torque)),
         "speed": max(0.0, float(np.abs(dq).max() - lim.speed)),
@@ -81,6 +83,8 @@ def metrics(
         "joint_range": max(0.0, range_violation),
         "body": max(0.0, -body["min_body_clearance"]),
     }
+    if lim.torso is not None:
+        violations["torso"] = float(max(0.0, lim.torso[0] - lean.min(), lean.max() - lim.torso[1]))
     if problem.zero_dynamics in ("bound", "exact"):
         bound = lim.tau_v if problem.zero_dynamics == "bound" else EXACT_TAU_V_TOL
         violations["tau_v"] = max(0.0, float(np.abs(tau_v).max() - bound))
@@ -109,6 +113,7 @@ def metrics(
         "min_clearance_slack": float((clear - need)[interior].min()) if interior.any() else 0.0,
         **body,
         "joint_range_slack": float(range_slack),
+        "torso_lean_range": [float(lean.min()), float(lean.max())],
         "boundary_error": boundary,
         "cost_trapezoid": float(np.trapezoid(np.sum(u**2, axis=1), t)),
         **imp,
@@ -131,6 +136,7 @@ def violation_scales(robot: Biped, problem: ClimbProblem) -> dict:
         "normal": robot.total_mass * 9.81,
         "clearance": max(lim.clearance, 1e-3),
         "joint_range": 1.0,
+        "torso": 1.0,
         "body": body_scale(problem),
         "impact": robot.total_mass,
     }
@@ -139,7 +145,9 @@ def violation_scales(robot: Biped, problem: ClimbProblem) -> dict:
 def _joint_range_margins(robot: Biped, problem: ClimbProblem, q) -> tuple[float, float]:
     """The least slack [rad] of every joint range and the largest violation (0 when met)."""
     range_slack, range_violation = np.inf, 0.0
-    for row, off, lo, hi, _ in joint_ranges(robot, problem):
+    for row, off, lo, hi, name in joint_ranges(robot, problem):
+        if name == "torso":  # its own metric
+            continue
         val = q @ row + off
         range_slack = min(range_slack, float(np.min(np.minimum(val - lo, hi - val))))
         range_violation = max(range_violation, float(np.max(np.maximum(lo - val, val - hi))))
@@ -259,40 +267,19 @@ class Solution:
         return replace(self, robot=robot.model.name, robot_model=robot_record(robot))
 
     def check_robot(self, robot: Biped, what: str = "this") -> str | None:
-        """Refuse another robot than the one this solution was solved for: its recorded
-        fingerprint (:meth:`for_robot`; every ``solution.json`` the CLI and the sweeps write)
-        against ``robot.fingerprint``, or without one (an older file, a solution in memory not
-        given its robot) the names (:func:`~rabbit_pin.model.identity.compare_robot`).
-
-        Returns
-        -------
-        str or None
-            A note when a solution read from a file could only be compared by name (the CLI
-            prints it as a warning line); None otherwise.
-
-        Raises
-        ------
-        RobotMismatchError
-            Naming both robots.
-        """
+        """Refuse (RobotMismatchError, naming both) another robot than the one this solution
+        was solved for: its recorded fingerprint (:meth:`for_robot`), or without one the
+        names (:func:`~rabbit_pin.model.identity.compare_robot`). Returns a note when a
+        solution read from a file could only be compared by name (the CLI's warning line)."""
         from .model.identity import compare_robot
 
         return compare_robot(self.robot_model, self.robot, robot, self.source, what)
 
     def load_robot(self) -> tuple[Biped, str | None]:
-        """The robot this solution was solved for, and :meth:`check_robot`'s note: the
-        recorded robot built again from its own URDF, fingerprint checked
-        (:func:`~rabbit_pin.model.load.load_recorded`); a solution without a record names a
-        built-in robot (as before the fingerprint; the note says so).
-
-        Raises
-        ------
-        RobotMismatchError
-            The recorded URDF is gone or describes another robot now, and no built-in one
-            matches.
-        RobotSpecError
-            A solution without a record names no built-in robot.
-        """
+        """The robot this solution was solved for and :meth:`check_robot`'s note: the
+        recorded one (:func:`~rabbit_pin.model.load.load_recorded`: its own URDF, fingerprint
+        checked; RobotMismatchError if gone or changed), or without a record the built-in
+        robot it names (RobotSpecError if none)."""
         from .errors import RobotSpecError
         from .model import load_biped
         from .model.load import load_recorded
@@ -327,32 +314,14 @@ class Solution:
     @classmethod
     def load(cls, path: str | Path) -> Solution:
         """Read a ``solution.json`` (or the directory holding one), every field checked
-        (:func:`~rabbit_pin.solution_file.check_solution_dict`).
+        (:func:`~rabbit_pin.solution_file.read_solution_file`).
 
         Raises
         ------
         SolutionFileError
             Naming the file, the field, the value and what was expected.
         """
-        path = Path(path)
-        if path.is_dir():
-            path = path / "solution.json"
-        if path.is_dir():
-            raise SolutionFileError(f"{path}: is a directory; expected a solution.json file")
-        try:
-            d = json.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise SolutionFileError(f"{path}: no such file; expected a solution.json") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise SolutionFileError(f"{path}: not a readable JSON solution ({exc})") from None
-        except RecursionError:
-            raise SolutionFileError(
-                f"{path}: nested too deeply; not a rabbit_pin solution"
-            ) from None
-        try:
-            fields_ = check_solution_dict(d, FEASIBILITY_TOL, TIME_BASIS)
-        except FieldError as exc:
-            raise SolutionFileError(f"{path}: {exc}") from None
+        path, fields_ = read_solution_file(path, FEASIBILITY_TOL, TIME_BASIS)
         return cls(**fields_, source=str(path))
 
     def _impact_rows(self) -> list[tuple[str, str, str]]:
@@ -390,6 +359,30 @@ class Solution:
             )
         ]
 
+    def _free_rows(self) -> list[tuple[str, str, str]]:
+        """The free ends' values (a free posture or duration), and the torso's lean when it is
+        free to move or limited."""
+        p, out = self.problem, []
+        if p.free_posture:
+            out.append(("lift-off posture q(0) [rad]", " ".join(f"{v:.4f}" for v in p.q_start),
+                        "free (optimized)"))  # fmt: skip
+            half = 0.5 * p.stairs.tread - p.foot_margin
+            out.append(("foot offset on its tread [m]", f"{p.stairs.foot_offset:+.4f}",
+                        f"within +-{half:g} (free)"))  # fmt: skip
+        if p.free_duration is not None:
+            lo, hi = p.free_duration
+            bound = self.solver.get("free", {}).get("duration_on_bound")
+            where = f" (on its {bound} bound)" if bound else ""
+            out.append(("duration T [s]", f"{p.duration:.4f}{where}", f"free in [{lo:g}, {hi:g}]"))
+        lean = self.metrics.get("torso_lean_range")
+        if lean is not None and (p.free_posture or p.limits.torso is not None):
+            limit = (
+                "no limit" if p.limits.torso is None else "in [{:g}, {:g}]".format(*p.limits.torso)
+            )
+            out.append(("torso lean phi3 [rad] (min, max)", f"{lean[0]:.3f}, {lean[1]:.3f}",
+                        limit))  # fmt: skip
+        return out
+
     def table_rows(self) -> list[tuple[str, str, str]]:
         """The rows of :meth:`table`: (metric, this solution's value, the limit), as text."""
         m, lim = self.metrics, self.problem.limits
@@ -407,6 +400,7 @@ class Solution:
             ("min clearance [m]", f"{m['min_clearance']:.4f}", f">= {lim.clearance:g}"),
             *self._body_rows(),
             ("boundary error [rad]", f"{m['boundary_error']:.2e}", "0"),
+            *self._free_rows(),
             *self._impact_rows(),
             ("max violation (normalized)", f"{m['max_violation']:.2e}", "0"),
             ("iterations / wall time", f"{self.iterations} / {self.wall_time:.2f} s", "-"),

@@ -8,12 +8,14 @@ A hand-edited or damaged file is refused with the field, the value and what was 
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import fields as dataclass_fields
+from pathlib import Path
 
 import numpy as np
 
-from .errors import RabbitPinError
+from .errors import RabbitPinError, SolutionFileError
 from .problem import ClimbProblem, Limits
 from .stairs import Stairs
 
@@ -343,3 +345,31 @@ def check_solution_dict(d: object, feasibility_tol: float, time_basis: str) -> d
         "robot_model": _check_robot_model(d),
         **arr,
     }
+
+
+def read_solution_file(path, feasibility_tol: float, time_basis: str) -> tuple[Path, dict]:
+    """A ``solution.json`` (or the directory holding one): its path and its fields, checked
+    (:func:`check_solution_dict`).
+
+    Raises
+    ------
+    SolutionFileError
+        Naming the file, the field, the value and what was expected.
+    """
+    path = Path(path)
+    if path.is_dir():
+        path = path / "solution.json"
+    if path.is_dir():
+        raise SolutionFileError(f"{path}: is a directory; expected a solution.json file")
+    try:
+        d = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise SolutionFileError(f"{path}: no such file; expected a solution.json") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise SolutionFileError(f"{path}: not a readable JSON solution ({exc})") from None
+    except RecursionError:
+        raise SolutionFileError(f"{path}: nested too deeply; not a rabbit_pin solution") from None
+    try:
+        return path, check_solution_dict(d, feasibility_tol, time_basis)
+    except FieldError as exc:
+        raise SolutionFileError(f"{path}: {exc}") from None

@@ -9,9 +9,9 @@ import pytest
 from helpers import outside_box_distance, rest_samples
 
 import rabbit_pin as rp
-from rabbit_pin.dense import dense_check
 from rabbit_pin.formulations import TimePolynomial
 from rabbit_pin.limits import joint_ranges, required_clearance
+from rabbit_pin.solver.dense import dense_check
 
 
 @pytest.fixture(scope="module")
@@ -217,8 +217,8 @@ def test_run_points_are_each_runs_ends_and_peak():
     """DenseCheck.run_points: of each run of consecutive bad dense points, its first, its
     last and its worst point (over the nonlinear and the linear rows), sorted and unique; a
     run of one or two points gives those points; good points never appear."""
-    from rabbit_pin.dense import DenseCheck
     from rabbit_pin.limits import Rows
+    from rabbit_pin.solver.dense import DenseCheck
 
     grid = np.linspace(0.0, 1.0, 21)
     # two nonlinear rows per point and one linear row; runs at 2-7, 10, 14-15, 19-20
@@ -397,7 +397,7 @@ def test_near_rows_are_those_within_their_kinds_threshold_and_those_carried_befo
     slots are apart from the nonlinear ones'."""
     from types import SimpleNamespace
 
-    from rabbit_pin.limits import ROW_THRESHOLDS, Rows, near_rows
+    from rabbit_pin.limits import BOUNDARY_KINDS, ROW_THRESHOLDS, Rows, near_rows
 
     end = 0.5
     form = SimpleNamespace(end=end)  # as a time polynomial of T = 0.5 s
@@ -413,7 +413,7 @@ def test_near_rows_are_those_within_their_kinds_threshold_and_those_carried_befo
             kind.append(k), point.append(p), value.append(0.0), lin_value.append(0.0)
     kind, point, value, lin_value = map(np.array, (kind, point, value, lin_value))
     n = len(kind)
-    fixed = np.isin(kind, ("clearance", "joint_range")) & ((point == 0.0) | (point == end))
+    fixed = np.isin(kind, BOUNDARY_KINDS) & ((point == 0.0) | (point == end))
     limit = np.array([thr[k] for k in kind])
 
     def rows(idx, values):

@@ -50,7 +50,7 @@ def work(tmp_path, monkeypatch):
 @pytest.fixture
 def no_solve(monkeypatch):
     """Fail the test if a solve starts (every refusal here comes before it)."""
-    solve_module = importlib.import_module("rabbit_pin.solve")
+    solve_module = importlib.import_module("rabbit_pin.solver.driver")
 
     def solve(*a, **k):
         raise AssertionError("the solve ran before the output was refused")

@@ -51,6 +51,7 @@ def _problem(args: argparse.Namespace, robot):
             for name in ("torque", "speed", "mu", "tau_v", "normal_force", "clearance")
         },
         clearance_ramp=args.clearance_ramp,
+        torso=args.torso_range,
     )
     return stair_problem(
         robot,
@@ -60,19 +61,23 @@ def _problem(args: argparse.Namespace, robot):
         hip_back=args.hip_back,
         knee_bend=args.knee_bend,
         periodic=args.periodic,
-        duration=args.duration,
+        **({} if args.duration is None else {"duration": args.duration}),
         degree=args.degree,
         limits=limits,
         samples=args.samples,
         zero_dynamics=args.zero_dynamics or "bound",
         dense_factor=args.dense_factor,
         push=args.push_margin,
+        free_posture=args.free_posture,
+        free_duration=args.free_duration,
+        foot_margin=args.foot_margin,
+        speed_target=args.speed_target,
     )
 
 
 def _step(args: argparse.Namespace) -> int:
     from ..plots import write_figures
-    from ..solve import solve
+    from ..solver import solve
 
     # before the model, the solve
     check_output_dir(args.output, "the run's files", create=False)
@@ -139,7 +144,10 @@ def _step(args: argparse.Namespace) -> int:
         st = problem.stairs
 
         def write(tmp):
-            write_replay_html(robot, sol.t, sol.q, problem.stance, st.rise, st.tread, 5, tmp)
+            write_replay_html(
+                robot, sol.t, sol.q, problem.stance, st.rise, st.tread, 5, tmp,
+                foot_offset=sol.problem.stairs.foot_offset,
+            )  # fmt: skip
 
         print(f"wrote {replace_owned(html, write, '--html')}")
     if not sol.success:
@@ -287,11 +295,15 @@ def _view(args: argparse.Namespace) -> int:
     if args.html:
         with owned_output(args.html, "view --html"):
             path = write_replay_html(
-                robot, sol.t, sol.q, stance, st.rise, st.tread, args.steps, args.html
-            )
+                robot, sol.t, sol.q, stance, st.rise, st.tread, args.steps, args.html,
+                foot_offset=st.foot_offset,
+            )  # fmt: skip
         print(f"wrote {path}")
     else:
-        serve_replay(robot, sol.t, sol.q, stance, st.rise, st.tread, args.steps, port=args.port)
+        serve_replay(
+            robot, sol.t, sol.q, stance, st.rise, st.tread, args.steps, port=args.port,
+            foot_offset=st.foot_offset,
+        )  # fmt: skip
     return 0
 
 
@@ -309,7 +321,7 @@ def _view_simulation(args: argparse.Namespace) -> int:
     times, frames = simulation_frames(robot, data["samples"])
     st = sol.problem.stairs
     with Viewer(robot, port=args.port) as v:
-        v.set_scene(frames, st.rise, st.tread)
+        v.set_scene(frames, st.rise, st.tread, st.foot_offset)
         if args.html:
             v.record(times, frames, loop=True)
             with owned_output(args.html, "view --html"):
@@ -352,6 +364,9 @@ def _sweep(args: argparse.Namespace) -> int:
         dense_factor=args.dense_factor,
         maxiter=args.maxiter,
         timeout=args.timeout,
+        periodic=args.periodic,
+        free_posture=args.free_posture,
+        degree=args.degree,
     )
     load_biped(args.robot)  # a bad robot fails here, in one line, not on every worker
     check_output_dir(args.output, "the sweep")

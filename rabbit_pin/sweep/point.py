@@ -67,7 +67,7 @@ def solve_point(
         raise ValueError(f"refine={refine!r} needs an initial; expected one of {REFINE_MODES}")
     only = refine is not None
     from ..problem import limits_for, stair_problem
-    from ..solve import solve
+    from ..solver import solve
 
     start = time.perf_counter()
     row = {a: point[a] for a in AXES}
@@ -86,6 +86,9 @@ def solve_point(
             limits=limits_for(robot, mu=point["mu"]),
             samples=settings["samples"],
             dense_factor=settings["dense_factor"],
+            periodic=settings.get("periodic", False),
+            free_posture=settings.get("free_posture", False),
+            degree=settings.get("degree", 4),
         )
         return solve(
             problem,
