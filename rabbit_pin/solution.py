@@ -8,18 +8,20 @@ every limit is met on the dense grid (``metrics["max_violation"] <= FEASIBILITY_
 
 from __future__ import annotations
 
+import copy
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from .body import body_scale, least_body_clearance
-from .errors import RabbitPinError, SolutionFileError
+from .errors import RabbitPinError
 from .limits import TORSO_ROW, joint_ranges, required_clearance
 from .model import Biped
 from .outputs import replace_with
 from .problem import ClimbProblem
+from .solution_file import SOLUTION_FORMAT, read_solution_file
 from .trajectory import Polynomial
 from .transition import MIN_IMPULSE, MIN_LIFTOFF_SPEED, impact_metrics
 
@@ -172,6 +174,10 @@ class Solution:
 
     ``success`` is True only if the optimizer reported convergence and no limit is violated on
     the dense grid (``metrics["max_violation"] <= 1e-6``); ``message`` says why not.
+    ``robot`` is the robot's model name; ``robot_model`` the record of the robot itself
+    (:meth:`for_robot`: name, fingerprint, URDF; None when not given, or in a file older than
+    the fingerprint), which :meth:`check_robot` and :meth:`load_robot` use. ``source`` is the
+    file the solution was loaded from (not saved).
     """
 
     success: bool
@@ -195,6 +201,8 @@ class Solution:
     robot: str = "rabbit"
     history: list = field(default_factory=list)
     basis: str = TIME_BASIS
+    robot_model: dict | None = None
+    source: str | None = field(default=None, compare=False, repr=False)
 
     @property
     def polynomial(self) -> Polynomial:
@@ -212,22 +220,33 @@ class Solution:
         return Phase(np.asarray(ph["c"], float), float(ph["theta_plus"]), float(ph["theta_minus"]))
 
     def to_dict(self) -> dict:
+        """The ``solution.json`` content as plain JSON values (copies, not this solution's)."""
         coefficients = {"basis": self.basis, "bernstein": self.coefficients.tolist()}
         if self.basis == TIME_BASIS:
             coefficients["monomial"] = self.polynomial.monomial().tolist()
+        own = dict(
+            zip(
+                ("evaluations", "metrics", "solver", "history", "robot_model"),
+                copy.deepcopy(
+                    [self.evaluations, self.metrics, self.solver, self.history, self.robot_model]
+                ),
+                strict=True,
+            )
+        )
         return {
-            "format": "rabbit_pin.solution/1",
+            "format": SOLUTION_FORMAT,
             "robot": self.robot,
+            **({} if self.robot_model is None else {"robot_model": own["robot_model"]}),
             "success": self.success,
             "status": self.status,
             "message": self.message,
             "iterations": self.iterations,
-            "evaluations": self.evaluations,
+            "evaluations": own["evaluations"],
             "wall_time": self.wall_time,
             "cost": self.cost,
-            "metrics": self.metrics,
+            "metrics": own["metrics"],
             "problem": self.problem.to_dict(),
-            "solver": self.solver,
+            "solver": own["solver"],
             "coefficients": coefficients,
             "t": self.t.tolist(),
             "q": self.q.tolist(),
@@ -236,69 +255,74 @@ class Solution:
             "u": self.u.tolist(),
             "tau_v": self.tau_v.tolist(),
             "grf": self.grf.tolist(),
-            "history": self.history,
+            "history": own["history"],
         }
+
+    def for_robot(self, robot: Biped) -> Solution:
+        """This solution with the record of the robot it was solved for (name, fingerprint,
+        URDF and how it was built: :func:`~rabbit_pin.model.identity.robot_record`), which
+        :meth:`save` writes and :meth:`check_robot` compares."""
+        from .model.identity import robot_record
+
+        return replace(self, robot=robot.model.name, robot_model=robot_record(robot))
+
+    def check_robot(self, robot: Biped, what: str = "this") -> str | None:
+        """Refuse (RobotMismatchError, naming both) another robot than the one this solution
+        was solved for: its recorded fingerprint (:meth:`for_robot`), or without one the
+        names (:func:`~rabbit_pin.model.identity.compare_robot`). Returns a note when a
+        solution read from a file could only be compared by name (the CLI's warning line)."""
+        from .model.identity import compare_robot
+
+        return compare_robot(self.robot_model, self.robot, robot, self.source, what)
+
+    def load_robot(self) -> tuple[Biped, str | None]:
+        """The robot this solution was solved for and :meth:`check_robot`'s note: the
+        recorded one (:func:`~rabbit_pin.model.load.load_recorded`: its own URDF, fingerprint
+        checked; RobotMismatchError if gone or changed), or without a record the built-in
+        robot it names (RobotSpecError if none)."""
+        from .errors import RobotSpecError
+        from .model import load_biped
+        from .model.load import load_recorded
+        from .model.spec import BUILTIN_ROBOTS
+
+        where = self.source or "the solution"
+        if self.robot_model is not None:
+            return load_recorded(self.robot_model, where), None
+        if self.robot not in BUILTIN_ROBOTS:
+            raise RobotSpecError(
+                where,
+                f"the solution was solved for robot {self.robot!r}, not a built-in one "
+                f"{BUILTIN_ROBOTS}, and records no robot file; expected --robot URDF_OR_SPEC",
+            )
+        robot = load_biped(self.robot)
+        return robot, self.check_robot(robot, "the")
 
     def save(self, path: str | Path) -> Path:
         """Write ``solution.json`` atomically (``path`` may be a directory); an unusable path
-        raises :class:`~rabbit_pin.errors.OutputError`."""
-        from .outputs import check_output_dir, check_output_file
+        raises :class:`~rabbit_pin.errors.OutputError`, and so does a file there that
+        rabbit_pin did not write (:func:`~rabbit_pin.outputs.replace_owned`)."""
+        from .outputs import check_output_dir, check_output_file, replace_owned
 
         path = Path(path)
         if path.suffix == ".json" and not path.is_dir():
             check_output_file(path, "the solution", (".json",))
         else:
             path = check_output_dir(path, "the solution") / "solution.json"
-        return write_atomically(path, json.dumps(self.to_dict(), indent=1))
+        text = json.dumps(self.to_dict(), indent=1)
+        return replace_owned(path, lambda tmp: tmp.write_text(text, encoding="utf-8"), "save")
 
     @classmethod
     def load(cls, path: str | Path) -> Solution:
-        """Read a ``solution.json`` (or the directory holding one)."""
-        path = Path(path)
-        if path.is_dir():
-            path = path / "solution.json"
-        try:
-            d = json.loads(path.read_text())
-        except FileNotFoundError:
-            raise SolutionFileError(f"{path}: no such file; expected a solution.json") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise SolutionFileError(f"{path}: not a readable JSON solution ({exc})") from None
-        try:
-            if not isinstance(d, dict) or d.get("format") != "rabbit_pin.solution/1":
-                raise KeyError("format")
-            arr = {k: np.array(d[k], dtype=float) for k in ("t", "q", "dq", "ddq", "u", "grf")}
-            n = len(arr["t"])
-            shapes = {"q": (n, 5), "dq": (n, 5), "ddq": (n, 5), "u": (n, 4), "grf": (n, 2)}
-            problem = ClimbProblem.from_dict(d["problem"])
-            shapes["tau_v"] = (n,)
-            shapes["coefficients"] = (5, problem.degree + 1)
-            arr["tau_v"] = np.array(d["tau_v"], dtype=float)
-            arr["coefficients"] = np.array(d["coefficients"]["bernstein"], dtype=float)
-            for k, shape in shapes.items():
-                if arr[k].shape != shape:
-                    raise ValueError(f"'{k}' has shape {arr[k].shape}, expected {shape}")
-                if not np.all(np.isfinite(arr[k])):
-                    raise ValueError(f"'{k}' holds NaN or infinite values")
-            return cls(
-                success=bool(d["success"]),
-                status=int(d["status"]),
-                message=str(d["message"]),
-                iterations=int(d["iterations"]),
-                evaluations=dict(d["evaluations"]),
-                wall_time=float(d["wall_time"]),
-                cost=float(d["cost"]),
-                metrics=dict(d["metrics"]),
-                problem=problem,
-                solver=dict(d["solver"]),
-                robot=str(d.get("robot", "rabbit")),
-                history=list(d.get("history", [])),
-                basis=str(d["coefficients"].get("basis", TIME_BASIS)),
-                **arr,
-            )
-        except (KeyError, TypeError, ValueError, AttributeError, RabbitPinError) as exc:
-            raise SolutionFileError(
-                f"{path}: not a rabbit_pin solution (bad or missing field: {exc})"
-            ) from None
+        """Read a ``solution.json`` (or the directory holding one), every field checked
+        (:func:`~rabbit_pin.solution_file.read_solution_file`).
+
+        Raises
+        ------
+        SolutionFileError
+            Naming the file, the field, the value and what was expected.
+        """
+        path, fields_ = read_solution_file(path, FEASIBILITY_TOL, TIME_BASIS)
+        return cls(**fields_, source=str(path))
 
     def _impact_rows(self) -> list[tuple[str, str, str]]:
         m, per = self.metrics, self.problem.periodic
