@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..formulations import Formulation
+from ..model.identity import robot_record
 from ..solution import FEASIBILITY_TOL, Solution, metrics, verdict
 from .adapters import hessian_name
 from .sqp import kkt_check
@@ -65,6 +66,7 @@ def make_solution(
         tau_v=idd.tau_v,
         grf=idd.grf,
         robot=robot.model.name,
+        robot_model=robot_record(robot),
         history=run.history,
         basis=form.basis_description,
     )
