@@ -374,7 +374,11 @@ def _report(args: argparse.Namespace) -> int:
 
     if args.html is not None:
         check_output_file(args.html, "the report", (".html",))
-    print(f"wrote {write_report(args.dir, args.html)}")
+    if args.urdf is not None and args.robot is not None:
+        raise InvalidArgumentError(f"--urdf {args.urdf} and --robot {args.robot}: expected one")
+    args.robot = args.robot if args.urdf is None else args.urdf
+    robot = None if args.robot is None and args.spec is None else _load_robot(args)
+    print(f"wrote {write_report(args.dir, args.html, robot=robot)}")
     return 0
 
 

@@ -333,6 +333,8 @@ def get_argument_parser() -> argparse.ArgumentParser:
     report.add_argument(
         "--html", metavar="FILE", default=None, help="where (default DIR/report.html)"
     )
+    report.add_argument("--urdf", default=None, help="URDF of the robot solved for (as --robot)")
+    _robot_arguments(report)  # the robot of a custom-robot run or sweep (default: by name)
     _simulate_parser(sub)
     view = sub.add_parser(
         "view", help="replay a solved gait in the browser (Meshcat on 127.0.0.1 only)"

@@ -1,5 +1,6 @@
-"""A sweep's atlas page: the feasibility/cost map over the two varying axes, each point linking
-to its gait's page, and the table of every point."""
+"""A sweep's atlas page: the feasibility/cost map over the two varying axes (the cost over the
+one varying axis, for a one-axis sweep), each point linking to its gait's page, and the table
+of every point in grid order."""
 
 from __future__ import annotations
 
@@ -35,10 +36,32 @@ def sweep_rows(directory: Path) -> list[dict]:
     return rows
 
 
-def map_axes(rows: list[dict]) -> tuple[str, str]:
-    """The map's (x, y) axes: the first two that vary (else rise and duration)."""
-    varying = [a for a in AXES if len({r.get(a) for r in rows}) > 1] or ["rise", "duration"]
-    return tuple((varying + [a for a in AXES if a not in varying])[:2])
+def varying_axes(rows: list[dict]) -> list[str]:
+    """The axes (of :data:`~rabbit_pin.sweep.AXES`, in that order) whose value differs
+    between rows."""
+    return [a for a in AXES if len({r.get(a) for r in rows}) > 1]
+
+
+def map_axes(rows: list[dict]) -> tuple[str, ...]:
+    """The map's axes: the first two that vary; one for a sweep along one axis (then the map
+    is the cost over it); ``("rise",)`` for a single point."""
+    return tuple(varying_axes(rows)[:2]) or ("rise",)
+
+
+def _number(x) -> float:
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def grid_order(rows: list[dict]) -> list[int]:
+    """Row indices sorted by the axes' values (rise, tread, duration, mu), as numbers."""
+
+    def key(i: int):
+        return tuple((math.isnan(v), v) for v in (_number(rows[i].get(a)) for a in AXES))
+
+    return sorted(range(len(rows)), key=key)
 
 
 def hover(row: dict) -> str:
@@ -48,17 +71,27 @@ def hover(row: dict) -> str:
     )
 
 
+def _cost_or(row: dict, default: float) -> float:
+    cost = _number(row.get("cost"))
+    return cost if math.isfinite(cost) else default
+
+
 def atlas_figure(rows: list[dict], links: dict[int, str]):
-    """The feasibility/cost map: feasible points coloured by cost, the others grey crosses."""
+    """The feasibility/cost map: feasible points coloured by cost, the others grey crosses;
+    over one axis (a one-axis sweep) the cost against it, an infeasible point without a
+    finite cost drawn at the lowest cost."""
     import plotly.graph_objects as go
 
-    ax_x, ax_y = map_axes(rows)
+    axes = map_axes(rows)
+    one = len(axes) == 1
+    low = min((_cost_or(r, math.inf) for r in rows), default=0.0)
+    low = low if math.isfinite(low) else 0.0
     fig = go.Figure()
     for ok in (True, False):
-        idx = [i for i, r in enumerate(rows) if bool(r.get("success")) == ok]
+        idx = [i for i in grid_order(rows) if bool(rows[i].get("success")) == ok]
         if not idx:
             continue
-        marker = dict(size=16, symbol="square" if ok else "x", line=dict(width=1))
+        marker = dict(size=12 if one else 16, symbol="square" if ok else "x", line=dict(width=1))
         if ok:
             marker.update(
                 color=[rows[i].get("cost") for i in idx],
@@ -68,11 +101,12 @@ def atlas_figure(rows: list[dict], links: dict[int, str]):
             )
         else:
             marker.update(color="#888")
+        y = [_cost_or(rows[i], low) for i in idx] if one else [rows[i].get(axes[1]) for i in idx]
         fig.add_trace(
             go.Scatter(
-                x=[rows[i].get(ax_x) for i in idx],
-                y=[rows[i].get(ax_y) for i in idx],
-                mode="markers",
+                x=[rows[i].get(axes[0]) for i in idx],
+                y=y,
+                mode="lines+markers" if one and ok else "markers",
                 name="feasible (colour: cost)" if ok else "no feasible optimum",
                 marker=marker,
                 customdata=[links.get(i, "") for i in idx],
@@ -80,11 +114,12 @@ def atlas_figure(rows: list[dict], links: dict[int, str]):
                 hovertemplate="%{text}<extra>click: open the gait</extra>",
             )
         )
+    over = axes[0] if one else f"{axes[0]} and {axes[1]}"
     fig.update_layout(
         template="plotly_white",
-        title=f"Feasibility and cost over {ax_x} and {ax_y} (click a point to open its gait)",
-        xaxis_title=ax_x,
-        yaxis_title=ax_y,
+        title=f"Feasibility and cost over {over} (click a point to open its gait)",
+        xaxis_title=axes[0],
+        yaxis_title="cost J [N^2 m^2 s]" if one else axes[1],
         height=560,
         hovermode="closest",
         legend=dict(orientation="h", y=-0.15),
@@ -93,9 +128,11 @@ def atlas_figure(rows: list[dict], links: dict[int, str]):
 
 
 def point_rows(rows: list[dict], links: dict[int, str], notes: dict[int, str]) -> str:
-    """The ``<tr>``s of the points table: axes, verdict, cost, message, link (or note)."""
+    """The ``<tr>``s of the points table in grid order (:func:`grid_order`): axes, verdict,
+    cost, message, link (or note)."""
     trs = []
-    for i, r in enumerate(rows):
+    for i in grid_order(rows):
+        r = rows[i]
         cells = "".join(f"<td class='num'>{esc(r.get(a))}</td>" for a in AXES)
         verdict = "feasible" if r.get("success") else "infeasible"
         link = links.get(i)

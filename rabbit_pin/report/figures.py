@@ -1,21 +1,16 @@
-"""The plotly figures of a gait page: the paper's Figs. 3-6 and the solver history, one
-function per figure, each ``(solution[, robot]) -> plotly Figure``."""
+"""The plotly figures of a gait page: the paper's Figs. 3-6 and the solver history
+(:mod:`.history`), one function per figure, each ``(solution[, robot]) -> plotly Figure``."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from .history import history_figure
+from .page import LAYOUT
+
 JOINT_LABELS = ("u2 stance knee", "u3 stance hip", "u4 swing hip", "u5 swing knee")
 #: Stick figures drawn in the stick diagram.
 STICKS = 11
-#: The layout every figure starts from.
-LAYOUT = dict(
-    template="plotly_white",
-    height=420,
-    margin=dict(l=60, r=20, t=50, b=50),
-    hovermode="x unified",
-    legend=dict(orientation="h", y=-0.18),
-)
 
 
 def limit_lines(fig, t, values, name: str, **where) -> None:
@@ -185,53 +180,6 @@ def stick_figure(sol, robot):
         **{**LAYOUT, "hovermode": "closest", "height": 520},
     )
     fig.update_yaxes(scaleanchor="x", scaleratio=1)
-    return fig
-
-
-def history_figure(sol):
-    """The solver's cost above its (log) constraint violation, per iteration of every round."""
-    import plotly.graph_objects as go
-    from plotly.subplots import make_subplots
-
-    hist = [h for h in sol.history if isinstance(h, dict)]
-    fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.08)
-    for r in sorted({h.get("round", 0) for h in hist}):
-        idx = [i for i, h in enumerate(hist) if h.get("round", 0) == r]
-        it = [i + 1 for i in idx]
-        label = f"round {r}"
-        fig.add_trace(
-            go.Scatter(
-                x=it,
-                y=[hist[i].get("cost") for i in idx],
-                name=f"cost, {label}",
-                mode="lines",
-                legendgroup=label,
-                customdata=[hist[i].get("iteration") for i in idx],
-                hovertemplate="cost %{y:.6g} (iteration %{customdata} of the round)",
-            ),
-            row=1,
-            col=1,
-        )
-        viol = [hist[i].get("violation") for i in idx]
-        viol = [v if isinstance(v, (int, float)) and v > 0 else None for v in viol]
-        fig.add_trace(
-            go.Scatter(
-                x=it,
-                y=viol,
-                name=f"violation, {label}",
-                mode="lines",
-                legendgroup=label,
-                line=dict(dash="dot"),
-                hovertemplate="violation %{y:.3g}",
-            ),
-            row=2,
-            col=1,
-        )
-    fig.update_yaxes(title_text="cost", row=1, col=1)
-    fig.update_yaxes(title_text="violation", type="log", row=2, col=1)
-    fig.update_xaxes(title_text="iteration (all rounds)", row=2, col=1)
-    note = "" if hist else " (no history recorded)"
-    fig.update_layout(title=f"Solver history{note}", **{**LAYOUT, "height": 520})
     return fig
 
 

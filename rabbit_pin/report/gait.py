@@ -11,6 +11,20 @@ from .figures import figures
 from .page import CSS, esc, figure_divs, plotly_script, pretty_json, summarize
 
 REPLAY_STEPS = 5
+#: The limit (a key of ``metrics["violations"]``) each row of the metrics table reports, by the
+#: start of the row's name in :meth:`Solution.table_rows`.
+ROW_LIMITS = {
+    "max |u|": "torque",
+    "max |dq|": "speed",
+    "max friction": "friction",
+    "min Fz": "normal",
+    "max |tau_v|": "tau_v",
+    "min clearance": "clearance",
+    "min body clearance": "body",
+    "periodicity": "periodicity",
+    "impact impulse": "impact",
+    "old stance foot lift-off": "liftoff",
+}
 
 
 def metrics_rows(sol: rp.Solution) -> list[tuple[str, str, str]]:
@@ -46,12 +60,53 @@ def page_title(sol: rp.Solution) -> str:
     )
 
 
+VIOLATED = " class='violated'"
+
+
+def violated(sol: rp.Solution) -> dict[str, float]:
+    """The limits violated on the dense grid, each with its violation in its own units: those
+    whose normalized violation exceeds the feasibility tolerance (the verdict's test)."""
+    from rabbit_pin.solution import FEASIBILITY_TOL
+
+    phys = sol.metrics.get("violations", {})
+    norm = sol.metrics.get("normalized_violations", phys)
+    return {k: float(v) for k, v in phys.items() if float(norm.get(k, v)) > FEASIBILITY_TOL}
+
+
+def row_limit(name: str) -> str | None:
+    """The limit a metrics row reports (:data:`ROW_LIMITS`), "any" for the max violation."""
+    if name.startswith("max violation"):
+        return "any"
+    return next((k for start, k in ROW_LIMITS.items() if name.startswith(start)), None)
+
+
+def row_check(name: str, bad: dict[str, float], checked) -> tuple[str, str]:
+    """(row class, the check cell) of a metrics row: "violated by ..." or "met" for a row whose
+    limit is among the ``checked`` ones, empty for the others (no limit, or not required)."""
+    limit = row_limit(name)
+    if limit is None or (limit != "any" and limit not in checked):
+        return "", ""
+    if limit == "any":
+        hit = sorted(bad)
+        return ("violated", "violated: " + ", ".join(hit)) if hit else ("met", "met")
+    if limit in bad:
+        return "violated", f"VIOLATED by {bad[limit]:.3g}"
+    return "met", "met"
+
+
 def tables(sol: rp.Solution) -> tuple[str, str, str]:
-    """The ``<tr>``s of the metrics, limits and normalized violations tables."""
-    rows = "".join(
-        f"<tr><td>{esc(a)}</td><td class='num'>{esc(b)}</td><td class='num'>{esc(c)}</td></tr>"
-        for a, b, c in metrics_rows(sol)
-    )
+    """The ``<tr>``s of the metrics (a violated limit's row of class ``violated``, with how
+    much in its own units), limits and normalized violations tables."""
+    bad, checked = violated(sol), sol.metrics.get("violations", {})
+    trs = []
+    for a, b, c in metrics_rows(sol):
+        cls, check = row_check(a, bad, checked)
+        attr = f" class='{cls}' data-limit='{esc(row_limit(a))}'" if cls else ""
+        trs.append(
+            f"<tr{attr}><td>{esc(a)}</td><td class='num'>{esc(b)}</td>"
+            f"<td class='num'>{esc(c)}</td><td class='check'>{esc(check)}</td></tr>"
+        )
+    rows = "".join(trs)
     limits = sol.problem.to_dict()["limits"]
     lrows = "".join(
         f"<tr><td>{esc(k)}</td><td class='num'>{esc(v)}</td></tr>" for k, v in limits.items()
@@ -61,7 +116,7 @@ def tables(sol: rp.Solution) -> tuple[str, str, str]:
     phys = sol.metrics.get("violations", {})
     norm = sol.metrics.get("normalized_violations", {})
     vrows = "".join(
-        f"<tr><td>{esc(k)}</td><td class='num'>{float(v):.3g}</td>"
+        f"<tr{VIOLATED if k in bad else ''}><td>{esc(k)}</td><td class='num'>{float(v):.3g}</td>"
         f"<td class='num'>{f'{float(norm[k]):.3g}' if k in norm else '-'}</td></tr>"
         for k, v in phys.items()
     )
@@ -102,7 +157,8 @@ def gait_page(sol: rp.Solution, robot, viewer=None, back: str | None = None) -> 
 {esc(word)}: {esc(sol.message)}</div>
 <div class="top">
 <div><h2>Metrics beside the limits</h2>
-<table id="metrics"><thead><tr><th>metric</th><th>this solution</th><th>paper / limit</th></tr>
+<table id="metrics"><thead><tr><th>metric</th><th>this solution</th><th>paper / limit</th>
+<th>on the dense grid</th></tr>
 </thead><tbody>{rows}</tbody></table>
 <h2>Limits</h2><table id="limits"><tbody>{lrows}</tbody></table>
 <h2>Violations on the dense grid</h2>

@@ -27,6 +27,8 @@ h1{font-size:1.35em;margin:.3em 0}h2{font-size:1.1em;margin:1em 0 .4em}
 table{border-collapse:collapse;background:#fff;font-size:.9em}
 th,td{border:1px solid #ddd;padding:3px 8px;text-align:left;vertical-align:top}
 th{background:#eee}td.num{font-family:ui-monospace,monospace;white-space:pre}
+tr.violated td{background:#fbe1df;font-weight:600}tr.violated td.check{color:#a01b0e}
+td.check{color:#2d7a3e;white-space:nowrap}
 iframe{width:100%;height:520px;border:1px solid #ddd;border-radius:6px;background:#fff}
 pre{background:#fff;border:1px solid #ddd;padding:8px;overflow:auto;font-size:.85em}
 @media (max-width:900px){.top,.figs{grid-template-columns:1fr}}
@@ -34,6 +36,14 @@ pre{background:#fff;border:1px solid #ddd;padding:8px;overflow:auto;font-size:.8
 
 #: plotly's config of every figure on a page.
 PLOTLY_CONFIG = {"responsive": True, "displaylogo": False}
+#: The plotly layout every figure of a gait page starts from.
+LAYOUT = dict(
+    template="plotly_white",
+    height=420,
+    margin=dict(l=60, r=20, t=50, b=50),
+    hovermode="x unified",
+    legend=dict(orientation="h", y=-0.18),
+)
 
 
 def esc(text: object) -> str:
