@@ -340,7 +340,13 @@ class Solution:
             ("max |dq| [rad/s]", f"{m['max_abs_dq']:.3f}", f"<= {lim.speed:g}"),
             ("max friction |Fx|/Fz", f"{m['max_friction']:.4f}", f"<= {lim.mu:g}"),
             ("min Fz [N]", f"{m['min_fz']:.2f}", f">= {lim.normal_force:g}"),
-            ("max |tau_v| [N m]", f"{m['max_abs_tau_v']:.4g}", "~0"),
+            (
+                "max |tau_v| [N m]",
+                f"{m['max_abs_tau_v']:.4g}",
+                {"bound": f"<= {lim.tau_v:g}", "exact": f"<= {EXACT_TAU_V_TOL:g}"}.get(
+                    self.problem.zero_dynamics, "0 at the collocation points"
+                ),
+            ),
             ("min clearance [m]", f"{m['min_clearance']:.4f}", f">= {lim.clearance:g}"),
             *self._body_rows(),
             ("boundary error [rad]", f"{m['boundary_error']:.2e}", "0"),

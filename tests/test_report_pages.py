@@ -259,3 +259,18 @@ def test_report_of_a_custom_robot_sweep_takes_its_robot(tmp_path, capsys):
     assert (d / point_dir(row) / "report.html").exists()
     atlas = (d / "report.html").read_text(encoding="utf-8")
     assert f'href="{point_dir(row)}/report.html"' in atlas
+
+
+# --- the metrics table's tau_v limit -----------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "name,limit", [("climb", "<= 1"), ("periodic", "<= 1"), ("exact", "<= 1e-06")]
+)
+def test_tau_v_row_names_the_real_bound(name, limit, tmp_path):
+    """The tau_v row's limit is the bound the verdict checks: Limits.tau_v at the samples
+    (1 N m by default), EXACT_TAU_V_TOL in the exact mode; not '~0'."""
+    sol = _golden(name, tmp_path)
+    (row,) = [r for r in sol.table_rows() if r[0].startswith("max |tau_v|")]
+    assert row[2] == limit
+    assert f"<td class='num'>{limit.replace('<', '&lt;')}</td>" in tables(sol)[0]

@@ -721,7 +721,7 @@ TABLE_ROWS = [
     ("max |dq| [rad/s]", "4.568", "<= 12"),
     ("max friction |Fx|/Fz", "0.6123", "<= 0.7"),
     ("min Fz [N]", "25.68", ">= 30"),
-    ("max |tau_v| [N m]", "0.0001235", "~0"),
+    ("max |tau_v| [N m]", "0.0001235", "<= 1"),
     ("min clearance [m]", "0.0212", ">= 0.025"),
     ("min body clearance [m] (segment)", "0.0123 (torso)", ">= 0 (no segment inside the stairs)"),
     ("boundary error [rad]", "1.23e-09", "0"),
@@ -771,7 +771,7 @@ def test_table_aligns_the_rows_under_a_header():
         "max |dq| [rad/s]                      4.568                <= 12",
         "max friction |Fx|/Fz                  0.6123               <= 0.7",
         "min Fz [N]                            25.68                >= 30",
-        "max |tau_v| [N m]                     0.0001235            ~0",
+        "max |tau_v| [N m]                     0.0001235            <= 1",
         "min clearance [m]                     0.0212               >= 0.025",
         "min body clearance [m] (segment)      0.0123 (torso)       >= 0 (no segment inside "
         "the stairs)",
