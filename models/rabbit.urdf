@@ -1,7 +1,7 @@
 <?xml version="1.0"?>
 <!-- RABBIT, the planar five-link point-footed biped (Chevallereau et al. testbed), with the
      parameters of Table 1 of Amiri & Salarieh, "Optimal Motion Generation of the Bipedal
-     Under-Actuated Planar Robot for Stair Climbing". Conventions: ../shared/CONVENTIONS.md.
+     Under-Actuated Planar Robot for Stair Climbing". Conventions: docs/coordinates.md.
      Sagittal plane x-z, every joint about +y; the torso frame origin is the hip; each leg hangs
      along -z of its link frames (knee at z = -0.4 of the femur frame, foot at z = -0.4 of the
      tibia frame). joint angle = child pitch - parent pitch, so a positive knee angle is a
