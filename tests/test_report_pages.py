@@ -81,7 +81,7 @@ def test_history_of_trust_constr_rounds_runs_on_one_axis(tmp_path):
     data = _traces(history_figure(sol))
     xs = [x for t in data if _row(t) == 1 and t["name"].startswith("round") for x in t["x"]]
     assert xs == list(range(1, sol.iterations + 1))
-    checks = [t for t in data if t["name"].endswith("dense-grid check")]
+    checks = [t for t in data if t["name"].startswith("dense-grid check")]
     ends = [int(t["x"][0]) for t in checks]
     assert ends == [69, 144, 233]
 
@@ -145,7 +145,7 @@ def test_violated_limit_is_marked_in_the_metrics_table(tmp_path):
     by_name = _metric_rows(rows)
     torque = by_name["max |u| per joint [N m]"]
     assert torque.startswith("<tr class='violated' data-limit='torque'>")
-    assert f"VIOLATED by {violation:.3g}" in torque
+    assert f"violated by {violation:.3g}" in torque
     assert by_name["max violation (normalized)"].startswith("<tr class='violated'")
     assert "violated: torque" in by_name["max violation (normalized)"]
     for name in ("max |dq| [rad/s]", "min Fz [N]", "max |tau_v| [N m]", "min clearance [m]"):

@@ -90,7 +90,7 @@ def row_check(name: str, bad: dict[str, float], checked) -> tuple[str, str]:
         hit = sorted(bad)
         return ("violated", "violated: " + ", ".join(hit)) if hit else ("met", "met")
     if limit in bad:
-        return "violated", f"VIOLATED by {bad[limit]:.3g}"
+        return "violated", f"violated by {bad[limit]:.3g}"
     return "met", "met"
 
 
@@ -158,7 +158,7 @@ def gait_page(sol: rp.Solution, robot, viewer=None, back: str | None = None) -> 
 <div class="top">
 <div><h2>Metrics beside the limits</h2>
 <table id="metrics"><thead><tr><th>metric</th><th>this solution</th><th>paper / limit</th>
-<th>on the dense grid</th></tr>
+<th title="the limit on the dense grid">check</th></tr>
 </thead><tbody>{rows}</tbody></table>
 <h2>Limits</h2><table id="limits"><tbody>{lrows}</tbody></table>
 <h2>Violations on the dense grid</h2>

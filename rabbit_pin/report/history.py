@@ -12,6 +12,10 @@ from .page import LAYOUT
 VIOLATION_FLOOR = 1e-12
 #: The cost axis spans at least this fraction of the cost, so that its ticks need few digits.
 MIN_COST_SPAN = 1e-4
+#: Colours of the starts (feasible, not feasible, chosen) and of the rounds, in turn: a trace
+#: has the same colour on the cost and the violation row.
+START_COLOURS = ("#636efa", "#ef553b", "#00cc96")
+ROUND_COLOURS = ("#ab63fa", "#ffa15a", "#19d3f3", "#ff6692", "#b6e880", "#ff97ff", "#fecb52")
 
 
 def _finite(x) -> bool:
@@ -110,7 +114,7 @@ def _start_traces(fig, path: dict, floor: float) -> None:
         (f"{who}starts: not feasible", lambda s: not s.get("feasible"), "x", 10),
         (f"{who}chosen start", lambda s: s is chosen, "star", 15),
     )
-    for name, keep, symbol, size in groups:
+    for (name, keep, symbol, size), colour in zip(groups, START_COLOURS, strict=True):
         group = [s for s in path["starts"] if keep(s)]
         if not group:
             continue
@@ -119,7 +123,7 @@ def _start_traces(fig, path: dict, floor: float) -> None:
             f"{s['x']} iterations"
             for s in group
         ]
-        marker = dict(symbol=symbol, size=size)
+        marker = dict(symbol=symbol, size=size, color=colour)
         for row, key in ((1, "cost"), (2, "violation")):
             vals = [s.get(key) for s in group]
             ys, vtext = _drawn(vals, floor) if row == 2 else (vals, [""] * len(vals))
@@ -146,15 +150,16 @@ def _round_traces(fig, path: dict, floor: float) -> None:
     """Each round's cost and violation per iteration, and its dense-grid check at its end."""
     import plotly.graph_objects as go
 
-    for rnd in path["rounds"]:
-        name = rnd["name"]
+    for k, rnd in enumerate(path["rounds"]):
+        name, colour = rnd["name"], ROUND_COLOURS[k % len(ROUND_COLOURS)]
         fig.add_trace(
             go.Scatter(
                 x=rnd["x"],
                 y=rnd["cost"],
                 name=name,
                 mode="lines+markers",
-                marker=dict(size=4),
+                marker=dict(size=4, color=colour),
+                line=dict(color=colour),
                 legendgroup=name,
                 hovertemplate=f"{name}: J %{{y:.8g}} at iteration %{{x}}<extra></extra>",
             ),
@@ -169,8 +174,8 @@ def _round_traces(fig, path: dict, floor: float) -> None:
                 text=text,
                 name=f"{name}: at the samples",
                 mode="lines+markers",
-                marker=dict(size=4),
-                line=dict(dash="dot"),
+                marker=dict(size=4, color=colour),
+                line=dict(dash="dot", color=colour),
                 legendgroup=name,
                 showlegend=False,
                 hovertemplate=f"{name}, at the samples: %{{text}}<extra></extra>",
@@ -187,10 +192,10 @@ def _round_traces(fig, path: dict, floor: float) -> None:
                     y=ys,
                     text=text,
                     mode="markers",
-                    name=f"{name}: dense-grid check",
-                    legendgroup=name,
-                    showlegend=False,
-                    marker=dict(symbol="diamond", size=10, line=dict(width=1)),
+                    name="dense-grid check at a round's end",
+                    legendgroup="dense-grid check",
+                    showlegend=k == 0,
+                    marker=dict(symbol="diamond", size=10, color=colour, line=dict(width=1)),
                     hovertemplate=f"{name}, dense grid: %{{text}}<extra></extra>",
                 ),
                 row=2,

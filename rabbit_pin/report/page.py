@@ -21,13 +21,14 @@ color:#222;background:#fafafa}
 h1{font-size:1.35em;margin:.3em 0}h2{font-size:1.1em;margin:1em 0 .4em}
 .verdict{padding:8px 12px;border-radius:6px;font-weight:600;margin:8px 0}
 .ok{background:#dff3e3;border:1px solid #7bc48a}.bad{background:#fbe1df;border:1px solid #e08a80}
-.top{display:grid;grid-template-columns:minmax(420px,1fr) 1fr;gap:18px;align-items:start}
+.top{display:grid;grid-template-columns:minmax(0,1.5fr) minmax(0,1fr);gap:18px;
+align-items:start}.top>div{overflow-x:auto}
 .figs{display:grid;grid-template-columns:1fr 1fr;gap:12px}
 .fig{background:#fff;border:1px solid #ddd;border-radius:6px;padding:4px}
 table{border-collapse:collapse;background:#fff;font-size:.9em}
 th,td{border:1px solid #ddd;padding:3px 8px;text-align:left;vertical-align:top}
 th{background:#eee}td.num{font-family:ui-monospace,monospace;white-space:pre}
-tr.violated td{background:#fbe1df;font-weight:600}tr.violated td.check{color:#a01b0e}
+tr.violated td{background:#fbe1df}tr.violated td.check{color:#a01b0e;font-weight:600}
 td.check{color:#2d7a3e;white-space:nowrap}
 iframe{width:100%;height:520px;border:1px solid #ddd;border-radius:6px;background:#fff}
 pre{background:#fff;border:1px solid #ddd;padding:8px;overflow:auto;font-size:.85em}
