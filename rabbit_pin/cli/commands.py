@@ -405,9 +405,13 @@ def _report(args: argparse.Namespace) -> int:
 
     if args.html is not None:
         check_output_file(args.html, "the report", (".html",))
+    if args.urdf is not None and args.robot is not None:
+        raise InvalidArgumentError(f"--urdf {args.urdf} and --robot {args.robot}: expected one")
+    args.robot = args.robot if args.urdf is None else args.urdf
+    robot = None if args.robot is None and args.spec is None else _load_robot(args)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RabbitPinWarning)
-        path = write_report(args.dir, args.html)
+        path = write_report(args.dir, args.html, robot=robot)
     for w in caught:
         if issubclass(w.category, RabbitPinWarning):
             print(f"rabbit-pin report: warning: {w.message}", file=sys.stderr)
