@@ -16,7 +16,7 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from rabbit_pin.dense import dense_check
+from rabbit_pin.solver.dense import dense_check
 
 import rabbit_pin as rp
 from rabbit_pin.formulations import formulation_for

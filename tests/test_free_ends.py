@@ -226,3 +226,54 @@ def test_free_starts_are_deterministic_and_cover_the_posture_rules(robot):
     postures = {tuple(np.round(form.ends.q_start(z), 6)) for z in a}
     assert len(postures) > 1
     np.testing.assert_allclose(form.ends.q_start(a[0]), form.problem.q_start)
+
+
+def test_the_report_shows_the_optimized_posture_and_the_lean():
+    """The stick diagram's title names the torso's lean and, for a free posture, q(0) and the
+    feet's place on their treads; a fixed posture's title names only the lean."""
+    from types import SimpleNamespace
+
+    from rabbit_pin.report.figures import stick_title
+
+    free = rp.ClimbProblem(
+        q_start=rp.problem.TABLE2_START, q_end=rp.problem.TABLE2_END, free_posture=True,
+        stairs=rp.Stairs(0.4, 0.2, foot_offset=-0.1),
+    )  # fmt: skip
+    sol = SimpleNamespace(problem=free, metrics={"torso_lean_range": [0.1, 0.9]})
+    title = stick_title(sol)
+    assert "torso lean 0.100 to 0.900 rad" in title and "q(0) = (0.262, 1.314" in title
+    assert "-0.100 m from their treads' middles" in title
+    fixed = SimpleNamespace(problem=rp.ClimbProblem(), metrics={"torso_lean_range": [0.1, 0.9]})
+    assert "q(0)" not in stick_title(fixed)
+
+
+@pytest.mark.slow
+def test_free_periodic_optimum_its_foot_its_impact_and_the_workers(robot):
+    """A free-posture periodic step (degree 4, two starts): feasible on the dense grid, the
+    swing foot at (w, h) at touch-down to 1e-9, periodic through the impact, q(0) the relabeled
+    q(T), cheaper than the rule's posture, and the same optimum on one worker and on two."""
+    p = rp.stair_problem(robot, periodic=True, hip_back=0.4, free_posture=True)
+    one = rp.solve(p, robot, starts=2, workers=1)
+    two = rp.solve(p, robot, starts=2, workers=2)
+    assert one.success, one.message
+    assert one.cost == two.cost
+    np.testing.assert_array_equal(one.coefficients, two.coefficients)
+    foot = robot.points(one.q[-1], "left")["swing_foot"]
+    np.testing.assert_allclose(foot, [0.4, 0.2], atol=1e-9)
+    np.testing.assert_allclose(one.q[0], robot.relabel(one.q[-1], "left"), atol=1e-9)
+    assert one.metrics["periodicity_residual"] < 1e-6
+    rule = rp.solve(rp.stair_problem(robot, periodic=True, hip_back=0.4), robot)
+    assert one.cost < rule.cost
+
+
+@pytest.mark.slow
+def test_a_torso_range_holds_on_the_dense_grid(robot):
+    """With limits.torso, the solved step's torso stays within the range at every dense sample
+    (its metric and the saved q)."""
+    lim = rp.limits_for(robot, torso=(-0.35, 0.35))
+    p = rp.stair_problem(robot, periodic=True, hip_back=0.4, free_posture=True, limits=lim)
+    sol = rp.solve(p, robot, starts=2)
+    assert sol.success, sol.message
+    lean = sol.q @ np.array([1.0, -1.0, -1.0, 0.0, 0.0])
+    assert lean.min() >= -0.35 - 1e-6 and lean.max() <= 0.35 + 1e-6
+    assert sol.metrics["violations"]["torso"] == 0.0

@@ -488,9 +488,10 @@ def test_robot_and_basis_come_back_and_default_for_older_files(paper, tmp_path):
     from rabbit_pin.solution import TIME_BASIS
 
     phase = {"c": [1.0, 0.0, 0.0, 0.0, 0.0], "theta_plus": 0.1, "theta_minus": 0.4}
-    other = dataclasses.replace(
-        paper, robot="bolt", basis=PHASE_BASIS, solver={**paper.solver, "phase": phase}
-    )
+    other = dataclasses.replace(  # a name alone: no robot record (as files before it)
+        paper, robot="bolt", basis=PHASE_BASIS, solver={**paper.solver, "phase": phase},
+        robot_model=None,
+    )  # fmt: skip
     back = rp.Solution.load(other.save(tmp_path / "other"))
     assert back.robot == "bolt" and back.basis == PHASE_BASIS
     d = json.loads((tmp_path / "other" / "solution.json").read_text())

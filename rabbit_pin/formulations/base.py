@@ -62,7 +62,7 @@ class Formulation(ABC):
         True if the speed and joint-range rows are affine in x (linear constraints).
     scaled_rounds : bool
         Whether the SLSQP rounds work in the cost's Gauss-Newton-scaled variables
-        (:func:`~rabbit_pin.solver.adapters.scaling`): they start near the optimum (a fitted
+        (:func:`~rabbit_pin.solver.sqp.scaling`): they start near the optimum (a fitted
         seed), where the scaled BFGS model converges in fewer iterations.
     fixed_ends : bool
         The boundary postures are fixed (not decision variables): the rows they fix

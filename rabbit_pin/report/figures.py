@@ -173,14 +173,44 @@ def stick_figure(sol, robot):
             line=dict(color="red", dash="dot", width=1),
         )
     )
+    fig.add_trace(posture_trace(pts))
     fig.update_layout(
-        title="Stick diagram over the stairs (cf. Fig. 6)",
+        title=stick_title(sol),
         xaxis_title="x [m]",
         yaxis_title="z [m]",
         **{**LAYOUT, "hovermode": "closest", "height": 520},
     )
     fig.update_yaxes(scaleanchor="x", scaleratio=1)
     return fig
+
+
+def posture_trace(pts: dict):
+    """The lift-off posture, drawn over the stick figures (the whole body, bold)."""
+    import plotly.graph_objects as go
+
+    chain = ("stance_foot", "stance_knee", "hip", "head", "hip", "swing_knee", "swing_foot")
+    xy = np.array([pts[n][0] for n in chain])
+    return go.Scatter(
+        x=xy[:, 0], y=xy[:, 1], mode="lines+markers", name="lift-off posture q(0)",
+        line=dict(color="black", width=4), marker=dict(size=6),
+    )  # fmt: skip
+
+
+def stick_title(sol) -> str:
+    """The stick diagram's title: with the torso's lean over the step and, for an optimized
+    posture, q(0) and where the feet stand on their treads."""
+    title = "Stick diagram over the stairs (cf. Fig. 6)"
+    lean = sol.metrics.get("torso_lean_range")
+    if lean is not None:
+        title += f"; torso lean {lean[0]:.3f} to {lean[1]:.3f} rad"
+    p = sol.problem
+    if p.free_posture:
+        q0 = ", ".join(f"{v:.3f}" for v in p.q_start)
+        title += (
+            f"<br>lift-off posture optimized: q(0) = ({q0}) rad; feet "
+            f"{p.stairs.foot_offset:+.3f} m from their treads' middles"
+        )
+    return title
 
 
 def figures(sol, robot) -> list[tuple[str, object]]:

@@ -20,6 +20,7 @@ import numpy as np
 from scipy.optimize import BFGS, LinearConstraint, NonlinearConstraint, minimize
 
 from ..formulations.base import Formulation, RowCache
+from .sqp import formulation_model, scaling, trust_region_sqp
 
 #: trust-constr: optimality, trust radius and barrier tolerances.
 GTOL, XTOL, BARRIER_TOL = 1e-3, 1e-7, 1e-7
@@ -316,13 +317,6 @@ def _slsqp(s: RoundSetup, f: _Functions):
     return result, bool(result.success)
 
 
-def scaling(form: Formulation, x: np.ndarray, scale: float) -> np.ndarray:
-    """T with x = T y: y = L^T x, L L^T the Gauss-Newton Hessian of cost / ``scale`` at x
-    (regularized by 1e-8 I)."""
-    H = form.cost_gauss_newton(x) / scale
-    return np.linalg.inv(np.linalg.cholesky(H + 1e-8 * np.eye(len(x))).T)
-
-
 def _in_scaled(con: dict, T: np.ndarray) -> dict:
     """An SLSQP constraint of x as one of y, x = T y."""
     out = {"type": con["type"], "fun": lambda y: con["fun"](T @ y)}
@@ -334,8 +328,6 @@ def _in_scaled(con: dict, T: np.ndarray) -> dict:
 def _sqp(s: RoundSetup, f: _Functions):
     """One round by the trust-region SQP (:mod:`.sqp`) on the round's rows; options: the
     initial ``radius`` (scaled variables) and ``maxiter``."""
-    from .sqp import formulation_model, trust_region_sqp
-
     options = dict(s.options or {})
     T, evaluate = formulation_model(s.form, s.x, s.mask, s.G, s.h, margin=s.margin)
 

@@ -235,8 +235,6 @@ def formulation_model(form, x0: np.ndarray, mask, G, h, margin=None, T=None):
     the cost (divided by its value at x0), the path rows ``mask`` (enforced ``margin`` inside
     their limits), the linear path rows G x <= h, and the formulation's step rows (linear and
     nonlinear equalities and inequalities)."""
-    from .adapters import scaling
-
     scale = max(form.cost(x0), 1.0)
     T = scaling(form, x0, scale) if T is None else T
     lin_eq = form.linear_equalities()
@@ -341,3 +339,10 @@ def kkt_check(form, x: np.ndarray) -> dict:
         "active": int(np.count_nonzero(lam[: len(values) - n_eq] > 0.0)) + n_eq,
         "rows": int(len(values)),
     }
+
+
+def scaling(form, x: np.ndarray, scale: float) -> np.ndarray:
+    """T with x = T y: y = L^T x, L L^T the Gauss-Newton Hessian of cost / ``scale`` at x
+    (regularized by 1e-8 I)."""
+    H = form.cost_gauss_newton(x) / scale
+    return np.linalg.inv(np.linalg.cholesky(H + 1e-8 * np.eye(len(x))).T)

@@ -28,8 +28,8 @@ from ..limits import near_rows
 from ..motion import Dynamics
 from ..processes import forked_map
 from ..solution import FEASIBILITY_TOL
-from .adapters import scaling
 from .dense import dense_check
+from .sqp import scaling
 
 #: Weights of the initial guess's least squares: the penalty on violated rows and the torque
 #: regularization, relative to tau_v [N m] in RABBIT's torque unit.

@@ -17,7 +17,7 @@ from ..outputs import check_kind, check_output_dir, locked_directory
 from ..processes import die_with_parent
 from ..solution import write_atomically
 from .atlas import write_table
-from .grid import AXES, SweepSpec, point_dir, point_key
+from .grid import AXES, SweepSpec, neighbour_start, point_dir, point_key
 from .point import solve_point
 from .refine import refine
 
@@ -156,7 +156,7 @@ def _refine(spec, out: Path, done: dict, executor, settings) -> None:
     path = out / REFINED_NAME
     if not path.exists():
         try:
-            rows = refine(spec, done, executor, settings, solve_point)
+            rows = refine(spec, done, executor, settings, solve_point, out)
         except BrokenProcessPool as exc:
             raise SweepError(
                 f"a worker process died in the refinement pass ({exc}); every point is "
@@ -193,7 +193,7 @@ def _run(spec, out, executor, workers, progress) -> list[dict]:
         while chain and point_key(chain[0]) in done:
             prev = done[point_key(chain.pop(0))]
         if chain:
-            init = prev["coefficients"] if prev and prev.get("success") else None
+            init = neighbour_start(out, prev) if prev and prev.get("success") else None
             fut = executor.submit(solve_point, chain[0], settings, init)
             pending[fut] = chain
 

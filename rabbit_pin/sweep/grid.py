@@ -126,3 +126,11 @@ def point_key(p: dict) -> tuple:
 def point_dir(p: dict) -> str:
     """Folder of a point's ``solution.json`` inside the sweep's directory: ``points/<key>``."""
     return "points/" + "_".join(f"{a}{v!r}" for a, v in zip(AXES, point_key(p), strict=True))
+
+
+def neighbour_start(out, row: dict):
+    """What a neighbour's row gives a point to start from: its saved solution.json (a warm
+    re-solve, :func:`rabbit_pin.solve` with ``initial=`` that Solution) or, if that file is
+    missing, its coefficients."""
+    path = out / point_dir(row) / "solution.json"
+    return str(path) if path.is_file() else row["coefficients"]

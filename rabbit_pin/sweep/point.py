@@ -61,8 +61,9 @@ def solve_point(
 ) -> dict:
     """Solve one grid point; never raises (a failure is a row). Runs on the workers.
 
-    ``initial``: coefficients of a neighbour's solution, one more start beside the default
-    ones, or with ``refine`` (one of :data:`REFINE_MODES`) the refinement's single start."""
+    ``initial``: a neighbour's solution.json (a path: a warm re-solve from that Solution, the
+    cold solve if it fails) or its coefficients (one more start beside the default ones); with
+    ``refine`` (one of :data:`REFINE_MODES`) the refinement's single start."""
     if refine is not None and (refine not in REFINE_MODES or initial is None):
         raise ValueError(f"refine={refine!r} needs an initial; expected one of {REFINE_MODES}")
     only = refine is not None
@@ -94,7 +95,7 @@ def solve_point(
             problem,
             robot,
             solver=settings["solver"],
-            initial=None if init is None else np.asarray(init),
+            initial=_initial(init),
             maxiter=settings["maxiter"],
             progress=watchdog,
             # the sweep's processes are the parallelism: no pool of starts inside a worker
@@ -132,6 +133,22 @@ def solve_point(
         row.update(_failed(f"{type(exc).__name__}: {exc}"))
     row["wall_time"] = time.perf_counter() - start
     return row
+
+
+def _initial(init):
+    """A start from ``init``: None, the Solution at a path (None if it cannot be read), or
+    coefficients."""
+    if init is None:
+        return None
+    if isinstance(init, str):
+        from ..errors import RabbitPinError
+        from ..solution import Solution
+
+        try:
+            return Solution.load(init)
+        except RabbitPinError:
+            return None
+    return np.asarray(init)
 
 
 def _failed(reason: str) -> dict:

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from concurrent.futures import Executor
 
-from .grid import AXES, SweepSpec, point_key
+from .grid import AXES, SweepSpec, neighbour_start, point_key
 
 #: A neighbour's optimum is tried as a start when it is cheaper than the point's by this factor.
 REFINE_RATIO = 1.1
@@ -55,9 +55,12 @@ def jobs(spec: SweepSpec, done: dict) -> list[tuple[dict, dict]]:
     return out
 
 
-def refine(spec: SweepSpec, done: dict, executor: Executor, settings: dict, solve) -> list[dict]:
+def refine(
+    spec: SweepSpec, done: dict, executor: Executor, settings: dict, solve, out=None
+) -> list[dict]:
     """Run :func:`jobs` on ``executor`` (``solve`` is :func:`~rabbit_pin.sweep.point.
-    solve_point`); returns the improved rows, in grid order."""
+    solve_point`; ``out``, the sweep's folder, where the neighbours' solutions are, for warm
+    re-solves from them); returns the improved rows, in grid order."""
     todo = jobs(spec, done)
     # a feasible point tries the neighbour's solution as its local solve's only start; one with
     # no feasible optimum, the solver's rounds from it (see rabbit_pin.sweep.point.REFINE_MODES)
@@ -66,7 +69,7 @@ def refine(spec: SweepSpec, done: dict, executor: Executor, settings: dict, solv
             solve,
             p,
             settings,
-            nb["coefficients"],
+            nb["coefficients"] if out is None else neighbour_start(out, nb),
             "start" if done[point_key(p)]["success"] else "rounds",
         )
         for p, nb in todo
