@@ -13,21 +13,31 @@ Sections (each figure the median of repeated runs, with min-max spread):
 4. whole solves as the CLI runs them: the default climb (multi-start, trust-constr's
    certificate), SLSQP, one start, the calibration problems, the periodic and exact steps, the
    exact mode's verdict on Table 2, finite differences (wall time, iterations, cost, success);
-5. an independent baseline: the same inverse dynamics through the sympy model the tests use.
+5. an independent baseline: the same inverse dynamics through the sympy model the tests use;
+7. the yardstick F (41 calls of ``pin.computeRNEADerivatives`` on the robot's own model) and the
+   rows: ``path_rows`` with its Jacobian at the default climb's 41 samples, its parts, and the
+   cost with its gradient, in F and in seconds (docs/benchmarks.md explains F).
 
 ``--quick`` (under a minute) uses fewer repetitions and solves only the default climb, once;
 the full run solves every case three times, alternating (a few minutes); ``--atlas`` adds
 6. the 55-point RABBIT atlas on 2 workers.
-The JSON holds the machine, Python, numpy, scipy and pin versions.
+``--rows`` runs section 7 alone and writes it under the JSON's ``rows`` key, keeping the
+file's other contents; ``--rows --against REV`` also times the package at git revision REV in
+the same process, alternating with this checkout's, so that both are measured under the same
+load. The JSON holds the machine, Python, numpy, scipy and pin versions.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import importlib
 import json
 import os
 import platform
+import subprocess
 import sys
+import tempfile
 import time
 import timeit
 from pathlib import Path
@@ -45,6 +55,9 @@ from rabbit_pin.solver.starts import initial_guess
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 from reference_model import ReferenceBiped  # noqa: E402  (the tests' independent model)
 from single_sample import print_rows, single_sample_rows  # noqa: E402  (this directory)
+from threadpoolctl import threadpool_limits  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def measure(fn, repeat: int, number: int) -> dict:
@@ -306,13 +319,233 @@ def print_table(title: str, rows: dict, base: float) -> None:
         )
 
 
+# ---------------------------------------------------------------------- 7. F and the rows
+#: F's calls: one per sample of the default climb's grid (``ClimbProblem().samples``).
+F_CALLS = 41
+#: The issue's target for path_rows with its Jacobian at the 41 samples [F].
+ROWS_TARGET_F = 3.0
+#: The modules section 7 reaches into, of this checkout or of another revision.
+PACKAGE_MODULES = (
+    "rabbit_pin",
+    "rabbit_pin.formulations",
+    "rabbit_pin.limits",
+    "rabbit_pin.motion",
+    "rabbit_pin.solver.starts",
+)
+
+
+def yardstick_call(robot):
+    """F, the yardstick: 41 calls of ``pin.computeRNEADerivatives`` on the robot's own model
+    (nv = 7 for RABBIT), each at its own seeded random state (x, v, a)."""
+    model, data = robot.model, robot.model.createData()
+    rng = np.random.default_rng(0)
+    states = [tuple(rng.uniform(-1.0, 1.0, model.nv) for _ in range(3)) for _ in range(F_CALLS)]
+    derivatives = pin.computeRNEADerivatives
+
+    def call():
+        for x, v, a in states:
+            derivatives(model, data, x, v, a)
+
+    return call
+
+
+def _package_modules() -> dict:
+    return {
+        k: m for k, m in sys.modules.items() if k == "rabbit_pin" or k.startswith("rabbit_pin.")
+    }
+
+
+@contextlib.contextmanager
+def active_package(modules: dict):
+    """``modules`` are the rabbit_pin package in sys.modules meanwhile (an import inside the
+    timed code then finds its own revision's module)."""
+    saved = _package_modules()
+    for k in saved:
+        del sys.modules[k]
+    sys.modules.update(modules)
+    try:
+        yield
+    finally:
+        for k in _package_modules():
+            del sys.modules[k]
+        sys.modules.update(saved)
+
+
+def load_revision(revision: str, into: Path) -> dict:
+    """The rabbit_pin package (and models/) at git ``revision``, copied under ``into`` and
+    imported beside this checkout's, which stays the one in sys.modules: {name: module}."""
+    archive = subprocess.run(
+        ["git", "-C", str(ROOT), "archive", revision, "rabbit_pin", "models"],
+        capture_output=True,
+        check=True,
+    ).stdout
+    subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
+    with active_package({}):
+        sys.path.insert(0, str(into))
+        try:
+            for name in PACKAGE_MODULES:
+                importlib.import_module(name)
+        finally:
+            sys.path.remove(str(into))
+        return _package_modules()
+
+
+def row_parts(modules: dict, z: np.ndarray) -> dict:
+    """Section 7's calls on one revision of the package, at the default climb's decision
+    vector z: path_rows with its Jacobian at the 41 samples and its parts, and the cost with
+    its gradient (the cache cleared: the real work)."""
+    rp_, limits, motion = (
+        modules[k] for k in ("rabbit_pin", "rabbit_pin.limits", "rabbit_pin.motion")
+    )
+    robot = rp_.load_rabbit()
+    tr = modules["rabbit_pin.formulations"].TimePolynomial(robot, rp_.stair_problem(robot))
+    problem, stance = tr.problem, tr.problem.stance
+    s = tr.samples(z, jac=True)
+    idd = robot.inverse_dynamics(s.q, s.dq, s.ddq, stance, derivatives=True)
+
+    def chain_rule():
+        motion.chain(idd.dtau_dq, idd.dtau_dv, idd.dtau_da, s)
+        motion.chain(idd.dgrf_dq, idd.dgrf_dv, idd.dgrf_da, s)
+
+    def cost():
+        tr.clear_cache()
+        tr.cost(z, gradient=True)
+
+    return {
+        "path_rows + Jacobian": lambda: tr.path_rows(z),
+        "samples (q, dq, ddq, d/dx)": lambda: tr.samples(z, jac=True),
+        "dynamics with derivatives": lambda: robot.inverse_dynamics(
+            s.q, s.dq, s.ddq, stance, derivatives=True
+        ),
+        "chain rule (tau, grf)": chain_rule,
+        "clearance rows + Jacobian": lambda: limits._clearance_rows(robot, problem, s, True),
+        "cost + gradient (16 nodes)": cost,
+    }
+
+
+#: The parts of "path_rows + Jacobian" (its "rest" is what they leave).
+ROW_PARTS = (
+    "samples (q, dq, ddq, d/dx)",
+    "dynamics with derivatives",
+    "chain rule (tau, grf)",
+    "clearance rows + Jacobian",
+)
+
+
+def _commit() -> str:
+    head = subprocess.run(
+        ["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True
+    ).stdout.strip()
+    dirty = subprocess.run(
+        ["git", "-C", str(ROOT), "status", "--porcelain", "--", "rabbit_pin", "benchmarks"],
+        capture_output=True,
+        text=True,
+    ).stdout.strip()
+    return head + ("+uncommitted" if dirty else "")
+
+
+def rows_section(repeat: int, scale: float, against: str | None = None) -> dict:
+    """Section 7: F and the rows, in F and in seconds; with ``against``, the package at that
+    git revision too, timed in the same process. Each of ``repeat`` rounds times every call of
+    each revision (their order alternating between rounds), each timing right after one of F,
+    so that a change of load hits both alike: a figure is the median over the rounds, and its
+    ratio the median of its ratios to the F timed just before it."""
+    versions = {"this checkout": _package_modules()}
+    with contextlib.ExitStack() as stack:
+        if against:
+            tmp = Path(stack.enter_context(tempfile.TemporaryDirectory()))
+            versions[against] = load_revision(against, tmp)
+        robot = rp.load_rabbit()
+        z = initial_guess(TimePolynomial(robot, rp.stair_problem(robot)))
+        calls = {}
+        for name, modules in versions.items():
+            with active_package(modules):
+                calls[name] = row_parts(modules, z)
+        f_call = yardstick_call(robot)
+        n_f, n_rows = max(2, int(20 * scale)), max(2, int(20 * scale))
+        f_times = {v: {k: [] for k in c} for v, c in calls.items()}
+        times = {v: {k: [] for k in c} for v, c in calls.items()}
+        order = list(versions)
+        with threadpool_limits(1):  # as in solve()
+            for r in range(repeat):
+                for v in order if r % 2 == 0 else order[::-1]:
+                    with active_package(versions[v]):
+                        for k, fn in calls[v].items():
+                            f_times[v][k].append(timeit.timeit(f_call, number=n_f) / n_f)
+                            times[v][k].append(timeit.timeit(fn, number=n_rows) / n_rows)
+    every_f = np.concatenate([np.array(t) for parts in f_times.values() for t in parts.values()])
+    out = {
+        "commit": _commit(),
+        "date": time.strftime("%Y-%m-%d"),
+        "command": "python benchmarks/run.py " + " ".join(sys.argv[1:]),
+        "F": {**_spread(every_f), "calls": F_CALLS, "nv": int(robot.model.nv), "number": n_f},
+        "target_F": ROWS_TARGET_F,
+        "number": n_rows,
+        "versions": {},
+    }
+    for v, parts in times.items():
+        rows = {k: _spread(np.array(t), np.array(f_times[v][k])) for k, t in parts.items()}
+        total = np.array(parts["path_rows + Jacobian"])
+        rest = total - sum(np.array(parts[k]) for k in ROW_PARTS)
+        round_f = np.median([f_times[v][k] for k in (*ROW_PARTS, "path_rows + Jacobian")], axis=0)
+        rows["rest of path_rows"] = _spread(rest, round_f)
+        out["versions"][v] = rows
+    return out
+
+
+def _spread(t: np.ndarray, F: np.ndarray | None = None) -> dict:
+    """Median, min and max of timings t [s]; with the F timed before each, the median ratio."""
+    out = {"median_s": float(np.median(t)), "min_s": float(t.min()), "max_s": float(t.max())}
+    out["repeat"] = len(t)
+    if F is not None:
+        out["ratio_to_F"] = float(np.median(t / F))
+    return out
+
+
+def print_rows_section(sec: dict) -> None:
+    F = sec["F"]
+    print(
+        f"\n7. Rows of the default climb in F = {_fmt(F['median_s'])} ({F['calls']} x "
+        f"computeRNEADerivatives, nv = {F['nv']}; {_fmt(F['min_s'])} - {_fmt(F['max_s'])}), "
+        f"commit {sec['commit']}"
+    )
+    names = list(sec["versions"])
+    print(f"{'call':<34}" + "".join(f" {v[:22]:>22}" for v in names))
+    order = ["path_rows + Jacobian", *ROW_PARTS, "rest of path_rows", "cost + gradient (16 nodes)"]
+    for k in order:
+        label = k if k in ("path_rows + Jacobian", "cost + gradient (16 nodes)") else "  " + k
+        cells = []
+        for v in names:
+            r = sec["versions"][v][k]
+            cells.append(f"{r['ratio_to_F']:7.2f} F {_fmt(r['median_s']):>11}")
+        print(f"{label:<34}" + "".join(f" {c:>22}" for c in cells))
+    total = sec["versions"]["this checkout"]["path_rows + Jacobian"]["ratio_to_F"]
+    verdict = "met" if total <= sec["target_F"] else "MISSED"
+    print(f"target: path_rows + Jacobian <= {sec['target_F']:g} F: {verdict}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, one solve (< 1 min)")
     ap.add_argument("--json", default="benchmarks/results.json", help="where to write JSON")
     ap.add_argument("--atlas", action="store_true", help="also time the 55-point atlas")
+    ap.add_argument(
+        "--rows", action="store_true", help="only F and the rows (section 7), merged into --json"
+    )
+    ap.add_argument(
+        "--against", metavar="REV", help="with --rows: also time the package at git revision REV"
+    )
     args = ap.parse_args(argv)
     repeat, scale = (5, 0.2) if args.quick else (15, 1.0)
+    if args.rows:
+        sec = rows_section(repeat, scale, args.against)
+        print_rows_section(sec)
+        path = Path(args.json)
+        data = json.loads(path.read_text()) if path.exists() else {}
+        data["rows"] = sec
+        path.write_text(json.dumps(data, indent=1))
+        print(f"wrote the rows into {args.json}")
+        return 0
     robot = rp.load_rabbit()
     dyn = dynamics_rows(robot, repeat, scale)
     base = dyn["pin.rnea"]["median_s"]
@@ -339,6 +572,8 @@ def main(argv=None) -> int:
         both,
         base,
     )
+    rows = rows_section(repeat, scale)
+    print_rows_section(rows)
     solves = solve_rows(robot, args.quick)
     print("\n4. Whole solves (median of the alternating repetitions; min-max spread)")
     print(
@@ -388,6 +623,7 @@ def main(argv=None) -> int:
         "single_sample": single,
         "evaluation": ev,
         "reference": ref,
+        "rows": rows,
         "solves": solves,
         "fd_over_analytic": ratio,
         "atlas": atlas,
