@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .model import Biped, InverseDynamics
+from .model.dynamics import inverse_dynamics_partials
 
 
 @dataclass(frozen=True)
@@ -78,11 +79,11 @@ class Dynamics:
 
     @classmethod
     def along(cls, robot: Biped, stance: str, s: Samples, jac: bool) -> Dynamics:
-        idd = robot.inverse_dynamics(s.q, s.dq, s.ddq, stance, derivatives=jac)
+        """The inverse dynamics at the samples, with d/dx if ``jac``: the chain rule of (grf,
+        tau) through (q, dq, ddq) at once, (N, 7, 15) @ (N, 15, nx); dtau_dx and dgrf_dx are
+        views of its (N, 7, nx) product."""
         if not jac:
-            return cls(idd)
-        return cls(
-            idd,
-            chain(idd.dtau_dq, idd.dtau_dv, idd.dtau_da, s),
-            chain(idd.dgrf_dq, idd.dgrf_dv, idd.dgrf_da, s),
-        )
+            return cls(robot.inverse_dynamics(s.q, s.dq, s.ddq, stance))
+        idd, partials = inverse_dynamics_partials(robot, s.q, s.dq, s.ddq, stance)
+        d = partials @ np.concatenate((s.jq, s.jdq, s.jddq), axis=1)
+        return cls(idd, d[:, 2:], d[:, :2])

@@ -1,30 +1,28 @@
 """Single-support dynamics in the paper's coordinates, computed with Pinocchio.
 
-With the stance foot pinned, the Pinocchio state (x_pin, v_pin, a_pin) is a function of the paper
-state (q, dq, ddq) (:class:`~rabbit_pin.model.Biped` builds it: angles = A q + angles0, the base
-placed and moved so the foot has zero velocity and acceleration). Pinocchio's RNEA on the floating
-model then gives tau_pin = M a + h, whose base rows are the contact force (the base x and z joints
-are world-frame translations at the root, so the foot Jacobian's base block is the identity):
+Every function here evaluates the robot's *rooted* model for the stance leg
+(:func:`rabbit_pin.model.pinned.pinned_models`): the same bodies hung from the stance foot
+behind two world-aligned prismatic joints (x, z), then five revolute joints whose angles are the
+paper's q. Its joint vector is (0, 0, q), so with the prismatic joints at rest (the foot
+pinned) Pinocchio's RNEA returns
 
-    grf = tau_pin[0:2]
-    tau = J_phi^T tau_pin = A^T (tau_pin[2:] - J_f^T grf)      (generalized forces conjugate to q)
+    (grf, tau) = (F_x, F_z, tau_v, u2, u3, u4, u5)
 
-where J_phi = d(x_pin)/dq = [-J_f A; A] and J_f is the foot's x-z Jacobian w.r.t. angles.
-tau[0] is tau_v (the ankle torque the ground would have to supply) and tau[1:] is u.
-The derivatives chain Pinocchio's ``computeRNEADerivatives`` with the closed-form planar
-kinematics of the foot (:mod:`rabbit_pin.model.kinematics`): writing the foot as
-sum_k R(c_k . angles) r_k,
+(the prismatic rows are the ground's force on the foot, world frame; tau is conjugate to q),
+and ``computeRNEADerivatives`` gives their derivatives with respect to q, dq and ddq as the
+columns 2: of its three matrices: no base terms and no change of coordinates. One Pinocchio
+call per sample, looped over preallocated inputs (:class:`~rabbit_pin.model.pinned.
+RootedBatch`); a single sample without derivatives takes one ``pin.rnea``
+(:meth:`~rabbit_pin.model.pinned.PinnedStance.inverse`).
 
-    v_b = -J_f dangles,  a_b = -(J_f ddangles + dJ_f dangles),
-    d v_b / d angles = sum_k r_k w_k c_k^T,            w_k = c_k . dangles
-    d a_b / d angles = sum_k (r_k b_k + P r_k w_k^2) c_k^T,  b_k = c_k . ddangles
-    d a_b / d dangles = 2 d v_b / d angles,   d v_b / d dangles = d a_b / d ddangles = -J_f
-    d (J_f^T g) / d angles = -sum_k (g . r_k) c_k c_k^T
+The robot's own floating-base model (``robot.model``) gives the same quantities by another
+route; the tests check them against it (Pinocchio's contact KKT, momentum balance), against the
+independent sympy model, and the derivatives against finite differences.
 """
 
 from __future__ import annotations
 
-import functools
+import weakref
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -32,8 +30,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InvalidArgumentError
-from .coordinates import as_samples
-from .kinematics import perp
+from .coordinates import as_samples, check_stance
+from .pinned import PinnedStance
 
 if TYPE_CHECKING:
     from .biped import Biped
@@ -99,33 +97,19 @@ def _states(q: object, dq: object, ddq: object) -> tuple[np.ndarray, ...]:
     return qs, dqs, ddqs, single
 
 
-class _FootTerms:
-    """The stance foot's planar terms at a batch of states (see the module docstring)."""
-
-    def __init__(self, robot: Biped, stance: str, angles, dth, ddth) -> None:
-        pp = robot.planar_points
-        f = pp.index(robot.stance_map(stance).point_names["stance_foot"])
-        keep = pp.incidence[f] > 0
-        self.c = pp.angle_rows[keep]  # (k, n)
-        self.r = pp.terms(angles)[:, keep]  # (N, k, 2)
-        self.pr = perp(self.r)
-        self.w = dth @ self.c.T  # (N, k)
-        self.b = None if ddth is None else ddth @ self.c.T
-        self.J = np.einsum("nki,kj->nij", self.pr, self.c)  # (N, 2, n)
-
-    def base_velocity(self) -> np.ndarray:
-        return -np.einsum("nki,nk->ni", self.pr, self.w)
-
-    def base_acceleration(self) -> np.ndarray:
-        return -(
-            np.einsum("nki,nk->ni", self.pr, self.b) - np.einsum("nki,nk->ni", self.r, self.w**2)
-        )
+#: robot -> {stance: PinnedStance}, built on first use (weak: a robot dropped drops its models).
+_PINNED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-@functools.cache
-def _upper(nv: int) -> np.ndarray:
-    """The (nv, nv) mask of the upper triangle, diagonal included (built once per nv)."""
-    return np.triu(np.ones((nv, nv), dtype=bool))
+def pinned(robot: Biped, stance: str) -> PinnedStance:
+    """The robot's pinned-stance models for ``stance`` (built once per robot and stance)."""
+    per = _PINNED.get(robot)
+    if per is None:
+        per = _PINNED[robot] = {}
+    p = per.get(stance)
+    if p is None:
+        p = per[stance] = PinnedStance(robot, check_stance(stance))
+    return p
 
 
 def inverse_dynamics(
@@ -152,105 +136,62 @@ def inverse_dynamics(
     InverseDynamics
     """
     qs, dqs, ddqs, single = _states(q, dq, ddq)
-    m = robot.stance_map(stance)
-    A = m.A
-    angles = qs @ A.T + m.angles0
-    dth, ddth = dqs @ A.T, ddqs @ A.T
-    ft = _FootTerms(robot, stance, angles, dth, ddth)
-    n = len(qs)
-    nv = robot.model.nv
-    # The base translation does not enter RNEA (uniform gravity), so it is left at 0.
-    x = np.concatenate((np.zeros((n, 2)), angles), axis=1)
-    v = np.concatenate((ft.base_velocity(), dth), axis=1)
-    a = np.concatenate((ft.base_acceleration(), ddth), axis=1)
-    model, data = robot.model, robot.data
-    if not derivatives:
-        tau_pin = np.empty((n, nv))
-        for i, (xi, vi, ai) in enumerate(zip(list(x), list(v), list(a), strict=True)):
-            tau_pin[i] = pin.rnea(model, data, xi, vi, ai)
-    else:
-        # d tau_pin / d x_pin, d v_pin, d a_pin (= the mass matrix), and tau_pin in the
-        # first row of a fourth block: one preallocated array, rows of Python lists (the
-        # per-sample overhead is most of the loop's time next to Pinocchio's)
-        buf = np.empty((n, 4, nv, nv))
-        rnea_derivatives = pin.computeRNEADerivatives
-        for i, (xi, vi, ai) in enumerate(zip(list(x), list(v), list(a), strict=True)):
-            o = buf[i]
-            o[0], o[1], o[2] = rnea_derivatives(model, data, xi, vi, ai)
-            o[3, 0] = data.tau
-        d_dx, d_dv, mass, tau_pin = buf[:, 0], buf[:, 1], buf[:, 2], buf[:, 3, 0]
-        # computeRNEADerivatives fills only the upper triangle of M before Pinocchio 4.1 (the
-        # whole of it in 4.1): the lower one is taken from the upper one.
-        mass = np.where(_upper(nv), mass, np.swapaxes(mass, 1, 2))
-    grf = tau_pin[:, :2]
-    tau = (tau_pin[:, 2:] - np.einsum("nij,ni->nj", ft.J, grf)) @ A
-    if not derivatives:
-        return InverseDynamics(tau[0], grf[0]) if single else InverseDynamics(tau, grf)
-
-    dtau_dq, dtau_dv, dtau_da, dgrf_dq, dgrf_dv, dgrf_da = _paper_derivatives(
-        ft, A, grf, d_dx, d_dv, mass
-    )
-    out = (tau, grf, dtau_dq, dtau_dv, dtau_da, dgrf_dq, dgrf_dv, dgrf_da)
+    p = pinned(robot, stance)
+    if derivatives:
+        idd, _ = _with_partials(p, qs, dqs, ddqs)
+        if single:
+            return InverseDynamics(*(getattr(idd, f)[0] for f in _FIELDS))
+        return idd
     if single:
-        out = tuple(o[0] for o in out)
-    return InverseDynamics(*out)
+        tau, grf = p.inverse(qs[0], dqs[0], ddqs[0])
+        return InverseDynamics(tau, grf)  # views of the fresh array pin.rnea returns
+    t = p.batch.rnea(qs, dqs, ddqs)
+    return InverseDynamics(t[:, 2:], t[:, :2])
 
 
-def _paper_derivatives(ft: _FootTerms, A: np.ndarray, grf, d_dx, d_dv, mass) -> tuple:
-    """d tau / d (q, dq, ddq) and d grf / d (q, dq, ddq) in paper coordinates, from RNEA's
-    derivatives in Pinocchio's and the foot's closed-form kinematics (module docstring).
+_FIELDS = ("tau", "grf", "dtau_dq", "dtau_dv", "dtau_da", "dgrf_dq", "dgrf_dv", "dgrf_da")
 
-    The three partials are computed side by side, as the column blocks of one (N, nv, 3n)
-    array, and the constant maps A by 2-D products (stacks of small matrices multiply slowly)."""
-    J = ft.J
-    N, n = J.shape[0], J.shape[2]
-    rT = np.swapaxes(ft.r, 1, 2)  # (N, 2, k)
-    rc = (rT * ft.w[:, None, :]) @ ft.c  # sum r w c^T = d v_b / d angles
-    dab_dth = (rT * ft.b[:, None, :]) @ ft.c + (
-        np.swapaxes(ft.pr, 1, 2) * (ft.w**2)[:, None, :]
-    ) @ ft.c
-    # T = d tau_pin / d (angles, dangles, ddangles) with the base's dependence on them:
-    # the joint blocks plus [Vb Mb] @ [[dvb_dth, -J, 0], [dab_dth, 2 rc, -J]]. (Vb's terms are
-    # ~1e-15: RNEA is Galilean invariant under the world-frame prismatic base; they are kept,
-    # so that the arithmetic, and the optimizer's path, stay what they were.)
-    T = np.concatenate((d_dx[:, :, 2:], d_dv[:, :, 2:], mass[:, :, 2:]), axis=2)
-    base = np.zeros((N, 4, 3 * n))
-    base[:, :2, :n], base[:, :2, n : 2 * n] = rc, -J
-    base[:, 2:, :n], base[:, 2:, n : 2 * n], base[:, 2:, 2 * n :] = dab_dth, 2.0 * rc, -J
-    T += np.concatenate((d_dv[:, :, :2], mass[:, :, :2]), axis=2) @ base
-    # paper: tau = A^T (tau_pin[2:] - J^T grf), grf = tau_pin[:2]; right-multiplied by A
-    inner = T[:, 2:] - np.swapaxes(J, 1, 2) @ T[:, :2]  # (N, n, 3n)
-    right = (inner.reshape(-1, n) @ A).reshape(N, n, 3 * n)
-    dtau = (np.swapaxes(right, 1, 2).reshape(-1, n) @ A).reshape(N, 3 * n, n)
-    dtau = np.swapaxes(dtau, 1, 2)  # A^T right
-    dgrf = (T[:, :2].reshape(-1, n) @ A).reshape(N, 2, 3 * n)
-    # d (J^T g) / d angles = -sum_k (g . r_k) c_k c_k^T, in paper coordinates
-    gr = np.einsum("ni,nki->nk", grf, ft.r)  # g . r_k
-    ca = ft.c @ A  # (k, n)
-    hess = (gr @ (ca[:, :, None] * ca[:, None, :]).reshape(len(ca), -1)).reshape(N, n, n)
-    dtau_dq = dtau[:, :, :n] + hess
-    return (
-        dtau_dq,
-        dtau[:, :, n : 2 * n],
-        dtau[:, :, 2 * n :],
-        dgrf[:, :, :n],
-        dgrf[:, :, n : 2 * n],
-        dgrf[:, :, 2 * n :],
+
+def inverse_dynamics_partials(
+    robot: Biped, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, stance: str
+) -> tuple[InverseDynamics, np.ndarray]:
+    """The contact inverse dynamics with derivatives at samples (N, 5), and those derivatives
+    side by side, for the chain rule of a whole trajectory (:class:`rabbit_pin.motion.Dynamics`).
+
+    Returns
+    -------
+    idd : InverseDynamics
+        Its derivative fields are views of ``partials``.
+    partials : (N, 7, 15) array
+        Rows (F_x, F_z, tau1..tau5), columns d/dq (0:5), d/d dq (5:10), d/d ddq (10:15).
+    """
+    qs, dqs, ddqs, _ = _states(q, dq, ddq)
+    return _with_partials(pinned(robot, stance), qs, dqs, ddqs)
+
+
+def _with_partials(p: PinnedStance, q, dq, ddq) -> tuple[InverseDynamics, np.ndarray]:
+    t, d = p.batch.derivatives(q, dq, ddq)  # (N, 7), (N, 7, 3, 7)
+    partials = d[..., 2:].reshape(len(t), 7, 15)  # the columns of q, dq, ddq (a copy)
+    grf, tau = t[:, :2], t[:, 2:]
+    P, G = partials[:, 2:], partials[:, :2]
+    idd = InverseDynamics(
+        tau, grf, P[..., :5], P[..., 5:10], P[..., 10:], G[..., :5], G[..., 5:10], G[..., 10:]
     )
+    return idd, partials
 
 
 def mass_matrix(robot: Biped, q: np.ndarray, stance: str = "left") -> np.ndarray:
-    """The pinned robot's mass matrix in paper coordinates, J_phi^T M J_phi, (N, 5, 5)."""
-    m = robot.stance_map(stance)
-    angles = q @ m.A.T + m.angles0
-    ft = _FootTerms(robot, stance, angles, np.zeros_like(angles), None)
+    """The pinned robot's mass matrix in paper coordinates, (N, 5, 5) for q (N, 5): the
+    rooted model's, one ``pin.crba`` per sample."""
+    p = pinned(robot, stance)
+    model, data = p.rooted, p.rooted.createData()
+    x = np.zeros(model.nq)
     out = np.empty((len(q), 5, 5))
-    for i in range(len(q)):
-        x = np.concatenate((np.zeros(2), angles[i]))
-        M = pin.crba(robot.model, robot.data, x)
-        jphi = np.vstack((-ft.J[i] @ m.A, m.A))
-        out[i] = jphi.T @ M @ jphi
-    return out
+    for i, qi in enumerate(q):
+        x[2:] = qi
+        out[i] = pin.crba(model, data, x)[2:, 2:]
+    # before Pinocchio 4.1 crba fills only the upper triangle: mirror it
+    return np.triu(out) + np.swapaxes(np.triu(out, 1), 1, 2)
 
 
 def forward_dynamics(
@@ -261,7 +202,9 @@ def forward_dynamics(
     stance: str = "left",
     tau_v: object = 0.0,
 ) -> ForwardDynamics:
-    """Accelerations in single support: J_phi^T M J_phi ddq = (tau_v, u) - bias.
+    """Accelerations in single support: M_q ddq = (tau_v, u) - bias, one ``pin.aba`` on the
+    pinned model and one ``pin.rnea`` (the ground force) per sample
+    (:meth:`~rabbit_pin.model.pinned.PinnedStance.forward`).
 
     Parameters
     ----------
@@ -280,8 +223,8 @@ def forward_dynamics(
     if len(us) != len(qs):
         raise InvalidArgumentError(f"u has {len(us)} samples; expected {len(qs)} like q")
     tv = np.broadcast_to(np.asarray(tau_v, dtype=float), (len(qs),))
-    bias = inverse_dynamics(robot, qs, dqs, np.zeros_like(qs), stance).tau
-    target = np.concatenate((tv[:, None], us), axis=1)
-    ddq = np.linalg.solve(mass_matrix(robot, qs, stance), (target - bias)[..., None])[..., 0]
-    grf = inverse_dynamics(robot, qs, dqs, ddq, stance).grf
+    p = pinned(robot, stance)
+    ddq, grf = np.empty_like(qs), np.empty((len(qs), 2))
+    for i in range(len(qs)):
+        ddq[i], grf[i] = p.forward(qs[i], dqs[i], us[i], float(tv[i]))
     return ForwardDynamics(ddq[0], grf[0]) if single else ForwardDynamics(ddq, grf)

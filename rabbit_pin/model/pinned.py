@@ -21,12 +21,17 @@ phi3, q4 = phi3 - phi4, q5 = phi5 - phi4, phi the segment pitches): a joint turn
 psi about +y adds psi to the child's pitch, about -y subtracts it; so the foot and swing-knee
 joints turn about +y and the other three about -y, and at the pose q = 0 (where the frames are
 placed) psi = q. The bodies' inertias are the original model's, moved to those frames at that
-pose. Every quantity is checked against :mod:`rabbit_pin.model.dynamics` and the tests'
+pose. Every quantity is checked against the robot's own floating-base model and the tests'
 independent sympy model (``tests/test_pinned.py``). No input checks: the caller passes float
 arrays of 5 (and 4 torques). Timings: ``benchmarks/single_sample.py``.
+
+:class:`RootedBatch` evaluates the rooted model over many samples (the trajectories of
+:mod:`rabbit_pin.model.dynamics`) with nothing but the Pinocchio call in the per-sample loop.
 """
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 import pinocchio as pin
@@ -81,14 +86,101 @@ def _minus_y() -> pin.JointModelRevoluteUnaligned:
     return pin.JointModelRevoluteUnaligned(np.array([0.0, -1.0, 0.0]))
 
 
+class RootedBatch:
+    """The rooted model over a batch of samples: one Pinocchio call per sample and nothing else
+    in the loop but copies into preallocated arrays.
+
+    The inputs (0, 0, q), (0, 0, dq), (0, 0, ddq) are rows of preallocated (n, 7) arrays and
+    the outputs are copied from Pinocchio's Data (whose members are numpy views of its memory)
+    into preallocated rows, through views made once; the buffers grow to the largest batch
+    seen. One Data serves every sample: one per sample was slower (their memory does not stay
+    in the cache). Not thread-safe (like a shared ``pin.Data``).
+    """
+
+    def __init__(self, rooted: pin.Model) -> None:
+        self.model = rooted
+        self.data = rooted.createData()
+        self._size = 0
+        self._whole_mass = _fills_whole_mass_matrix(rooted)
+
+    def _slots(self, n: int) -> None:
+        if n <= self._size:
+            return
+        size, nv = max(n, 2 * self._size), self.model.nv
+        self._x, self._v, self._a = np.zeros((size, nv)), np.zeros((size, nv)), np.zeros((size, nv))
+        self._t = np.empty((size, nv))
+        # (sample, row, variable (x, v, a), column): a sample's three matrices side by side
+        self._d = np.empty((size, nv, 3, nv))
+        rows = zip(self._x, self._v, self._a, strict=True)
+        self._args = [(self.model, self.data, x, v, a) for x, v, a in rows]
+        self._outs = [(d[:, 0], d[:, 1], d[:, 2], t) for d, t in zip(self._d, self._t, strict=True)]
+        self._size = size
+
+    def _load(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> int:
+        n = len(q)
+        self._slots(n)
+        self._x[:n, 2:], self._v[:n, 2:], self._a[:n, 2:] = q, dq, ddq
+        return n
+
+    def rnea(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """(grf, tau) = (F_x, F_z, tau_v, u) at samples q, dq, ddq (n, 5): (n, 7), one
+        ``pin.rnea`` each."""
+        n = self._load(q, dq, ddq)
+        rnea, t = pin.rnea, self._t
+        for i, args in enumerate(self._args[:n]):
+            t[i] = rnea(*args)
+        return t[:n].copy()
+
+    def derivatives(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray):
+        """(t (n, 7), d (n, 7, 3, 7)): t as :meth:`rnea`, d[:, :, k] its derivatives with
+        respect to the rooted joint positions, velocities and accelerations (k = 0, 1, 2; the
+        columns 2: are those w.r.t. q, dq, ddq), one ``pin.computeRNEADerivatives`` each.
+        Before Pinocchio 4.1 the mass matrix (k = 2) came as its upper triangle: the lower one
+        is mirrored from it then."""
+        n = self._load(q, dq, ddq)
+        derivatives, tau = pin.computeRNEADerivatives, self.data.tau
+        for args, (d_dx, d_dv, d_da, t) in zip(self._args[:n], self._outs[:n], strict=True):
+            d_dx[...], d_dv[...], d_da[...] = derivatives(*args)
+            t[...] = tau
+        d = self._d[:n].copy()
+        if not self._whole_mass:
+            M = d[:, :, 2]
+            M[...] = np.where(_upper(self.model.nv), M, np.swapaxes(M, 1, 2))
+        return self._t[:n].copy(), d
+
+
+def _fills_whole_mass_matrix(model: pin.Model) -> bool:
+    """Whether ``computeRNEADerivatives`` fills the whole mass matrix (Pinocchio >= 4.1) or
+    only its upper triangle, tried once at a generic state."""
+    data = model.createData()
+    x = np.linspace(0.1, 0.7, model.nq)
+    M = pin.computeRNEADerivatives(model, data, x, x, x)[2]
+    return bool(np.allclose(M, M.T, rtol=0.0, atol=1e-12 * np.abs(M).max()))
+
+
+@functools.cache
+def _upper(nv: int) -> np.ndarray:
+    """The (nv, nv) mask of the upper triangle, diagonal included (built once per nv)."""
+    return np.triu(np.ones((nv, nv), dtype=bool))
+
+
 class PinnedStance:
-    """Single-sample dynamics with the ``stance`` foot pinned (see the module docstring)."""
+    """Single-sample dynamics with the ``stance`` foot pinned (see the module docstring).
+
+    Attributes
+    ----------
+    fixed, rooted : pinocchio.Model
+        The models of :func:`pinned_models`.
+    batch : RootedBatch
+        The rooted model over many samples.
+    """
 
     def __init__(self, robot, stance: str) -> None:
         self.fixed, self.rooted = pinned_models(robot, stance)
         self._fdata, self._rdata = self.fixed.createData(), self.rooted.createData()
         self._x, self._v, self._a = np.zeros(7), np.zeros(7), np.zeros(7)
         self._tau = np.zeros(5)
+        self.batch = RootedBatch(self.rooted)
 
     def inverse(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray):
         """Contact inverse dynamics of one sample: (tau (5,), grf (2,)), one ``pin.rnea``."""
@@ -120,4 +212,4 @@ class PinnedStance:
         return M[2:, 2:], h[2:], M[:2, 2:], h[:2]
 
 
-__all__ = ["CHAIN_AXES", "PinnedStance", "pinned_models"]
+__all__ = ["CHAIN_AXES", "PinnedStance", "RootedBatch", "pinned_models"]
