@@ -7,7 +7,8 @@ builds, once per stance leg, two Pinocchio models of the same bodies *rooted at 
 foot* (:func:`pinned_models`) whose joint coordinates are the paper's q themselves:
 
 * ``fixed``: a revolute joint at the foot carrying the stance tibia, then the stance knee and
-  hip (reversed), then the swing hip and knee, each joint frame parallel to the world at q = 0.
+  hip (reversed), then the swing hip and knee, each joint frame at q = 0 parallel to the world
+  or (a joint about -y) turned half a turn about x.
   Its joint angles are q and its generalized forces (tau_v, u), so ``pin.aba`` on it *is* the
   single-support forward dynamics, with no linear algebra left to Python.
 * ``rooted``: the same chain behind two world-aligned prismatic joints (x, z) at the foot. With
@@ -20,7 +21,9 @@ Why q is the joint vector (signs from ``PHI_TO_Q``, q1 = phi1, q2 = phi1 - phi2,
 phi3, q4 = phi3 - phi4, q5 = phi5 - phi4, phi the segment pitches): a joint turning its child by
 psi about +y adds psi to the child's pitch, about -y subtracts it; so the foot and swing-knee
 joints turn about +y and the other three about -y, and at the pose q = 0 (where the frames are
-placed) psi = q. The bodies' inertias are the original model's, moved to those frames at that
+placed) psi = q. Every joint is Pinocchio's RY (about its own +y; cheaper than a revolute joint
+about any axis): a -y joint's frame is the world's turned by pi about x, whose +y is the
+world's -y. The bodies' inertias are the original model's, moved to those frames at that
 pose. Every quantity is checked against the robot's own floating-base model and the tests'
 independent sympy model (``tests/test_pinned.py``). No input checks: the caller passes float
 arrays of 5 (and 4 torques). Timings: ``benchmarks/single_sample.py``.
@@ -61,6 +64,11 @@ def pinned_models(robot, stance: str) -> tuple[pin.Model, pin.Model]:
         d0.oMi[j].translation for j in (ids[0], ids[1], ids[3], ids[4])
     ]
     parents = (None, 0, 1, 2, 3)  # index of each joint's parent in the chain
+    # each joint frame at q = 0, in the world: at its position, its +y along the joint's axis
+    frames = [
+        pin.SE3(np.eye(3) if axis > 0 else _HALF_TURN_X, p)
+        for p, axis in zip(pos, CHAIN_AXES, strict=True)
+    ]
     out = []
     for rooted in (False, True):
         m = pin.Model()
@@ -70,20 +78,19 @@ def pinned_models(robot, stance: str) -> tuple[pin.Model, pin.Model]:
             for name, joint in (("foot_x", pin.JointModelPX()), ("foot_z", pin.JointModelPZ())):
                 parent = m.addJoint(parent, joint, pin.SE3.Identity(), name)
         chain = []
-        for k, (body, axis) in enumerate(zip(ids, CHAIN_AXES, strict=True)):
+        for k, body in enumerate(ids):
             up = parent if parents[k] is None else chain[parents[k]]
-            origin = np.zeros(3) if parents[k] is None else pos[parents[k]]
-            joint = pin.JointModelRY() if axis > 0 else _minus_y()
-            jid = m.addJoint(up, joint, pin.SE3(np.eye(3), pos[k] - origin), f"q{k + 1}")
+            above = pin.SE3.Identity() if parents[k] is None else frames[parents[k]]
+            jid = m.addJoint(up, pin.JointModelRY(), above.actInv(frames[k]), f"q{k + 1}")
             inertia = d0.oMi[body].act(m0.inertias[body])  # in the world frame at q = 0
-            m.appendBodyToJoint(jid, pin.SE3(np.eye(3), pos[k]).actInv(inertia), pin.SE3.Identity())
+            m.appendBodyToJoint(jid, frames[k].actInv(inertia), pin.SE3.Identity())
             chain.append(jid)
         out.append(m)
     return out[0], out[1]
 
 
-def _minus_y() -> pin.JointModelRevoluteUnaligned:
-    return pin.JointModelRevoluteUnaligned(np.array([0.0, -1.0, 0.0]))
+#: A half turn about x: y -> -y, z -> -z.
+_HALF_TURN_X = np.diag([1.0, -1.0, -1.0])
 
 
 class RootedBatch:
