@@ -15,9 +15,12 @@ uses it.
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from .model import Biped
+from .model.kinematics import FixedPoints
 from .motion import Samples, chain_position
 
 #: Points along the swing tibia (0 = foot, 1 = knee) kept clear of the stairs.
@@ -38,6 +41,27 @@ BODY_ROW_POINTS = {
     "torso": (0.25, 0.5, 0.75, 1.0),
     "swing femur": (0.0, 0.25, 0.5, 0.75),
 }
+
+
+#: robot -> {(stance, lower, upper, fractions): FixedPoints}, built on first use.
+_SEGMENT_POINTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def segment_points(
+    robot: Biped, stance: str, lower: str, upper: str, fractions: tuple[float, ...]
+) -> FixedPoints:
+    """The kinematics of the points at ``fractions`` (0 = lower end) along the segment between
+    two of :meth:`Biped.points`' points, in the stance frame (complex x + i z, with d/dq; built
+    once per robot, stance and points)."""
+    per = _SEGMENT_POINTS.setdefault(robot, {})
+    key = (stance, lower, upper, tuple(fractions))
+    if key not in per:
+        m, pp = robot.stance_map(stance), robot.planar_points
+        foot = pp.incidence[pp.index(m.point_names["stance_foot"])]
+        lo, hi = (pp.incidence[pp.index(m.point_names[e])] - foot for e in (lower, upper))
+        f = np.asarray(fractions, dtype=float)[:, None]
+        per[key] = FixedPoints(pp, m.A, m.angles0, lo + f * (hi - lo))
+    return per[key]
 
 
 def body_clearance(robot: Biped, problem, q: np.ndarray, t=None, stance: str | None = None) -> dict:

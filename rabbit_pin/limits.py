@@ -38,11 +38,12 @@ constraints) or for the local affine model of any other motion (the phase formul
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
-from .body import TIBIA_POINTS, body_rows, body_scale
+from .body import TIBIA_POINTS, body_rows, body_scale, segment_points
 from .model import Biped, other_leg
 from .motion import Dynamics, Samples, chain_position
 from .problem import ClimbProblem
@@ -129,7 +130,8 @@ def required_clearance(problem: ClimbProblem, t: np.ndarray, T: float) -> np.nda
     """The clearance the swing tibia needs at times t of a step of duration T [m]."""
     lim = problem.limits
     ramp = lim.clearance_ramp * T
-    return lim.clearance * np.clip(np.minimum(t, T - t) / ramp, 0.0, 1.0)
+    # min(max(., 0), 1) is np.clip's result, without its Python overhead
+    return lim.clearance * np.minimum(np.maximum(np.minimum(t, T - t) / ramp, 0.0), 1.0)
 
 
 def _clearance_rate(problem: ClimbProblem, t: np.ndarray, T: float):
@@ -215,42 +217,34 @@ def path_rows(
     the samples, laid out sample by sample."""
     lim = problem.limits
     n = len(s.t)
-    vals, jacs, kind_list, scales = [], [], [], []
+    vals, jacs, blocks = [], [], []  # (n, w) values, (n, w, nx) Jacobians, (kind, w, scale)
 
     def add(kind, value, scale, d=None):
         vals.append(value)
-        kind_list.append(np.full(value.shape, kind))
-        scales.append(np.broadcast_to(scale, value.shape))
+        blocks.append((kind, value.shape[1], scale))
         if jac:
             jacs.append(d)
 
     W = robot.total_mass * 9.81
     dtau, dgrf = dyn.dtau_dx, dyn.dgrf_dx
-    u, fx, fz = dyn.idd.u, dyn.idd.grf[:, 0], dyn.idd.grf[:, 1]
+    u, fx, fz = dyn.idd.u, dyn.idd.grf[:, 0:1], dyn.idd.grf[:, 1:2]
     U = lim.torque
     if "torque" in kinds:
-        for sign in (1.0, -1.0):
-            add("torque", (sign * u - U) / U, U, sign * dtau[:, 1:] / U if jac else None)
+        d = dtau[:, 1:] / U if jac else None
+        add("torque", (u - U) / U, U, d)
+        add("torque", (-u - U) / U, U, -d if jac else None)
     if "friction" in kinds:
-        for sign in (1.0, -1.0):
-            val = (sign * fx - lim.mu * fz) / W
-            add(
-                "friction",
-                val[:, None],
-                W,
-                (sign * dgrf[:, :1] - lim.mu * dgrf[:, 1:2]) / W if jac else None,
-            )
+        mu_fz = lim.mu * fz
+        mu_dfz = lim.mu * dgrf[:, 1:2] if jac else None
+        add("friction", (fx - mu_fz) / W, W, (dgrf[:, :1] - mu_dfz) / W if jac else None)
+        add("friction", (-fx - mu_fz) / W, W, (-dgrf[:, :1] - mu_dfz) / W if jac else None)
     if "normal" in kinds:
-        add("normal", ((lim.normal_force - fz) / W)[:, None], W, -dgrf[:, 1:2] / W if jac else None)
+        add("normal", (lim.normal_force - fz) / W, W, -dgrf[:, 1:2] / W if jac else None)
     if "tau_v" in kinds:
-        for sign in (1.0, -1.0):
-            add(
-                "tau_v",
-                (sign * dyn.idd.tau_v - lim.tau_v)[:, None],
-                1.0,
-                sign * dtau[:, :1] if jac else None,
-            )
-    if "clearance" in kinds and lim.clearance > 0.0 and np.any(s.interior):
+        tau_v = dyn.idd.tau[:, :1]
+        add("tau_v", tau_v - lim.tau_v, 1.0, dtau[:, :1] if jac else None)
+        add("tau_v", -tau_v - lim.tau_v, 1.0, -dtau[:, :1] if jac else None)
+    if "clearance" in kinds and lim.clearance > 0.0 and s.interior.any():
         for value, d in _clearance_rows(robot, problem, s, jac):
             add("clearance", value, lim.clearance, d)
     if "body" in kinds:
@@ -260,13 +254,25 @@ def path_rows(
     if not vals:
         return empty_rows(len(s.jq[0, 0]) if jac else 0)
     values = np.concatenate(vals, axis=1).ravel()
-    kind = np.concatenate(kind_list, axis=1).ravel()
-    scale = np.concatenate(scales, axis=1).ravel()
-    per = len(values) // n
-    point = np.repeat(s.points, per)
-    slot = np.tile(np.arange(per), n)
+    kind, scale, slot = _layout(tuple(blocks), n)
+    point = np.repeat(s.points, len(values) // n)
     J = np.concatenate(jacs, axis=1).reshape(len(values), -1) if jac else None
     return Rows(values, J, kind, point, scale, slot)
+
+
+@functools.lru_cache(maxsize=64)
+def _layout(blocks: tuple, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The kind, scale and slot of every row of :func:`path_rows` (read-only, built once per
+    layout): each of the n samples has the blocks (kind, width, scale) in the same order."""
+    names, widths, scales = zip(*blocks, strict=True)
+    per = sum(widths)
+    out = []
+    for pattern in (np.repeat(names, widths), np.repeat(scales, widths), np.arange(per)):
+        rows = np.empty((n, per), dtype=pattern.dtype)
+        rows[...] = pattern
+        rows.flags.writeable = False
+        out.append(rows.reshape(-1))
+    return tuple(out)
 
 
 def _clearance_rows(robot: Biped, problem: ClimbProblem, s: Samples, jac: bool):
@@ -275,43 +281,50 @@ def _clearance_rows(robot: Biped, problem: ClimbProblem, s: Samples, jac: bool):
     edge)."""
     stairs, m = problem.stairs, problem.limits.clearance
     q, T = s.q, s.duration
-    foot, knee = robot.points_kinematics(("swing_foot", "swing_knee"), q, problem.stance)
+    n = len(q)
+    # the swing foot, knee and TIBIA_POINTS as x + i z, with d/dq (n, 2 + P, 5)
+    tibia = segment_points(robot, problem.stance, "swing_foot", "swing_knee", _TIBIA)
+    pos, jpos = tibia(q)
     need = required_clearance(problem, s.t, T)
     timed = jac and s.dt_dx is not None
     if timed:  # the phase formulation: t and T depend on x
         d_dt, d_dT = _clearance_rate(problem, s.t, T)
         dneed = (d_dt[:, None] * s.dt_dx + d_dT[:, None] * s.dT_dx[None, :]) / m
     # the tibia points against the treads, all points at once: columns (point, box)
-    f = np.asarray(TIBIA_POINTS)[:, None, None]
-    n, nf = len(q), len(TIBIA_POINTS)
-    pos = foot.position[None] + f * (knee.position - foot.position)[None]  # (P, n, 2)
-    d, g = stairs.box_distances(pos)  # (P, n, B), (P, n, B, 2)
-    val = ((need[None, :, None] - d) / m).transpose(1, 0, 2).reshape(n, -1)
+    pts, jp = pos[:, 2:], jpos[:, 2:]
+    d, gx, gz = stairs.box_distances_xz(pts.real, pts.imag)  # (n, P, B) each
+    val = ((need[:, None, None] - d) / m).reshape(n, -1)
     val[~s.interior] = -1.0  # inactive at lift-off and touch-down
     dd = None
     if jac:
-        jp = foot.jacobian[None] + f[..., None] * (knee.jacobian - foot.jacobian)[None]
-        # d d / d q = g . jp per (point, sample, box), written out: 3x einsum's speed here
-        dp = g[..., 0, None] * jp[:, :, None, 0, :] + g[..., 1, None] * jp[:, :, None, 1, :]
-        dp = dp.transpose(1, 0, 2, 3).reshape(n, nf * d.shape[-1], -1) * (-1.0 / m)
-        dd = chain_position(dp, s)
+        # d d / d q = grad d . d p / d q per (sample, point, box)
+        gx, gz = gx[..., None] * (-1.0 / m), gz[..., None] * (-1.0 / m)
+        dp = gx * jp.real[:, :, None] + gz * jp.imag[:, :, None]  # (n, P, B, 5)
+        dd = chain_position(dp.reshape(n, -1, 5), s)
         if timed:
             dd = dd + dneed[:, None, :]
         dd[~s.interior] = 0.0
     out = [(val, dd)]
-    if len(stairs.nosings()[0]):
-        d, da, db = stairs.nosing_distances(foot.position, knee.position)
+    if len(stairs.nosing_points):
+        foot, knee = pos[:, 0], pos[:, 1]
+        d, normal, along = stairs.nosing_distances_complex(foot, knee)  # (n, C) each
         val = (need[:, None] - d) / m
         val[~s.interior] = -1.0
         dd = None
         if jac:
-            dq_ = (da @ foot.jacobian + db @ knee.jacobian) * (-1.0 / m)
-            dd = chain_position(dq_, s)
+            # d d / d q = n . ((1 - along) d foot / d q + along d knee / d q)
+            jseg = jpos[:, None, 0] + along[..., None] * (jpos[:, None, 1] - jpos[:, None, 0])
+            dd = chain_position((normal.conj()[..., None] * jseg).real * (-1.0 / m), s)
             if timed:
                 dd = dd + dneed[:, None, :]
             dd[~s.interior] = 0.0
         out.append((val, dd))
     return out
+
+
+#: The swing tibia's points of the clearance rows: its foot and knee (the nosing rows'
+#: segment), then :data:`~rabbit_pin.body.TIBIA_POINTS`.
+_TIBIA = (0.0, 1.0, *TIBIA_POINTS)
 
 
 def affine_rows(

@@ -14,6 +14,7 @@ outer ones unbounded; each box distance is C^1 outside the box) and the nosings;
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -123,8 +124,18 @@ class Stairs:
         d : (..., K) array [m], positive outside
         grad : (..., K, 2) array, d d / d p
         """
-        b = self.boxes() if box is None else box
-        x, z = p[..., 0, None], p[..., 1, None]
+        d, gx, gz = self.box_distances_xz(p[..., 0], p[..., 1], box)
+        grad = np.empty((*d.shape, 2))
+        grad[..., 0], grad[..., 1] = gx, gz
+        return d, grad
+
+    def box_distances_xz(
+        self, x: np.ndarray, z: np.ndarray, box: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`box_distances` of the points (x, z) (..., each), with the gradient's
+        components apart: (d, d d / d x, d d / d z), each (..., K)."""
+        b = self._treads if box is None else box
+        x, z = x[..., None], z[..., None]
         lo, hi, top = b[:, 0], b[:, 1], b[:, 2]
         left, right = lo - x, x - hi  # > 0 when outside on that side
         dx = np.maximum(left, right)
@@ -138,7 +149,19 @@ class Stairs:
         d = np.where(outside, norm, np.maximum(dx, dz))
         gx = np.where(outside, ox / safe * sx, np.where(inside_x, sx, 0.0))
         gz = np.where(outside, oz / safe, np.where(inside_x, 0.0, 1.0))
-        return d, np.stack((gx, gz), axis=-1)
+        return d, gx, gz
+
+    @functools.cached_property
+    def _treads(self) -> np.ndarray:
+        """:meth:`boxes` of the optimizer's three treads, built once (read-only)."""
+        return _read_only(self.boxes())
+
+    @functools.cached_property
+    def nosing_points(self) -> np.ndarray:
+        """The nosings of the three treads -1, 0, 1 (:meth:`nosings`) as complex x + i z [m],
+        (C,), built once (read-only)."""
+        c = self.nosings()[0]
+        return _read_only(c[:, 0] + 1j * c[:, 1])
 
     def nosings(self, box: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Exposed (convex) stair edges and the direction into the solid at each.
@@ -183,17 +206,41 @@ class Stairs:
         d : (N, C) array [m]
         dd_da, dd_db : (N, C, 2) arrays
         """
-        if corners is None:
-            corners = self.nosings()[0]
-        ab = (b - a)[:, None, :]
-        ca = corners[None, :, :] - a[:, None, :]
-        L2 = np.maximum(np.einsum("nci,nci->nc", ab, ab), 1e-300)
-        s = np.clip(np.einsum("nci,nci->nc", ca, ab) / L2, 0.0, 1.0)
-        p = a[:, None, :] + s[..., None] * ab
-        diff = p - corners[None]
-        d = np.maximum(np.linalg.norm(diff, axis=-1), 1e-12)
-        n = diff / d[..., None]
-        return d, (1.0 - s)[..., None] * n, s[..., None] * n
+        c = self.nosing_points if corners is None else corners[:, 0] + 1j * corners[:, 1]
+        d, n, s = self.nosing_distances_complex(a[:, 0] + 1j * a[:, 1], b[:, 0] + 1j * b[:, 1], c)
+        n2 = np.empty((*n.shape, 2))
+        n2[..., 0], n2[..., 1] = n.real, n.imag
+        return d, (1.0 - s)[..., None] * n2, s[..., None] * n2
+
+    def nosing_distances_complex(
+        self, a: np.ndarray, b: np.ndarray, corners: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`nosing_distances` with points as complex numbers x + i z.
+
+        Parameters
+        ----------
+        a, b : (N,) complex arrays [m]
+            The segments' ends.
+        corners : (C,) complex array [m], optional
+            Default the nosings of the three treads -1, 0, 1.
+
+        Returns
+        -------
+        d : (N, C) array [m]
+        n : (N, C) complex array
+            The unit vector from the nosing to the nearest point of the segment.
+        s : (N, C) array
+            Where that point is along the segment (0 at a, 1 at b): d d / d a = (1 - s) n,
+            d d / d b = s n.
+        """
+        c = self.nosing_points if corners is None else corners
+        ab = (b - a)[:, None]
+        ca = c[None, :] - a[:, None]
+        L2 = np.maximum(ab.real * ab.real + ab.imag * ab.imag, 1e-300)
+        s = np.minimum(np.maximum((ca.real * ab.real + ca.imag * ab.imag) / L2, 0.0), 1.0)
+        diff = s * ab - ca  # the nearest point minus the nosing
+        d = np.maximum(np.abs(diff), 1e-12)
+        return d, diff / d, s
 
     def distance(self, p: np.ndarray) -> np.ndarray:
         """Exact signed distance of points (..., 2) to the whole flight of stairs [m], (...,):
@@ -285,6 +332,11 @@ class Stairs:
             _min_at(part, switch, a[inside], u[inside], box)
             out[inside] = part
         return out
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
 
 
 def _min_at(out: np.ndarray, s: np.ndarray, a: np.ndarray, u: np.ndarray, box) -> None:

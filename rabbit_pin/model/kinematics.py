@@ -90,3 +90,46 @@ class PlanarPoints:
         r = self.terms(angles) if terms is None else terms
         w = dangles @ self.angle_rows.T
         return -np.einsum("pk,nki,nk->npi", self.incidence, r, w**2)
+
+
+class FixedPoints:
+    """Positions and Jacobians w.r.t. the paper's q of points fixed to the robot, for many
+    samples at once, in complex form x + i z (one matrix product per batch).
+
+    Each point is a weighted sum of the terms of :class:`PlanarPoints` (weights W (P, K): e.g.
+    a point's incidence row minus the stance foot's, or a blend of two of them along a
+    segment). With the angles = A q + angles0 of one stance leg, term k turns by
+    alpha_k = a_k . q + b_k (a = angle_rows A, b = angle_rows angles0), and a rotation about +y
+    is R(alpha) r = r e^{-i alpha} for r = x + i z (its derivative P R r, P (x, z) = (z, -x), is
+    -i R r), so
+
+        p = sum_k W_pk r_k e^{-i alpha_k},   d p / d q_j = -i sum_k W_pk r_k e^{-i alpha_k} a_kj:
+
+    the rotations e^{-i alpha} (N, K), then one complex (N, K) @ (K, P (1 + 5)) product.
+
+    Parameters
+    ----------
+    points : PlanarPoints
+    A : (n, 5) array, angles0 : (n,) array
+        The stance map, angles = A q + angles0.
+    weights : (P, K) array
+        Each point's weights over the terms.
+    """
+
+    def __init__(
+        self, points: PlanarPoints, A: np.ndarray, angles0: np.ndarray, weights: np.ndarray
+    ) -> None:
+        keep = np.any(weights != 0.0, axis=0)
+        rows = points.angle_rows[keep]
+        self.a = np.ascontiguousarray((rows @ A).T)  # (5, K): alpha = q @ a + b
+        self.b = rows @ angles0  # (K,)
+        wr = weights[:, keep] * (points.r0[keep, 0] + 1j * points.r0[keep, 1])  # (P, K)
+        jac = -1j * wr[:, :, None] * self.a.T[None]  # (P, K, 5)
+        self.size = len(weights)
+        self.matrix = np.concatenate((wr.T, jac.transpose(1, 0, 2).reshape(len(rows), -1)), axis=1)
+
+    def __call__(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Positions (N, P) and Jacobians d p / d q (N, P, 5), complex x + i z [m, m/rad], at
+        configurations q (N, 5)."""
+        out = np.exp(-1j * (q @ self.a + self.b)) @ self.matrix
+        return out[:, : self.size], out[:, self.size :].reshape(len(q), self.size, 5)
