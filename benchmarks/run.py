@@ -330,6 +330,7 @@ PACKAGE_MODULES = (
     "rabbit_pin.formulations",
     "rabbit_pin.limits",
     "rabbit_pin.motion",
+    "rabbit_pin.model.dynamics",
     "rabbit_pin.solver.starts",
 )
 
@@ -402,10 +403,18 @@ def row_parts(modules: dict, z: np.ndarray) -> dict:
     problem, stance = tr.problem, tr.problem.stance
     s = tr.samples(z, jac=True)
     idd = robot.inverse_dynamics(s.q, s.dq, s.ddq, stance, derivatives=True)
+    dynamics = modules["rabbit_pin.model.dynamics"]
+    if hasattr(motion, "chain_all"):  # (grf, tau) at once, as its Dynamics.along does
+        _, partials = dynamics.inverse_dynamics_partials(robot, s.q, s.dq, s.ddq, stance)
 
-    def chain_rule():
-        motion.chain(idd.dtau_dq, idd.dtau_dv, idd.dtau_da, s)
-        motion.chain(idd.dgrf_dq, idd.dgrf_dv, idd.dgrf_da, s)
+        def chain_rule():
+            motion.chain_all(partials, s)
+
+    else:
+
+        def chain_rule():
+            motion.chain(idd.dtau_dq, idd.dtau_dv, idd.dtau_da, s)
+            motion.chain(idd.dgrf_dq, idd.dgrf_dv, idd.dgrf_da, s)
 
     def cost():
         tr.clear_cache()

@@ -225,25 +225,23 @@ def path_rows(
         if jac:
             jacs.append(d)
 
-    W = robot.total_mass * 9.81
-    dtau, dgrf = dyn.dtau_dx, dyn.dgrf_dx
-    u, fx, fz = dyn.idd.u, dyn.idd.grf[:, 0:1], dyn.idd.grf[:, 1:2]
-    U = lim.torque
-    if "torque" in kinds:
-        d = dtau[:, 1:] / U if jac else None
-        add("torque", (u - U) / U, U, d)
-        add("torque", (-u - U) / U, U, -d if jac else None)
-    if "friction" in kinds:
-        mu_fz = lim.mu * fz
-        mu_dfz = lim.mu * dgrf[:, 1:2] if jac else None
-        add("friction", (fx - mu_fz) / W, W, (dgrf[:, :1] - mu_dfz) / W if jac else None)
-        add("friction", (-fx - mu_fz) / W, W, (-dgrf[:, :1] - mu_dfz) / W if jac else None)
-    if "normal" in kinds:
-        add("normal", (lim.normal_force - fz) / W, W, -dgrf[:, 1:2] / W if jac else None)
-    if "tau_v" in kinds:
-        tau_v = dyn.idd.tau[:, :1]
-        add("tau_v", tau_v - lim.tau_v, 1.0, dtau[:, :1] if jac else None)
-        add("tau_v", -tau_v - lim.tau_v, 1.0, -dtau[:, :1] if jac else None)
+    # torque, friction, normal and tau_v: rows L (grf, tau) + c, one product for all
+    L, c, dyn_blocks = _dynamic_rows(
+        tuple(k for k in DYNAMIC_ROWS if k in kinds),
+        lim.torque,
+        lim.mu,
+        lim.normal_force,
+        lim.tau_v,
+        robot.total_mass * 9.81,
+    )
+    if dyn_blocks:
+        vals.append(np.concatenate((dyn.idd.grf, dyn.idd.tau), axis=1) @ L.T + c)
+        blocks.extend(dyn_blocks)
+        if jac:
+            d = dyn.d_dx
+            if d is None:
+                d = np.concatenate((dyn.dgrf_dx, dyn.dtau_dx), axis=1)
+            jacs.append(L @ d)
     if "clearance" in kinds and lim.clearance > 0.0 and s.interior.any():
         for value, d in _clearance_rows(robot, problem, s, jac):
             add("clearance", value, lim.clearance, d)
@@ -258,6 +256,49 @@ def path_rows(
     point = np.repeat(s.points, len(values) // n)
     J = np.concatenate(jacs, axis=1).reshape(len(values), -1) if jac else None
     return Rows(values, J, kind, point, scale, slot)
+
+
+#: The path-row kinds that are affine functions of (grf, tau), in their order in a sample.
+DYNAMIC_ROWS = ("torque", "friction", "normal", "tau_v")
+
+
+@functools.lru_cache(maxsize=64)
+def _dynamic_rows(kinds: tuple, U: float, mu: float, f_min: float, eps: float, W: float):
+    """(L (r, 7), c (r,), blocks): the rows of ``kinds`` (of :data:`DYNAMIC_ROWS`) as
+    L (F_x, F_z, tau1..tau5) + c, normalized, with their (kind, width, scale) blocks (read-only,
+    built once per limits):
+
+    =========  ======================================  =====
+    torque     (+-u_i - U) / U, i = 1..4                U
+    friction   (+-F_x - mu F_z) / W                     W
+    normal     (F_min - F_z) / W                        W
+    tau_v      +-tau_v - eps                            1
+    =========  ======================================  =====
+    """
+    L, c, blocks = [], [], []
+    e = np.eye(7)  # unit rows over (F_x, F_z, tau1..tau5)
+    if "torque" in kinds:
+        for sign in (1.0, -1.0):
+            L += [sign * e[3 + i] / U for i in range(4)]
+            c += [-1.0] * 4
+            blocks.append(("torque", 4, U))
+    if "friction" in kinds:
+        for sign in (1.0, -1.0):
+            L.append((sign * e[0] - mu * e[1]) / W)
+            c.append(0.0)
+            blocks.append(("friction", 1, W))
+    if "normal" in kinds:
+        L.append(-e[1] / W)
+        c.append(f_min / W)
+        blocks.append(("normal", 1, W))
+    if "tau_v" in kinds:
+        for sign in (1.0, -1.0):
+            L.append(sign * e[2])
+            c.append(-eps)
+            blocks.append(("tau_v", 1, 1.0))
+    L, c = np.array(L).reshape(-1, 7), np.array(c)
+    L.flags.writeable = c.flags.writeable = False
+    return L, c, tuple(blocks)
 
 
 @functools.lru_cache(maxsize=64)
@@ -276,50 +317,37 @@ def _layout(blocks: tuple, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _clearance_rows(robot: Biped, problem: ClimbProblem, s: Samples, jac: bool):
-    """(values (N, 3) or (N, C), Jacobian (N, ., nx)) of the swing tibia against each tread box
-    (five points) and against each nosing (the whole segment; points alone can straddle an
-    edge)."""
+    """[(values (N, P B + C), Jacobian (N, P B + C, nx) or None)]: the swing tibia against the
+    stairs, one block: each of its P points (:data:`~rabbit_pin.body.TIBIA_POINTS`) against
+    each of the B tread boxes (columns (point, box)), then the whole segment against each of
+    the C nosings (points alone can straddle an edge)."""
     stairs, m = problem.stairs, problem.limits.clearance
     q, T = s.q, s.duration
     n = len(q)
     # the swing foot, knee and TIBIA_POINTS as x + i z, with d/dq (n, 2 + P, 5)
     tibia = segment_points(robot, problem.stance, "swing_foot", "swing_knee", _TIBIA)
     pos, jpos = tibia(q)
-    need = required_clearance(problem, s.t, T)
-    timed = jac and s.dt_dx is not None
-    if timed:  # the phase formulation: t and T depend on x
+    foot, knee, pts, jp = pos[:, 0], pos[:, 1], pos[:, 2:], jpos[:, 2:]
+    d_box, gx, gz = stairs.box_distances_xz(pts.real, pts.imag)  # (n, P, B) each
+    d_nosing, normal, along = stairs.nosing_distances_complex(foot, knee)  # (n, C) each
+    d = np.concatenate((d_box.reshape(n, -1), d_nosing), axis=1)
+    val = (required_clearance(problem, s.t, T)[:, None] - d) / m
+    outside_step = ~s.interior  # inactive at lift-off and touch-down
+    val[outside_step] = -1.0
+    if not jac:
+        return [(val, None)]
+    # d d / d q: the distance's gradient . d p / d q, per (point, box) and per nosing (whose
+    # nearest point is at ``along`` between the foot and the knee)
+    dd_box = gx[..., None] * jp.real[:, :, None] + gz[..., None] * jp.imag[:, :, None]
+    jseg = jpos[:, None, 0] + along[..., None] * (jpos[:, None, 1] - jpos[:, None, 0])
+    dd_nosing = (normal.conj()[..., None] * jseg).real
+    dd_dq = np.concatenate((dd_box.reshape(n, -1, 5), dd_nosing), axis=1) * (-1.0 / m)
+    dd = chain_position(dd_dq, s)
+    if s.dt_dx is not None:  # the phase formulation: t and T depend on x
         d_dt, d_dT = _clearance_rate(problem, s.t, T)
-        dneed = (d_dt[:, None] * s.dt_dx + d_dT[:, None] * s.dT_dx[None, :]) / m
-    # the tibia points against the treads, all points at once: columns (point, box)
-    pts, jp = pos[:, 2:], jpos[:, 2:]
-    d, gx, gz = stairs.box_distances_xz(pts.real, pts.imag)  # (n, P, B) each
-    val = ((need[:, None, None] - d) / m).reshape(n, -1)
-    val[~s.interior] = -1.0  # inactive at lift-off and touch-down
-    dd = None
-    if jac:
-        # d d / d q = grad d . d p / d q per (sample, point, box)
-        gx, gz = gx[..., None] * (-1.0 / m), gz[..., None] * (-1.0 / m)
-        dp = gx * jp.real[:, :, None] + gz * jp.imag[:, :, None]  # (n, P, B, 5)
-        dd = chain_position(dp.reshape(n, -1, 5), s)
-        if timed:
-            dd = dd + dneed[:, None, :]
-        dd[~s.interior] = 0.0
-    out = [(val, dd)]
-    if len(stairs.nosing_points):
-        foot, knee = pos[:, 0], pos[:, 1]
-        d, normal, along = stairs.nosing_distances_complex(foot, knee)  # (n, C) each
-        val = (need[:, None] - d) / m
-        val[~s.interior] = -1.0
-        dd = None
-        if jac:
-            # d d / d q = n . ((1 - along) d foot / d q + along d knee / d q)
-            jseg = jpos[:, None, 0] + along[..., None] * (jpos[:, None, 1] - jpos[:, None, 0])
-            dd = chain_position((normal.conj()[..., None] * jseg).real * (-1.0 / m), s)
-            if timed:
-                dd = dd + dneed[:, None, :]
-            dd[~s.interior] = 0.0
-        out.append((val, dd))
-    return out
+        dd += ((d_dt[:, None] * s.dt_dx + d_dT[:, None] * s.dT_dx[None, :]) / m)[:, None, :]
+    dd[outside_step] = 0.0
+    return [(val, dd)]
 
 
 #: The swing tibia's points of the clearance rows: its foot and knee (the nosing rows'

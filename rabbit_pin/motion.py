@@ -57,6 +57,12 @@ def chain(d_dq: np.ndarray, d_dv: np.ndarray, d_da: np.ndarray, s: Samples) -> n
     return d_dq @ s.jq + d_dv @ s.jdq + d_da @ s.jddq  # batched matmul: 3-4x einsum's speed
 
 
+def chain_all(partials: np.ndarray, s: Samples) -> np.ndarray:
+    """d X / d x for X(q, dq, ddq) at the samples, from its partials side by side: (N, r, 15)
+    = [d/dq | d/d dq | d/d ddq] -> (N, r, nx), one batched product (:func:`chain`'s result)."""
+    return partials @ np.concatenate((s.jq, s.jdq, s.jddq), axis=1)
+
+
 def chain_position(d_dq: np.ndarray, s: Samples) -> np.ndarray:
     """d X / d x for X(q) at the samples; (N, r, 5) -> (N, r, nx)."""
     return d_dq @ s.jq
@@ -71,19 +77,23 @@ class Dynamics:
     idd : InverseDynamics
     dtau_dx : (N, 5, nx) array or None
     dgrf_dx : (N, 2, nx) array or None
+    d_dx : (N, 7, nx) array or None
+        Both side by side, d (F_x, F_z, tau1..tau5) / dx, of which :meth:`along` makes
+        ``dgrf_dx`` and ``dtau_dx`` views (None: not given).
     """
 
     idd: InverseDynamics
     dtau_dx: np.ndarray | None = None
     dgrf_dx: np.ndarray | None = None
+    d_dx: np.ndarray | None = None
 
     @classmethod
     def along(cls, robot: Biped, stance: str, s: Samples, jac: bool) -> Dynamics:
         """The inverse dynamics at the samples, with d/dx if ``jac``: the chain rule of (grf,
-        tau) through (q, dq, ddq) at once, (N, 7, 15) @ (N, 15, nx); dtau_dx and dgrf_dx are
-        views of its (N, 7, nx) product."""
+        tau) through (q, dq, ddq) at once (:func:`chain_all`); dtau_dx and dgrf_dx are views of
+        its (N, 7, nx) product."""
         if not jac:
             return cls(robot.inverse_dynamics(s.q, s.dq, s.ddq, stance))
         idd, partials = inverse_dynamics_partials(robot, s.q, s.dq, s.ddq, stance)
-        d = partials @ np.concatenate((s.jq, s.jdq, s.jddq), axis=1)
-        return cls(idd, d[:, 2:], d[:, :2])
+        d = chain_all(partials, s)  # rows (F_x, F_z, tau)
+        return cls(idd, d[:, 2:], d[:, :2], d)

@@ -87,6 +87,18 @@ class ForwardDynamics:
 
 
 def _states(q: object, dq: object, ddq: object) -> tuple[np.ndarray, ...]:
+    """(q, dq, ddq) as float (N, 5) arrays, and whether they were one sample (5,) each."""
+    if (
+        type(q) is type(dq) is type(ddq) is np.ndarray
+        and q.dtype == dq.dtype == ddq.dtype == np.float64
+        and q.ndim == 2
+        and q.shape[1] == 5
+        and q.shape == dq.shape == ddq.shape
+        and np.isfinite(q).all()
+        and np.isfinite(dq).all()
+        and np.isfinite(ddq).all()
+    ):
+        return q, dq, ddq, False  # the trajectories' case, checked without copies
     qs, single = as_samples(q, "q", 5)
     dqs, s2 = as_samples(dq, "dq", 5)
     ddqs, s3 = as_samples(ddq, "ddq", 5)
@@ -170,8 +182,7 @@ def inverse_dynamics_partials(
 
 
 def _with_partials(p: PinnedStance, q, dq, ddq) -> tuple[InverseDynamics, np.ndarray]:
-    t, d = p.batch.derivatives(q, dq, ddq)  # (N, 7), (N, 7, 3, 7)
-    partials = d[..., 2:].reshape(len(t), 7, 15)  # the columns of q, dq, ddq (a copy)
+    t, partials = p.batch.derivatives(q, dq, ddq)  # (N, 7), (N, 7, 15)
     grf, tau = t[:, :2], t[:, 2:]
     P, G = partials[:, 2:], partials[:, :2]
     idd = InverseDynamics(

@@ -139,21 +139,21 @@ class RootedBatch:
         return t[:n].copy()
 
     def derivatives(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray):
-        """(t (n, 7), d (n, 7, 3, 7)): t as :meth:`rnea`, d[:, :, k] its derivatives with
-        respect to the rooted joint positions, velocities and accelerations (k = 0, 1, 2; the
-        columns 2: are those w.r.t. q, dq, ddq), one ``pin.computeRNEADerivatives`` each.
-        Before Pinocchio 4.1 the mass matrix (k = 2) came as its upper triangle: the lower one
-        is mirrored from it then."""
+        """(t (n, 7), d (n, 7, 15)): t as :meth:`rnea`, d its derivatives with respect to q, dq
+        and ddq side by side (columns 0:5, 5:10, 10:15: the columns 2: of the rooted model's
+        d/dx, d/dv and mass matrix), one ``pin.computeRNEADerivatives`` each. Before
+        Pinocchio 4.1 the mass matrix came as its upper triangle: the lower one is mirrored
+        from it then."""
         n = self._load(q, dq, ddq)
         derivatives, tau = pin.computeRNEADerivatives, self.data.tau
         for args, (d_dx, d_dv, d_da, t) in zip(self._args[:n], self._outs[:n], strict=True):
             d_dx[...], d_dv[...], d_da[...] = derivatives(*args)
             t[...] = tau
-        d = self._d[:n].copy()
+        d = self._d[:n]
         if not self._whole_mass:
             M = d[:, :, 2]
             M[...] = np.where(_upper(self.model.nv), M, np.swapaxes(M, 1, 2))
-        return self._t[:n].copy(), d
+        return self._t[:n].copy(), d[..., 2:].reshape(n, self.model.nv, -1)  # (a copy)
 
 
 def _fills_whole_mass_matrix(model: pin.Model) -> bool:
