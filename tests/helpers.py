@@ -152,3 +152,29 @@ def right_stance_step(biped: rp.Biped, stairs: rp.Stairs | None = None) -> rp.Cl
     q_next, _ = boundary_configurations(biped, stairs, stance="left")
     q1 = tuple(biped.relabel(np.array(q_next), "left"))
     return rp.ClimbProblem(stairs=stairs, stance="right", q_start=q0, q_end=q1, periodic=False)
+
+
+def floating_inverse_dynamics(robot: rp.Biped, q, dq, ddq, stance):
+    """(tau (5,), grf (2,)) of one sample through the robot's own floating-base model, not the
+    pinned ones: RNEA at the Pinocchio state with the stance foot at rest gives the base
+    force (grf, the base x and z joints being world translations) and the joint torques, and
+    tau = J_phi^T tau_pin with J_phi = d q_pin / d q (the base block by central differences of
+    the foot-pinned configuration, the angle block the stance map's A)."""
+    x, v, a = _pin_state(robot, q, dq, ddq, stance)
+    tau_pin = pin.rnea(robot.model, robot.model.createData(), x, v, a)
+    jphi = _configuration_jacobian(robot, q, stance)
+    return jphi.T @ tau_pin, tau_pin[:2]
+
+
+def floating_mass_matrix(robot: rp.Biped, q, stance) -> np.ndarray:
+    """J_phi^T M J_phi (5, 5): the pinned robot's mass matrix from the floating-base model's
+    (see :func:`floating_inverse_dynamics`)."""
+    M = pin.crba(robot.model, robot.model.createData(), robot.configuration(q, stance))
+    M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle (before Pinocchio 4.1)
+    jphi = _configuration_jacobian(robot, q, stance)
+    return jphi.T @ M @ jphi
+
+
+def _configuration_jacobian(robot: rp.Biped, q, stance) -> np.ndarray:
+    """d q_pin / d q (nq, 5) with the stance foot pinned, by central differences."""
+    return fd_jacobian(lambda z: robot.configuration(z, stance), np.asarray(q, float), 1e-6)

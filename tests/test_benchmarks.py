@@ -32,6 +32,37 @@ def test_benchmark_quick_run(tmp_path):
     assert "PinnedStance.forward (ddq, grf)" in proc.stdout
     (climb,) = data["solves"]  # --quick: the default climb once
     assert climb["success"] and 0.0 < climb["solve_median_s"] <= climb["wall_median_s"]
+    rows = data["rows"]
+    assert rows["F"]["calls"] == 41 and rows["F"]["nv"] == 7 and rows["F"]["median_s"] > 0
+    assert "7. Rows of the default climb in F" in proc.stdout
+
+
+def test_rows_section_alone_merges_into_the_json_and_times_another_revision(tmp_path):
+    """``--rows`` writes F and the rows under the JSON's "rows" key and keeps the file's other
+    contents; ``--against REV`` times that revision's package in the same process."""
+    out = tmp_path / "bench.json"
+    out.write_text(json.dumps({"solves": ["kept"], "rows": "replaced"}))
+    args = [sys.executable, str(ROOT / "benchmarks" / "run.py"), "--rows", "--quick"]
+    git = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True)
+    if git.returncode == 0:
+        args += ["--against", "HEAD"]
+    proc = subprocess.run(
+        [*args, "--json", str(out)], capture_output=True, text=True, timeout=300, check=False
+    )
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    assert data["solves"] == ["kept"]
+    rows = data["rows"]
+    assert rows["F"]["calls"] == 41 and rows["F"]["min_s"] <= rows["F"]["median_s"]
+    assert set(rows["versions"]) == {"this checkout"} | ({"HEAD"} if git.returncode == 0 else set())
+    for parts in rows["versions"].values():
+        assert {"path_rows + Jacobian", "dynamics with derivatives", "clearance rows + Jacobian",
+                "chain rule (tau, grf)", "rest of path_rows", "cost + gradient (16 nodes)"} <= set(
+            parts
+        )  # fmt: skip
+        total = parts["path_rows + Jacobian"]
+        assert total["ratio_to_F"] > 0.0 and total["min_s"] <= total["median_s"] <= total["max_s"]
+    assert "path_rows + Jacobian" in proc.stdout and "target: path_rows" in proc.stdout
 
 
 def test_single_sample_benchmark_writes_its_table_and_json(tmp_path):

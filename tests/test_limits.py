@@ -498,3 +498,27 @@ def test_a_torque_limit_binding_both_ways_holds_in_the_solved_motion(robot):
     u = robot.inverse_dynamics(sol.q, sol.dq, sol.ddq, "left").u
     assert u.min() >= -45.0 - 1e-6 and u.max() <= 45.0 + 1e-6
     assert u.min() < -45.0 + 1e-3 and u.max() > 45.0 - 1e-3  # both bounds active
+
+
+def test_path_rows_of_a_dynamics_given_without_its_stacked_jacobian(robot):
+    """Dynamics.along keeps d (grf, tau) / dx side by side (d_dx), which the dynamic rows use;
+    a Dynamics made with dtau_dx and dgrf_dx alone gives the same rows, and so do the values
+    without Jacobian."""
+    from rabbit_pin.limits import path_rows
+    from rabbit_pin.motion import Dynamics
+
+    tr, z = _limited(robot)
+    s = tr.samples(z, jac=True)
+    dyn = Dynamics.along(robot, tr.problem.stance, s, True)
+    assert dyn.d_dx.shape == (len(s.t), 7, tr.size)
+    np.testing.assert_array_equal(dyn.d_dx[:, :2], dyn.dgrf_dx)
+    np.testing.assert_array_equal(dyn.d_dx[:, 2:], dyn.dtau_dx)
+    given = Dynamics(dyn.idd, dyn.dtau_dx.copy(), dyn.dgrf_dx.copy())
+    want = path_rows(robot, tr.problem, s, dyn, tr.path_kinds, True)
+    got = path_rows(robot, tr.problem, s, given, tr.path_kinds, True)
+    np.testing.assert_array_equal(got.values, want.values)
+    np.testing.assert_array_equal(got.jacobian, want.jacobian)
+    values = path_rows(robot, tr.problem, s, Dynamics(dyn.idd), tr.path_kinds, False)
+    assert values.jacobian is None
+    np.testing.assert_array_equal(values.values, want.values)
+    np.testing.assert_array_equal(values.kind, want.kind)

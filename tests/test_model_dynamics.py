@@ -19,6 +19,7 @@ from helpers import (
     assert_matches_reference,
     biped_states,
     fd_jacobian,
+    floating_inverse_dynamics,
     random_states,
 )
 from lxml import etree
@@ -376,3 +377,120 @@ def test_bolt_matches_independent_lagrangian_of_its_sagittal_parameters(tmp_path
     )
     assert_matches_reference(on_axis, ref, seed=31, tol=1e-8)
     assert_matches_reference(rp.load_biped("bolt"), ref, seed=31, tol=2e-4)
+
+
+FIELDS = ("tau", "grf", "dtau_dq", "dtau_dv", "dtau_da", "dgrf_dq", "dgrf_dv", "dgrf_da")
+
+
+def _biped(name, robot, bolt, lopsided):
+    """The fixture called ``name``, of RABBIT, Bolt and RABBIT with legs that differ."""
+    return {"rabbit": robot, "bolt": bolt, "lopsided": lopsided}[name]
+
+
+@pytest.mark.parametrize("name", ["rabbit", "bolt", "lopsided"])
+@pytest.mark.parametrize("stance", STANCES)
+def test_one_sample_equals_the_batch(robot, bolt, lopsided, name, stance):
+    """A single sample takes the fast path (one pin.rnea on the pinned model, issue #29) and a
+    batch the batched one: the same numbers, with and without derivatives, for RABBIT, Bolt
+    (knees backward, locked joints) and legs that differ."""
+    biped = _biped(name, robot, bolt, lopsided)
+    q, dq, ddq = biped_states(41, 6, knee_sign=biped.knee_direction)
+    for derivatives in (False, True):
+        batch = biped.inverse_dynamics(q, dq, ddq, stance, derivatives=derivatives)
+        for i in range(len(q)):
+            one = biped.inverse_dynamics(q[i], dq[i], ddq[i], stance, derivatives=derivatives)
+            scale = max(1.0, np.abs(batch.tau[i]).max(), np.abs(batch.grf[i]).max())
+            for field in FIELDS:
+                a, b = getattr(one, field), getattr(batch, field)
+                if not derivatives and field.startswith("d"):
+                    assert a is None and b is None
+                    continue
+                assert a.shape == b.shape[1:]
+                assert np.abs(a - b[i]).max() <= 1e-12 * scale, (field, i)
+
+
+@pytest.mark.parametrize("name", ["rabbit", "bolt", "lopsided"])
+@pytest.mark.parametrize("stance", STANCES)
+def test_pinned_dynamics_equal_the_floating_base_route(robot, bolt, lopsided, name, stance):
+    """The rooted pinned model against the robot's own floating-base model (RNEA at the
+    foot-pinned Pinocchio state, mapped to paper coordinates): tau and grf, for RABBIT, Bolt
+    and legs that differ, both stances."""
+    biped = _biped(name, robot, bolt, lopsided)
+    q, dq, ddq = biped_states(42, 5, knee_sign=biped.knee_direction)
+    out = biped.inverse_dynamics(q, dq, ddq, stance)
+    for i in range(len(q)):
+        tau, grf = floating_inverse_dynamics(biped, q[i], dq[i], ddq[i], stance)
+        scale = max(1.0, np.abs(tau).max(), np.abs(grf).max())
+        assert np.abs(out.tau[i] - tau).max() <= 1e-7 * scale  # central differences in J_phi
+        assert np.abs(out.grf[i] - grf).max() <= 1e-10 * scale
+
+
+@pytest.mark.parametrize("name", ["bolt", "lopsided"])
+@pytest.mark.parametrize("stance", STANCES)
+def test_derivatives_of_bolt_and_of_legs_that_differ_against_finite_differences(
+    robot, bolt, lopsided, name, stance
+):
+    """Every analytic derivative of (tau, grf) against central differences of the values, on
+    the robots the RABBIT test above does not cover: Bolt's backward knees and locked joints,
+    and legs that differ (the swing leg's model is not the stance leg's)."""
+    biped = _biped(name, robot, bolt, lopsided)
+    q, dq, ddq = biped_states(43, 4, knee_sign=biped.knee_direction)
+    out = biped.inverse_dynamics(q, dq, ddq, stance, derivatives=True)
+    for i in range(len(q)):
+        args = [q[i], dq[i], ddq[i]]
+        for k, var in enumerate(("q", "v", "a")):
+
+            def f(x, k=k, args=args):
+                a = list(args)
+                a[k] = x
+                res = biped.inverse_dynamics(*a, stance)
+                return np.concatenate((res.tau, res.grf))
+
+            num = fd_jacobian(f, args[k])
+            ana = np.concatenate((getattr(out, f"dtau_d{var}")[i], getattr(out, f"dgrf_d{var}")[i]))
+            assert np.abs(num - ana).max() < 1e-6 * max(1.0, np.abs(num).max()), (var, i)
+
+
+def test_derivatives_against_the_sympy_model(robot, ref):
+    """d (tau, grf) / d (q, dq, ddq) against central differences of the independent sympy
+    model (no Pinocchio in it), left stance."""
+    q, dq, ddq = random_states(44, 4)
+    out = robot.inverse_dynamics(q, dq, ddq, "left", derivatives=True)
+    for i in range(len(q)):
+        args = [q[i], dq[i], ddq[i]]
+        for k, var in enumerate(("q", "v", "a")):
+
+            def f(x, k=k, args=args):
+                a = list(args)
+                a[k] = x
+                return np.concatenate(ref.inverse_dynamics(*a))
+
+            num = fd_jacobian(f, args[k])
+            ana = np.concatenate((getattr(out, f"dtau_d{var}")[i], getattr(out, f"dgrf_d{var}")[i]))
+            assert np.abs(num - ana).max() < 1e-6 * max(1.0, np.abs(num).max()), (var, i)
+
+
+def test_results_survive_the_next_evaluation(robot):
+    """The batched evaluation reuses its buffers: what it returned stays what it was after
+    later calls of the same size and of larger and smaller ones (the buffers grow), and a
+    call after growing equals a fresh robot's."""
+    q, dq, ddq = random_states(45, 41)
+    first = robot.inverse_dynamics(q, dq, ddq, derivatives=True)
+    values = robot.inverse_dynamics(q, dq, ddq)
+    kept = {f: np.array(getattr(first, f)) for f in FIELDS}
+    kept_values = np.array(values.tau)
+    other = random_states(47, 41)
+    robot.inverse_dynamics(*other, derivatives=True)
+    robot.inverse_dynamics(*other)
+    for f, a in kept.items():
+        np.testing.assert_array_equal(getattr(first, f), a)
+    np.testing.assert_array_equal(values.tau, kept_values)
+    big = random_states(46, 150)
+    robot.inverse_dynamics(*big, derivatives=True)
+    small = robot.inverse_dynamics(q[:7], dq[:7], ddq[:7], derivatives=True)
+    for f, a in kept.items():
+        np.testing.assert_array_equal(getattr(small, f), a[:7])
+    fresh = rp.load_rabbit().inverse_dynamics(*big, derivatives=True)
+    again = robot.inverse_dynamics(*big, derivatives=True)
+    for f in FIELDS:
+        np.testing.assert_array_equal(getattr(again, f), getattr(fresh, f))

@@ -83,3 +83,36 @@ def test_bolt_paper_coordinates_put_the_feet_where_pinocchio_does(bolt):
             for leg, role in ((stance, "stance_foot"), (rp.model.other_leg(stance), "swing_foot")):
                 t = data.oMf[bolt.model.getFrameId(bolt.legs[leg].foot_frame)].translation
                 np.testing.assert_allclose([t[0], t[2]], pts[role] + [0.3, -0.1], atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["robot", "bolt", "lopsided"])
+@pytest.mark.parametrize("stance", STANCES)
+def test_fixed_points_are_the_points_and_their_jacobians(request, name, stance):
+    """FixedPoints (one complex product for a batch) against Biped.points_kinematics and
+    central differences of Biped.points; points along a segment (body.segment_points) are
+    the blend of its ends. RABBIT, Bolt (knees backward, locked joints), legs that differ."""
+    from rabbit_pin.body import segment_points
+    from rabbit_pin.model.coordinates import PAPER_POINTS
+
+    biped = request.getfixturevalue(name)
+    q, _, _ = biped_states(51, 7, knee_sign=biped.knee_direction)
+    for lower, upper in (("swing_foot", "swing_knee"), ("hip", "head"), ("stance_knee", "hip")):
+        fractions = (0.0, 0.3, 1.0)
+        pos, jac = segment_points(biped, stance, lower, upper, fractions)(q)
+        lo, hi = biped.points_kinematics((lower, upper), q, stance)
+        for k, f in enumerate(fractions):
+            want = lo.position + f * (hi.position - lo.position)
+            want_jac = lo.jacobian + f * (hi.jacobian - lo.jacobian)
+            np.testing.assert_allclose(pos[:, k].real, want[:, 0], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(pos[:, k].imag, want[:, 1], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(jac[:, k].real, want_jac[:, 0], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(jac[:, k].imag, want_jac[:, 1], rtol=0, atol=1e-12)
+    every = segment_points(biped, stance, "stance_foot", "head", (0.0,))
+    assert every is segment_points(biped, stance, "stance_foot", "head", (0.0,))  # built once
+    for name_ in PAPER_POINTS:
+        (p, j) = segment_points(biped, stance, name_, name_, (0.0,))(q)
+        for i in range(len(q)):
+            num = fd_jacobian(lambda z, n=name_: biped.points(z, stance)[n], q[i])
+            np.testing.assert_allclose(j[i, 0].real, num[0], rtol=0, atol=1e-8)
+            np.testing.assert_allclose(j[i, 0].imag, num[1], rtol=0, atol=1e-8)
+            np.testing.assert_allclose(p[i, 0].real, biped.points(q[i], stance)[name_][0])

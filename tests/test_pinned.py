@@ -1,11 +1,12 @@
-"""The single-sample pinned dynamics (the foot-rooted Pinocchio models) agree with the batch
-dynamics of rabbit_pin.model.dynamics and with the independent sympy model."""
+"""The single-sample pinned dynamics (the foot-rooted Pinocchio models) agree with the robot's
+own floating-base model and with the independent sympy model."""
 
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
 import pytest
+from helpers import floating_inverse_dynamics, floating_mass_matrix
 
 import rabbit_pin as rp
 from rabbit_pin.model.dynamics import mass_matrix
@@ -29,25 +30,37 @@ def _states(rng, n=6):
 
 @pytest.mark.parametrize("robot", _robots(), ids=lambda r: r.name)
 @pytest.mark.parametrize("stance", ["left", "right"])
-def test_single_sample_dynamics_equal_the_batch_ones(robot, stance):
+def test_single_sample_dynamics_equal_the_floating_base_ones(robot, stance):
+    """M, H, G, g0, the inverse and the forward dynamics of the pinned models against the
+    robot's own floating-base model mapped to paper coordinates (tests/helpers.py: RNEA and
+    CRBA at the foot-pinned Pinocchio state, J_phi by central differences)."""
     p = PinnedStance(robot, stance)
     for q, dq, ddq, u, tau_v in _states(np.random.default_rng(3)):
         M, H, G, g0 = p.terms(q, dq)
-        ref = robot.inverse_dynamics(q, dq, ddq, stance)
-        scale = max(1.0, np.abs(ref.tau).max(), np.abs(ref.grf).max())
-        assert np.abs(M - mass_matrix(robot, q[None], stance)[0]).max() <= 1e-12 * scale
-        assert np.abs(M @ ddq + H - ref.tau).max() <= 1e-12 * scale
-        assert np.abs(G @ ddq + g0 - ref.grf).max() <= 1e-12 * scale
+        tau_f, grf_f = floating_inverse_dynamics(robot, q, dq, ddq, stance)
+        bias, g_bias = floating_inverse_dynamics(robot, q, dq, np.zeros(5), stance)
+        M_f = floating_mass_matrix(robot, q, stance)
+        scale = max(1.0, np.abs(tau_f).max(), np.abs(grf_f).max())
+        assert np.abs(M - M_f).max() <= 1e-7 * np.abs(M_f).max()
+        assert np.abs(H - bias).max() <= 1e-7 * max(1.0, np.abs(bias).max())
+        assert np.abs(M @ ddq + H - tau_f).max() <= 1e-7 * scale
+        assert np.abs(G @ ddq + g0 - grf_f).max() <= 1e-7 * scale
         tau, grf = p.inverse(q, dq, ddq)
-        assert np.abs(tau - ref.tau).max() <= 1e-12 * scale
-        assert np.abs(grf - ref.grf).max() <= 1e-12 * scale
-        fd = robot.forward_dynamics(q, dq, u, stance, tau_v=tau_v)
+        assert np.abs(tau - tau_f).max() <= 1e-7 * scale
+        assert np.abs(grf - grf_f).max() <= 1e-10 * scale
+        ddq_f = np.linalg.solve(M_f, np.concatenate(([tau_v], u)) - bias)
         ddq2, grf2 = p.forward(q, dq, u, tau_v)
-        assert np.abs(ddq2 - fd.ddq).max() <= 1e-10 * max(1.0, np.abs(fd.ddq).max())
-        assert np.abs(grf2 - fd.grf).max() <= 1e-10 * max(1.0, np.abs(fd.grf).max())
-        assert np.abs(p.accelerations(q, dq, u, tau_v) - fd.ddq).max() <= 1e-10 * max(
-            1.0, np.abs(fd.ddq).max()
+        assert np.abs(ddq2 - ddq_f).max() <= 1e-6 * max(1.0, np.abs(ddq_f).max())
+        _, grf_at = floating_inverse_dynamics(robot, q, dq, ddq2, stance)
+        assert np.abs(grf2 - grf_at).max() <= 1e-10 * max(1.0, np.abs(grf_at).max())
+        assert np.abs(p.accelerations(q, dq, u, tau_v) - ddq2).max() <= 1e-12 * max(
+            1.0, np.abs(ddq2).max()
         )
+        # the module functions are these models (one sample and batches alike)
+        fd = robot.forward_dynamics(q, dq, u, stance, tau_v=tau_v)
+        assert np.abs(fd.ddq - ddq2).max() <= 1e-12 * max(1.0, np.abs(ddq2).max())
+        assert np.abs(mass_matrix(robot, q[None], stance)[0] - M).max() <= 1e-12 * np.abs(M).max()
+        assert np.abs(g_bias - g0).max() <= 1e-10 * max(1.0, np.abs(g0).max())
 
 
 def test_single_sample_dynamics_equal_the_sympy_model(ref):

@@ -22,6 +22,7 @@ independent sympy model, and the derivatives against finite differences.
 
 from __future__ import annotations
 
+import threading
 import weakref
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -109,18 +110,21 @@ def _states(q: object, dq: object, ddq: object) -> tuple[np.ndarray, ...]:
     return qs, dqs, ddqs, single
 
 
-#: robot -> {stance: PinnedStance}, built on first use (weak: a robot dropped drops its models).
+#: robot -> {(stance, thread): PinnedStance}, built on first use (weak: a robot dropped drops
+#: its models; one per thread, as each holds the buffers and pin.Data of its evaluations).
 _PINNED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def pinned(robot: Biped, stance: str) -> PinnedStance:
-    """The robot's pinned-stance models for ``stance`` (built once per robot and stance)."""
+    """The robot's pinned-stance models for ``stance``, built once per robot, stance and
+    thread."""
     per = _PINNED.get(robot)
     if per is None:
         per = _PINNED[robot] = {}
-    p = per.get(stance)
+    key = (stance, threading.get_ident())
+    p = per.get(key)
     if p is None:
-        p = per[stance] = PinnedStance(robot, check_stance(stance))
+        p = per[key] = PinnedStance(robot, check_stance(stance))
     return p
 
 

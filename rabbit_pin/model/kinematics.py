@@ -126,7 +126,8 @@ class FixedPoints:
         wr = weights[:, keep] * (points.r0[keep, 0] + 1j * points.r0[keep, 1])  # (P, K)
         jac = -1j * wr[:, :, None] * self.a.T[None]  # (P, K, 5)
         self.size = len(weights)
-        self.matrix = np.concatenate((wr.T, jac.transpose(1, 0, 2).reshape(len(rows), -1)), axis=1)
+        jac = jac.transpose(1, 0, 2).reshape(len(rows), 5 * self.size)
+        self.matrix = np.concatenate((wr.T, jac), axis=1)  # (K, P (1 + 5))
 
     def __call__(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Positions (N, P) and Jacobians d p / d q (N, P, 5), complex x + i z [m, m/rad], at
