@@ -494,3 +494,13 @@ def test_results_survive_the_next_evaluation(robot):
     again = robot.inverse_dynamics(*big, derivatives=True)
     for f in FIELDS:
         np.testing.assert_array_equal(getattr(again, f), getattr(fresh, f))
+
+
+def test_an_empty_trajectory_has_empty_dynamics(robot):
+    """No samples in, no samples out (with derivatives too), on a fresh robot's first call."""
+    fresh = rp.load_rabbit()
+    empty = np.zeros((0, 5))
+    out = fresh.inverse_dynamics(empty, empty, empty, derivatives=True)
+    assert out.tau.shape == (0, 5) and out.grf.shape == (0, 2) and out.dgrf_da.shape == (0, 2, 5)
+    assert fresh.inverse_dynamics(empty, empty, empty, "right").tau.shape == (0, 5)
+    assert fresh.forward_dynamics(empty, empty, np.zeros((0, 4))).ddq.shape == (0, 5)

@@ -92,14 +92,16 @@ def _states(q: object, dq: object, ddq: object) -> tuple[np.ndarray, ...]:
     if (
         type(q) is type(dq) is type(ddq) is np.ndarray
         and q.dtype == dq.dtype == ddq.dtype == np.float64
-        and q.ndim == 2
-        and q.shape[1] == 5
         and q.shape == dq.shape == ddq.shape
+        and q.shape[-1:] == (5,)
+        and q.ndim <= 2
         and np.isfinite(q).all()
         and np.isfinite(dq).all()
         and np.isfinite(ddq).all()
-    ):
-        return q, dq, ddq, False  # the trajectories' case, checked without copies
+    ):  # the usual case, checked without copies; the others below, with their messages
+        if q.ndim == 1:
+            return q[None], dq[None], ddq[None], True
+        return q, dq, ddq, False
     qs, single = as_samples(q, "q", 5)
     dqs, s2 = as_samples(dq, "dq", 5)
     ddqs, s3 = as_samples(ddq, "ddq", 5)

@@ -107,7 +107,8 @@ class RootedBatch:
     def __init__(self, rooted: pin.Model) -> None:
         self.model = rooted
         self.data = rooted.createData()
-        self._size = 0
+        self._size = -1
+        self._slots(0)  # empty buffers (an empty batch is a batch)
         self._whole_mass = _fills_whole_mass_matrix(rooted)
 
     def _slots(self, n: int) -> None:
@@ -149,11 +150,11 @@ class RootedBatch:
         for args, (d_dx, d_dv, d_da, t) in zip(self._args[:n], self._outs[:n], strict=True):
             d_dx[...], d_dv[...], d_da[...] = derivatives(*args)
             t[...] = tau
-        d = self._d[:n]
+        d, nv = self._d[:n], self.model.nv
         if not self._whole_mass:
             M = d[:, :, 2]
-            M[...] = np.where(_upper(self.model.nv), M, np.swapaxes(M, 1, 2))
-        return self._t[:n].copy(), d[..., 2:].reshape(n, self.model.nv, -1)  # (a copy)
+            M[...] = np.where(_upper(nv), M, np.swapaxes(M, 1, 2))
+        return self._t[:n].copy(), d[..., 2:].reshape(n, nv, 3 * (nv - 2))  # (a copy)
 
 
 def _fills_whole_mass_matrix(model: pin.Model) -> bool:
