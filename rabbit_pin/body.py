@@ -141,31 +141,25 @@ def body_rows(robot: Biped, problem, s: Samples, jac: bool, scale: float):
     against the nearest tread beyond -1, 0, 1 (:func:`flight_beyond`): -d / scale <= 0."""
     box = body_flight(robot, problem)
     ends = {name: (lo, hi) for name, lo, hi in BODY_SEGMENTS}
-    kin = {}
     out = []
     for name, fractions in BODY_ROW_POINTS.items():
-        for end in ends[name]:
-            if end not in kin:
-                kin[end] = robot.point_kinematics(end, s.q, None, problem.stance)
-        lo, hi = kin[ends[name][0]], kin[ends[name][1]]
-        out.append(_nearest_box_rows(problem, s, lo, hi, fractions, box, jac, scale))
+        points = segment_points(robot, problem.stance, *ends[name], fractions)
+        out.append(_nearest_box_rows(problem, s, points, box, jac, scale))
     # the swing tibia against the treads beyond -1, 0, 1 (its clearance rows see those three)
-    foot, knee = robot.points_kinematics(("swing_foot", "swing_knee"), s.q, problem.stance)
-    far = flight_beyond(robot, problem)
-    out.append(_nearest_box_rows(problem, s, foot, knee, TIBIA_POINTS, far, jac, scale))
+    tibia = segment_points(robot, problem.stance, "swing_foot", "swing_knee", TIBIA_POINTS)
+    out.append(_nearest_box_rows(problem, s, tibia, flight_beyond(robot, problem), jac, scale))
     return out
 
 
-def _nearest_box_rows(problem, s: Samples, lo, hi, fractions, box, jac: bool, scale: float):
-    """-d / scale of the points at ``fractions`` along the segments from the kinematics lo to
-    hi, d their distance to the nearest of the boxes, and its Jacobian (None unless jac)."""
-    f = np.array(fractions)
-    pos = lo.position[:, None] + f[None, :, None] * (hi.position - lo.position)[:, None]
-    d, g = problem.stairs.box_distances(pos, box)  # (n, P, K), (n, P, K, 2)
+def _nearest_box_rows(problem, s: Samples, points: FixedPoints, box, jac: bool, scale: float):
+    """-d / scale of the ``points`` (their kinematics), d their distance to the nearest of the
+    boxes, and its Jacobian (None unless jac)."""
+    pos, jp = points(s.q)  # (n, P) and (n, P, 5), complex x + i z
+    d, gx, gz = problem.stairs.box_distances_xz(pos.real, pos.imag, box)  # (n, P, K) each
     k = np.argmin(d, axis=-1)[..., None]
     dmin = np.take_along_axis(d, k, axis=-1)[..., 0]
     if not jac:
         return -dmin / scale, None
-    gmin = np.take_along_axis(g, k[..., None], axis=-2)[..., 0, :]  # (n, P, 2)
-    jp = lo.jacobian[:, None] + f[None, :, None, None] * (hi.jacobian - lo.jacobian)[:, None]
-    return -dmin / scale, chain_position(-np.einsum("npi,npik->npk", gmin, jp) / scale, s)
+    gx, gz = (np.take_along_axis(g, k, axis=-1) for g in (gx, gz))  # (n, P, 1)
+    dd_dq = gx * jp.real + gz * jp.imag  # (n, P, 5): grad d . d p / d q
+    return -dmin / scale, chain_position(dd_dq * (-1.0 / scale), s)
