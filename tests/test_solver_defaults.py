@@ -200,9 +200,13 @@ def test_trust_constr_certifies_the_periodic_step(tmp_path):
 
 def test_without_fallback_a_failed_start_ends_the_solve(robot):
     """fallback=False (the sweep's refinement): no least-squares start and no rounds after
-    the given start fails; a start given as x (not only as coefficients) is accepted."""
+    the given start fails; a start given as x (not only as coefficients) is accepted. The
+    start is the straight line bent 2 rad off, which fails whatever the last digits: from the
+    straight line itself SLSQP converges or not by one ulp of the dynamics (grf or tau times
+    1 + 2^-52 makes it converge in a48d5cb's code)."""
     form = formulation_for(robot, rp.ClimbProblem())
-    sol = rp.solve(rp.ClimbProblem(), robot, initial=form.straight_line(), starts=1, fallback=False)
+    far = form.straight_line() + 2.0
+    sol = rp.solve(rp.ClimbProblem(), robot, initial=far, starts=1, fallback=False)
     assert not sol.success and "none of the 1 starts converged" in sol.message
     assert len(sol.solver["starts"]) == 1 and sol.solver["rounds"] == []
     best, _ = multistart(form, start_points(form, 1, 0), 1)
