@@ -446,7 +446,7 @@ def _commit() -> str:
         ["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True
     ).stdout.strip()
     dirty = subprocess.run(
-        ["git", "-C", str(ROOT), "status", "--porcelain", "--", "rabbit_pin", "benchmarks"],
+        ["git", "-C", str(ROOT), "status", "--porcelain", "--", "rabbit_pin", "benchmarks/*.py"],
         capture_output=True,
         text=True,
     ).stdout.strip()
