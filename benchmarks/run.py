@@ -24,7 +24,8 @@ the full run solves every case three times, alternating (a few minutes); ``--atl
 ``--rows`` runs section 7 alone and writes it under the JSON's ``rows`` key, keeping the
 file's other contents; ``--rows --against REV`` also times the package at git revision REV in
 the same process, alternating with this checkout's, so that both are measured under the same
-load. The JSON holds the machine, Python, numpy, scipy and pin versions.
+load; ``--timer thread`` times by the thread's CPU time (key ``rows_thread``). The JSON holds
+the machine, Python, numpy, scipy and pin versions.
 """
 
 from __future__ import annotations
@@ -453,7 +454,14 @@ def _commit() -> str:
     return head + ("+uncommitted" if dirty else "")
 
 
-def rows_section(repeat: int, scale: float, against: str | None = None) -> dict:
+#: Section 7's clocks: wall time (the issue's F), or the thread's CPU time, which leaves out
+#: the time other processes hold the core (steadier on a loaded machine).
+TIMERS = {"wall": time.perf_counter, "thread": time.thread_time}
+
+
+def rows_section(
+    repeat: int, scale: float, against: str | None = None, timer: str = "wall"
+) -> dict:
     """Section 7: F and the rows, in F and in seconds; with ``against``, the package at that
     git revision too, timed in the same process. Each of ``repeat`` rounds times every call of
     each revision (their order alternating between rounds), each timing right after one of F,
@@ -470,7 +478,7 @@ def rows_section(repeat: int, scale: float, against: str | None = None) -> dict:
         for name, modules in versions.items():
             with active_package(modules):
                 calls[name] = row_parts(modules, z)
-        f_call = yardstick_call(robot)
+        f_call, clock = yardstick_call(robot), TIMERS[timer]
         n_f, n_rows = max(2, int(20 * scale)), max(2, int(20 * scale))
         f_times = {v: {k: [] for k in c} for v, c in calls.items()}
         times = {v: {k: [] for k in c} for v, c in calls.items()}
@@ -480,13 +488,14 @@ def rows_section(repeat: int, scale: float, against: str | None = None) -> dict:
                 for v in order if r % 2 == 0 else order[::-1]:
                     with active_package(versions[v]):
                         for k, fn in calls[v].items():
-                            f_times[v][k].append(timeit.timeit(f_call, number=n_f) / n_f)
-                            times[v][k].append(timeit.timeit(fn, number=n_rows) / n_rows)
+                            f_times[v][k].append(timeit.timeit(f_call, clock, number=n_f) / n_f)
+                            times[v][k].append(timeit.timeit(fn, clock, number=n_rows) / n_rows)
     every_f = np.concatenate([np.array(t) for parts in f_times.values() for t in parts.values()])
     out = {
         "commit": _commit(),
         "date": time.strftime("%Y-%m-%d"),
         "command": "python benchmarks/run.py " + " ".join(sys.argv[1:]),
+        "timer": timer,
         "F": {**_spread(every_f), "calls": F_CALLS, "nv": int(robot.model.nv), "number": n_f},
         "target_F": ROWS_TARGET_F,
         "number": n_rows,
@@ -516,7 +525,7 @@ def print_rows_section(sec: dict) -> None:
     print(
         f"\n7. Rows of the default climb in F = {_fmt(F['median_s'])} ({F['calls']} x "
         f"computeRNEADerivatives, nv = {F['nv']}; {_fmt(F['min_s'])} - {_fmt(F['max_s'])}), "
-        f"commit {sec['commit']}"
+        f"{sec['timer']} time, commit {sec['commit']}"
     )
     names = list(sec["versions"])
     print(f"{'call':<34}" + "".join(f" {v[:22]:>22}" for v in names))
@@ -544,14 +553,20 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--against", metavar="REV", help="with --rows: also time the package at git revision REV"
     )
+    ap.add_argument(
+        "--timer",
+        choices=tuple(TIMERS),
+        default="wall",
+        help="with --rows: wall time, or the thread's CPU time (written under 'rows_thread')",
+    )
     args = ap.parse_args(argv)
     repeat, scale = (5, 0.2) if args.quick else (15, 1.0)
     if args.rows:
-        sec = rows_section(repeat, scale, args.against)
+        sec = rows_section(repeat, scale, args.against, args.timer)
         print_rows_section(sec)
         path = Path(args.json)
         data = json.loads(path.read_text()) if path.exists() else {}
-        data["rows"] = sec
+        data["rows" if args.timer == "wall" else f"rows_{args.timer}"] = sec
         path.write_text(json.dumps(data, indent=1))
         print(f"wrote the rows into {args.json}")
         return 0

@@ -38,11 +38,21 @@ def test_benchmark_quick_run(tmp_path):
 
 
 def test_rows_section_alone_merges_into_the_json_and_times_another_revision(tmp_path):
-    """``--rows`` writes F and the rows under the JSON's "rows" key and keeps the file's other
-    contents; ``--against REV`` times that revision's package in the same process."""
+    """``--rows`` writes F and the rows under the JSON's "rows" key (``--timer thread``:
+    "rows_thread") and keeps the file's other contents; ``--against REV`` times that
+    revision's package in the same process."""
     out = tmp_path / "bench.json"
     out.write_text(json.dumps({"solves": ["kept"], "rows": "replaced"}))
     args = [sys.executable, str(ROOT / "benchmarks" / "run.py"), "--rows", "--quick"]
+    thread = subprocess.run(
+        [*args, "--timer", "thread", "--json", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert thread.returncode == 0, thread.stderr
+    assert json.loads(out.read_text())["rows_thread"]["timer"] == "thread"
     git = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True)
     if git.returncode == 0:
         args += ["--against", "HEAD"]
@@ -51,8 +61,9 @@ def test_rows_section_alone_merges_into_the_json_and_times_another_revision(tmp_
     )
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
-    assert data["solves"] == ["kept"]
+    assert data["solves"] == ["kept"] and data["rows_thread"]["timer"] == "thread"
     rows = data["rows"]
+    assert rows["timer"] == "wall"
     assert rows["F"]["calls"] == 41 and rows["F"]["min_s"] <= rows["F"]["median_s"]
     assert set(rows["versions"]) == {"this checkout"} | ({"HEAD"} if git.returncode == 0 else set())
     for parts in rows["versions"].values():
