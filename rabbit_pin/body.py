@@ -16,10 +16,13 @@ uses it.
 from __future__ import annotations
 
 import copy
+import dataclasses
+import weakref
 
 import numpy as np
 
 from .model import Biped
+from .model.kinematics import FixedPoints
 from .motion import Samples, chain_position
 
 #: Points along the swing tibia (0 = foot, 1 = knee) kept clear of the stairs.
@@ -40,6 +43,27 @@ BODY_ROW_POINTS = {
     "torso": (0.25, 0.5, 0.75, 1.0),
     "swing femur": (0.0, 0.25, 0.5, 0.75),
 }
+
+
+#: robot -> {(stance, lower, upper, fractions): FixedPoints}, built on first use.
+_SEGMENT_POINTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def segment_points(
+    robot: Biped, stance: str, lower: str, upper: str, fractions: tuple[float, ...]
+) -> FixedPoints:
+    """The kinematics of the points at ``fractions`` (0 = lower end) along the segment between
+    two of :meth:`Biped.points`' points, in the stance frame (complex x + i z, with d/dq; built
+    once per robot, stance and points)."""
+    per = _SEGMENT_POINTS.setdefault(robot, {})
+    key = (stance, lower, upper, tuple(fractions))
+    if key not in per:
+        m, pp = robot.stance_map(stance), robot.planar_points
+        foot = pp.incidence[pp.index(m.point_names["stance_foot"])]
+        lo, hi = (pp.incidence[pp.index(m.point_names[e])] - foot for e in (lower, upper))
+        f = np.asarray(fractions, dtype=float)[:, None]
+        per[key] = FixedPoints(pp, m.A, m.angles0, lo + f * (hi - lo))
+    return per[key]
 
 
 def body_clearance(robot: Biped, problem, q: np.ndarray, t=None, stance: str | None = None) -> dict:
@@ -119,7 +143,10 @@ def stairs_of(problem, s: Samples):
     trial point of the optimizer may lie outside the offset's bounds)."""
     if s.foot_offset is None:
         return problem.stairs
-    stairs = copy.copy(problem.stairs)
+    # a fresh instance: its cached treads and nosings are those of the new offset
+    stairs = object.__new__(type(problem.stairs))
+    for f in dataclasses.fields(problem.stairs):
+        object.__setattr__(stairs, f.name, getattr(problem.stairs, f.name))
     object.__setattr__(stairs, "foot_offset", float(s.foot_offset))
     return stairs
 
@@ -143,33 +170,27 @@ def body_rows(robot: Biped, problem, s: Samples, jac: bool, scale: float):
         object.__setattr__(problem, "stairs", stairs)
     box = body_flight(robot, problem)
     ends = {name: (lo, hi) for name, lo, hi in BODY_SEGMENTS}
-    kin = {}
     out = []
     for name, fractions in BODY_ROW_POINTS.items():
-        for end in ends[name]:
-            if end not in kin:
-                kin[end] = robot.point_kinematics(end, s.q, None, problem.stance)
-        lo, hi = kin[ends[name][0]], kin[ends[name][1]]
-        out.append(_nearest_box_rows(problem, s, lo, hi, fractions, box, jac, scale))
+        points = segment_points(robot, problem.stance, *ends[name], fractions)
+        out.append(_nearest_box_rows(problem, s, points, box, jac, scale))
     # the swing tibia against the treads beyond -1, 0, 1 (its clearance rows see those three)
-    foot, knee = robot.points_kinematics(("swing_foot", "swing_knee"), s.q, problem.stance)
-    far = flight_beyond(robot, problem)
-    out.append(_nearest_box_rows(problem, s, foot, knee, TIBIA_POINTS, far, jac, scale))
+    tibia = segment_points(robot, problem.stance, "swing_foot", "swing_knee", TIBIA_POINTS)
+    out.append(_nearest_box_rows(problem, s, tibia, flight_beyond(robot, problem), jac, scale))
     return out
 
 
-def _nearest_box_rows(problem, s: Samples, lo, hi, fractions, box, jac: bool, scale: float):
-    """-d / scale of the points at ``fractions`` along the segments from the kinematics lo to
-    hi, d their distance to the nearest of the boxes, and its Jacobian (None unless jac)."""
-    f = np.array(fractions)
-    pos = lo.position[:, None] + f[None, :, None] * (hi.position - lo.position)[:, None]
-    d, g = problem.stairs.box_distances(pos, box)  # (n, P, K), (n, P, K, 2)
+def _nearest_box_rows(problem, s: Samples, points: FixedPoints, box, jac: bool, scale: float):
+    """-d / scale of the ``points`` (their kinematics), d their distance to the nearest of the
+    boxes, and its Jacobian (None unless jac)."""
+    pos, jp = points(s.q)  # (n, P) and (n, P, 5), complex x + i z
+    d, gx, gz = problem.stairs.box_distances_xz(pos.real, pos.imag, box)  # (n, P, K) each
     k = np.argmin(d, axis=-1)[..., None]
     dmin = np.take_along_axis(d, k, axis=-1)[..., 0]
     if not jac:
         return -dmin / scale, None
-    gmin = np.take_along_axis(g, k[..., None], axis=-2)[..., 0, :]  # (n, P, 2)
-    jp = lo.jacobian[:, None] + f[None, :, None, None] * (hi.jacobian - lo.jacobian)[:, None]
-    J = chain_position(-np.einsum("npi,npik->npk", gmin, jp) / scale, s)
-    shift = offset_column(-gmin[..., 0] / scale, s)
+    gx, gz = (np.take_along_axis(g, k, axis=-1) for g in (gx, gz))  # (n, P, 1)
+    dd_dq = gx * jp.real + gz * jp.imag  # (n, P, 5): grad d . d p / d q
+    J = chain_position(dd_dq * (-1.0 / scale), s)
+    shift = offset_column(-gx[..., 0] / scale, s)
     return -dmin / scale, J if shift is None else J + shift

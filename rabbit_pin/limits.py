@@ -38,11 +38,12 @@ constraints) or for the local affine model of any other motion (the phase formul
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
-from .body import TIBIA_POINTS, body_rows, body_scale, offset_column, stairs_of
+from .body import TIBIA_POINTS, body_rows, body_scale, offset_column, segment_points, stairs_of
 from .model import Biped, other_leg
 from .motion import Dynamics, Samples, chain_position
 from .problem import ClimbProblem
@@ -137,7 +138,8 @@ def required_clearance(problem: ClimbProblem, t: np.ndarray, T: float) -> np.nda
     """The clearance the swing tibia needs at times t of a step of duration T [m]."""
     lim = problem.limits
     ramp = lim.clearance_ramp * T
-    return lim.clearance * np.clip(np.minimum(t, T - t) / ramp, 0.0, 1.0)
+    # min(max(., 0), 1) is np.clip's result, without its Python overhead
+    return lim.clearance * np.minimum(np.maximum(np.minimum(t, T - t) / ramp, 0.0), 1.0)
 
 
 def _clearance_rate(problem: ClimbProblem, t: np.ndarray, T: float):
@@ -227,42 +229,32 @@ def path_rows(
     the samples, laid out sample by sample."""
     lim = problem.limits
     n = len(s.t)
-    vals, jacs, kind_list, scales = [], [], [], []
+    vals, jacs, blocks = [], [], []  # (n, w) values, (n, w, nx) Jacobians, (kind, w, scale)
 
     def add(kind, value, scale, d=None):
         vals.append(value)
-        kind_list.append(np.full(value.shape, kind))
-        scales.append(np.broadcast_to(scale, value.shape))
+        blocks.append((kind, value.shape[1], scale))
         if jac:
             jacs.append(d)
 
-    W = robot.total_mass * 9.81
-    dtau, dgrf = dyn.dtau_dx, dyn.dgrf_dx
-    u, fx, fz = dyn.idd.u, dyn.idd.grf[:, 0], dyn.idd.grf[:, 1]
-    U = lim.torque
-    if "torque" in kinds:
-        for sign in (1.0, -1.0):
-            add("torque", (sign * u - U) / U, U, sign * dtau[:, 1:] / U if jac else None)
-    if "friction" in kinds:
-        for sign in (1.0, -1.0):
-            val = (sign * fx - lim.mu * fz) / W
-            add(
-                "friction",
-                val[:, None],
-                W,
-                (sign * dgrf[:, :1] - lim.mu * dgrf[:, 1:2]) / W if jac else None,
-            )
-    if "normal" in kinds:
-        add("normal", ((lim.normal_force - fz) / W)[:, None], W, -dgrf[:, 1:2] / W if jac else None)
-    if "tau_v" in kinds:
-        for sign in (1.0, -1.0):
-            add(
-                "tau_v",
-                (sign * dyn.idd.tau_v - lim.tau_v)[:, None],
-                1.0,
-                sign * dtau[:, :1] if jac else None,
-            )
-    if "clearance" in kinds and lim.clearance > 0.0 and np.any(s.interior):
+    # torque, friction, normal and tau_v: rows L (grf, tau) + c, one product for all
+    L, c, dyn_blocks = _dynamic_rows(
+        tuple(k for k in DYNAMIC_ROWS if k in kinds),
+        lim.torque,
+        lim.mu,
+        lim.normal_force,
+        lim.tau_v,
+        robot.total_mass * 9.81,
+    )
+    if dyn_blocks:
+        vals.append(np.concatenate((dyn.idd.grf, dyn.idd.tau), axis=1) @ L.T + c)
+        blocks.extend(dyn_blocks)
+        if jac:
+            d = dyn.d_dx
+            if d is None:
+                d = np.concatenate((dyn.dgrf_dx, dyn.dtau_dx), axis=1)
+            jacs.append(L @ d)
+    if "clearance" in kinds and lim.clearance > 0.0 and s.interior.any():
         for value, d in _clearance_rows(robot, problem, s, jac):
             add("clearance", value, lim.clearance, d)
     if "body" in kinds:
@@ -272,64 +264,112 @@ def path_rows(
     if not vals:
         return empty_rows(len(s.jq[0, 0]) if jac else 0)
     values = np.concatenate(vals, axis=1).ravel()
-    kind = np.concatenate(kind_list, axis=1).ravel()
-    scale = np.concatenate(scales, axis=1).ravel()
-    per = len(values) // n
-    point = np.repeat(s.points, per)
-    slot = np.tile(np.arange(per), n)
+    kind, scale, slot = _layout(tuple(blocks), n)
+    point = np.repeat(s.points, len(values) // n)
     J = np.concatenate(jacs, axis=1).reshape(len(values), -1) if jac else None
     return Rows(values, J, kind, point, scale, slot)
 
 
+#: The path-row kinds that are affine functions of (grf, tau), in their order in a sample.
+DYNAMIC_ROWS = ("torque", "friction", "normal", "tau_v")
+
+
+@functools.lru_cache(maxsize=64)
+def _dynamic_rows(kinds: tuple, U: float, mu: float, f_min: float, eps: float, W: float):
+    """(L (r, 7), c (r,), blocks): the rows of ``kinds`` (of :data:`DYNAMIC_ROWS`) as
+    L (F_x, F_z, tau1..tau5) + c, normalized, with their (kind, width, scale) blocks (read-only,
+    built once per limits):
+
+    =========  ======================================  =====
+    torque     (+-u_i - U) / U, i = 1..4                U
+    friction   (+-F_x - mu F_z) / W                     W
+    normal     (F_min - F_z) / W                        W
+    tau_v      +-tau_v - eps                            1
+    =========  ======================================  =====
+    """
+    L, c, blocks = [], [], []
+    e = np.eye(7)  # unit rows over (F_x, F_z, tau1..tau5)
+    if "torque" in kinds:
+        for sign in (1.0, -1.0):
+            L += [sign * e[3 + i] / U for i in range(4)]
+            c += [-1.0] * 4
+            blocks.append(("torque", 4, U))
+    if "friction" in kinds:
+        for sign in (1.0, -1.0):
+            L.append((sign * e[0] - mu * e[1]) / W)
+            c.append(0.0)
+            blocks.append(("friction", 1, W))
+    if "normal" in kinds:
+        L.append(-e[1] / W)
+        c.append(f_min / W)
+        blocks.append(("normal", 1, W))
+    if "tau_v" in kinds:
+        for sign in (1.0, -1.0):
+            L.append(sign * e[2])
+            c.append(-eps)
+            blocks.append(("tau_v", 1, 1.0))
+    L, c = np.array(L).reshape(-1, 7), np.array(c)
+    L.flags.writeable = c.flags.writeable = False
+    return L, c, tuple(blocks)
+
+
+@functools.lru_cache(maxsize=64)
+def _layout(blocks: tuple, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The kind, scale and slot of every row of :func:`path_rows` (read-only, built once per
+    layout): each of the n samples has the blocks (kind, width, scale) in the same order."""
+    names, widths, scales = zip(*blocks, strict=True)
+    per = sum(widths)
+    out = []
+    for pattern in (np.repeat(names, widths), np.repeat(scales, widths), np.arange(per)):
+        rows = np.empty((n, per), dtype=pattern.dtype)
+        rows[...] = pattern
+        rows.flags.writeable = False
+        out.append(rows.reshape(-1))
+    return tuple(out)
+
+
 def _clearance_rows(robot: Biped, problem: ClimbProblem, s: Samples, jac: bool):
-    """(values (N, 3) or (N, C), Jacobian (N, ., nx)) of the swing tibia against each tread box
-    (five points) and against each nosing (the whole segment; points alone can straddle an
-    edge)."""
+    """[(values (N, P B + C), Jacobian (N, P B + C, nx) or None)]: the swing tibia against the
+    stairs, one block: each of its P points (:data:`~rabbit_pin.body.TIBIA_POINTS`) against
+    each of the B tread boxes (columns (point, box)), then the whole segment against each of
+    the C nosings (points alone can straddle an edge). The stairs are at the samples' foot
+    offset when it is a decision variable (:func:`~rabbit_pin.body.stairs_of`)."""
     stairs, m = stairs_of(problem, s), problem.limits.clearance
     q, T = s.q, s.duration
-    foot, knee = robot.points_kinematics(("swing_foot", "swing_knee"), q, problem.stance)
-    need = required_clearance(problem, s.t, T)
-    timed = jac and s.dt_dx is not None
-    if timed:  # the phase formulation: t and T depend on x
+    n = len(q)
+    # the swing foot, knee and TIBIA_POINTS as x + i z, with d/dq (n, 2 + P, 5)
+    tibia = segment_points(robot, problem.stance, "swing_foot", "swing_knee", _TIBIA)
+    pos, jpos = tibia(q)
+    foot, knee, pts, jp = pos[:, 0], pos[:, 1], pos[:, 2:], jpos[:, 2:]
+    d_box, gx, gz = stairs.box_distances_xz(pts.real, pts.imag)  # (n, P, B) each
+    d_nosing, normal, along = stairs.nosing_distances_complex(foot, knee)  # (n, C) each
+    d = np.concatenate((d_box.reshape(n, -1), d_nosing), axis=1)
+    val = (required_clearance(problem, s.t, T)[:, None] - d) / m
+    outside_step = ~s.interior  # inactive at lift-off and touch-down
+    val[outside_step] = -1.0
+    if not jac:
+        return [(val, None)]
+    # d d / d q: the distance's gradient . d p / d q, per (point, box) and per nosing (whose
+    # nearest point is at ``along`` between the foot and the knee)
+    dd_box = gx[..., None] * jp.real[:, :, None] + gz[..., None] * jp.imag[:, :, None]
+    jseg = jpos[:, None, 0] + along[..., None] * (jpos[:, None, 1] - jpos[:, None, 0])
+    dd_nosing = (normal.conj()[..., None] * jseg).real
+    dd_dq = np.concatenate((dd_box.reshape(n, -1, 5), dd_nosing), axis=1) * (-1.0 / m)
+    dd = chain_position(dd_dq, s)
+    if s.dt_dx is not None:  # the phase formulation: t and T depend on x
         d_dt, d_dT = _clearance_rate(problem, s.t, T)
-        dneed = (d_dt[:, None] * s.dt_dx + d_dT[:, None] * s.dT_dx[None, :]) / m
-    # the tibia points against the treads, all points at once: columns (point, box)
-    f = np.asarray(TIBIA_POINTS)[:, None, None]
-    n, nf = len(q), len(TIBIA_POINTS)
-    pos = foot.position[None] + f * (knee.position - foot.position)[None]  # (P, n, 2)
-    d, g = stairs.box_distances(pos)  # (P, n, B), (P, n, B, 2)
-    val = ((need[None, :, None] - d) / m).transpose(1, 0, 2).reshape(n, -1)
-    val[~s.interior] = -1.0  # inactive at lift-off and touch-down
-    dd = None
-    if jac:
-        jp = foot.jacobian[None] + f[..., None] * (knee.jacobian - foot.jacobian)[None]
-        # d d / d q = g . jp per (point, sample, box), written out: 3x einsum's speed here
-        dp = g[..., 0, None] * jp[:, :, None, 0, :] + g[..., 1, None] * jp[:, :, None, 1, :]
-        dp = dp.transpose(1, 0, 2, 3).reshape(n, nf * d.shape[-1], -1) * (-1.0 / m)
-        dd = chain_position(dp, s)
-        if timed:
-            dd = dd + dneed[:, None, :]
-        shift = offset_column(g[..., 0].transpose(1, 0, 2).reshape(n, -1) * (-1.0 / m), s)
-        if shift is not None:
-            dd = dd + shift
-        dd[~s.interior] = 0.0
-    out = [(val, dd)]
-    if len(stairs.nosings()[0]):
-        d, da, db = stairs.nosing_distances(foot.position, knee.position)
-        val = (need[:, None] - d) / m
-        val[~s.interior] = -1.0
-        dd = None
-        if jac:
-            dq_ = (da @ foot.jacobian + db @ knee.jacobian) * (-1.0 / m)
-            dd = chain_position(dq_, s)
-            if timed:
-                dd = dd + dneed[:, None, :]
-            shift = offset_column((da[..., 0] + db[..., 0]) * (-1.0 / m), s)
-            if shift is not None:
-                dd = dd + shift
-            dd[~s.interior] = 0.0
-        out.append((val, dd))
-    return out
+        dd += ((d_dt[:, None] * s.dt_dx + d_dT[:, None] * s.dT_dx[None, :]) / m)[:, None, :]
+    # the foot offset moves every point against the stairs by +offset in x
+    shift = offset_column(np.concatenate((gx.reshape(n, -1), normal.real), axis=1) / -m, s)
+    if shift is not None:
+        dd += shift
+    dd[outside_step] = 0.0
+    return [(val, dd)]
+
+
+#: The swing tibia's points of the clearance rows: its foot and knee (the nosing rows'
+#: segment), then :data:`~rabbit_pin.body.TIBIA_POINTS`.
+_TIBIA = (0.0, 1.0, *TIBIA_POINTS)
 
 
 def affine_rows(
