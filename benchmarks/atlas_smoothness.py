@@ -16,10 +16,10 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from rabbit_pin.solver.dense import dense_check
 
 import rabbit_pin as rp
 from rabbit_pin.formulations import formulation_for
+from rabbit_pin.solver.dense import dense_check
 from rabbit_pin.sweep import sweep_rows
 
 

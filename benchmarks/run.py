@@ -16,11 +16,16 @@ Sections (each figure the median of repeated runs, with min-max spread):
 5. an independent baseline: the same inverse dynamics through the sympy model the tests use;
 7. the yardstick F (41 calls of ``pin.computeRNEADerivatives`` on the robot's own model) and the
    rows: ``path_rows`` with its Jacobian at the default climb's 41 samples, its parts, and the
-   cost with its gradient, in F and in seconds (docs/benchmarks.md explains F).
+   cost with its gradient, in F and in seconds (docs/benchmarks.md explains F);
+8. re-planning: the issue's 12 pairs (rise, tread, duration one step from the 20 cm and the
+   10 cm optima), the cold default solve against the warm re-solve from the neighbour's
+   Solution, in F and in seconds, with iterations, evaluations and whether the warm one
+   reached the cold optimum.
 
 ``--quick`` (under a minute) uses fewer repetitions and solves only the default climb, once;
 the full run solves every case three times, alternating (a few minutes); ``--atlas`` adds
 6. the 55-point RABBIT atlas on 2 workers.
+``--replan`` runs section 8 alone (key ``replanning``, the file's other contents kept).
 ``--rows`` runs section 7 alone and writes it under the JSON's ``rows`` key, keeping the
 file's other contents; ``--rows --against REV`` also times the package at git revision REV in
 the same process, alternating with this checkout's, so that both are measured under the same
@@ -542,6 +547,102 @@ def print_rows_section(sec: dict) -> None:
     print(f"target: path_rows + Jacobian <= {sec['target_F']:g} F: {verdict}")
 
 
+#: 8. Re-planning (issue #26): the twelve pairs, from the 20 cm / 40 cm / 0.5 s optimum and from
+#: the 10 cm one. A warm re-solve that ends at another cost than the cold one (beyond
+#: SAME_OPTIMUM relative) or falls back cold is a failure, reported as such.
+BASE = {"rise": 0.2, "tread": 0.4, "duration": 0.5}
+LOW = {"rise": 0.1, "tread": 0.4, "duration": 0.5}
+PAIRS = [
+    (BASE, {"rise": 0.19}),
+    (BASE, {"rise": 0.21}),
+    (BASE, {"rise": 0.25}),
+    (BASE, {"tread": 0.38}),
+    (BASE, {"tread": 0.42}),
+    (BASE, {"duration": 0.49}),
+    (BASE, {"duration": 0.51}),
+    (BASE, {"duration": 0.6}),
+    (LOW, {"rise": 0.09}),
+    (LOW, {"rise": 0.11}),
+    (LOW, {"rise": 0.15}),
+    (LOW, {"rise": 0.0}),
+]
+#: The warm optimum is the cold one when their costs agree to this (relative).
+SAME_OPTIMUM = 1e-6
+
+
+def timed(fn, repeat: int):
+    """(the last result, the median wall time [s]) of ``repeat`` calls."""
+    out, times = None, []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return out, float(np.median(times))
+
+
+def replanning_rows(robot, repeat: int = 3) -> dict:
+    """The cold and warm solves of :data:`PAIRS`, with F measured in between."""
+    F = float(np.median(timeit.repeat(yardstick_call(robot), repeat=15, number=10)) / 10)
+    neighbours = {}
+    for base in (BASE, LOW):
+        sol, t = timed(lambda b=base: rp.solve(rp.stair_problem(robot, **b), robot), repeat)
+        neighbours[tuple(base.items())] = sol
+    rows = []
+    for base, change in PAIRS:
+        nb = neighbours[tuple(base.items())]
+        problem = rp.stair_problem(robot, **{**base, **change})
+        cold, t_cold = timed(lambda p=problem: rp.solve(p, robot), repeat)
+        warm, t_warm = timed(lambda p=problem, n=nb: rp.solve(p, robot, initial=n), repeat)
+        same = (
+            warm.success == cold.success
+            and abs(warm.cost - cold.cost) <= SAME_OPTIMUM * abs(cold.cost)
+            and "warm re-solve" in warm.message
+            and "solved cold" not in warm.message
+        )
+        rows.append(
+            {
+                "from": base,
+                "change": change,
+                "cold": {"s": t_cold, "F": t_cold / F, "cost": cold.cost,
+                         "success": cold.success, "iterations": cold.iterations,
+                         "evaluations": cold.evaluations},
+                "warm": {"s": t_warm, "F": t_warm / F, "cost": warm.cost,
+                         "success": warm.success, "iterations": warm.iterations,
+                         "evaluations": warm.evaluations, "message": warm.message},
+                "same_optimum": bool(same),
+            }
+        )  # fmt: skip
+    warm_F = [r["warm"]["F"] for r in rows]
+    return {
+        "F_s": F,
+        "pairs": rows,
+        "warm_median_F": float(np.median(warm_F)),
+        "warm_worst_F": float(np.max(warm_F)),
+        "cold_median_F": float(np.median([r["cold"]["F"] for r in rows])),
+        "same_optimum": int(sum(r["same_optimum"] for r in rows)),
+    }
+
+
+def print_replanning(out: dict) -> None:
+    F = out["F_s"]
+    print("\n8. Re-planning: the issue's 12 pairs, cold against warm from the neighbour's Solution")
+    print(f"F = {F * 1e3:.3f} ms (41 x computeRNEADerivatives, median)")
+    print(f"{'pair':28s} {'cold F':>8s} {'cold s':>7s} {'warm F':>8s} {'warm s':>7s} "
+          f"{'it':>4s} {'J cold':>11s} {'J warm':>11s}  same")  # fmt: skip
+    for r in out["pairs"]:
+        name = ", ".join(f"{k} {v:g}" for k, v in r["change"].items())
+        name += f" (from {r['from']['rise']:g} m)"
+        c, w = r["cold"], r["warm"]
+        print(f"{name:28s} {c['F']:8.0f} {c['s']:7.3f} {w['F']:8.0f} {w['s']:7.3f} "
+              f"{w['iterations']:4d} {c['cost']:11.4f} {w['cost']:11.4f}  "
+              f"{'yes' if r['same_optimum'] else 'NO'}")  # fmt: skip
+    print(
+        f"warm: median {out['warm_median_F']:.0f} F, worst {out['warm_worst_F']:.0f} F; cold "
+        f"median {out['cold_median_F']:.0f} F; the cold optimum reached warm in "
+        f"{out['same_optimum']} of {len(out['pairs'])} pairs"
+    )
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, one solve (< 1 min)")
@@ -559,8 +660,20 @@ def main(argv=None) -> int:
         default="wall",
         help="with --rows: wall time, or the thread's CPU time (written under 'rows_thread')",
     )
+    ap.add_argument(
+        "--replan", action="store_true", help="only section 8 (re-planning), merged into --json"
+    )
     args = ap.parse_args(argv)
     repeat, scale = (5, 0.2) if args.quick else (15, 1.0)
+    if args.replan:
+        sec = replanning_rows(rp.load_rabbit(), 1 if args.quick else 3)
+        print_replanning(sec)
+        path = Path(args.json)
+        data = json.loads(path.read_text()) if path.exists() else {}
+        data["replanning"] = sec
+        path.write_text(json.dumps(data, indent=1))
+        print(f"wrote the re-planning section into {args.json}")
+        return 0
     if args.rows:
         sec = rows_section(repeat, scale, args.against, args.timer)
         print_rows_section(sec)
@@ -622,6 +735,8 @@ def main(argv=None) -> int:
     if fd in by and one in by:
         ratio = by[fd]["wall_median_s"] / by[one]["wall_median_s"]
         print(f"finite differences / analytic (trust-constr's rounds alone): {ratio:.2f}x wall")
+    replanning = replanning_rows(robot, 1 if args.quick else 3)
+    print_replanning(replanning)
     atlas = None
     if args.atlas:
         atlas = atlas_row(2)
@@ -651,6 +766,7 @@ def main(argv=None) -> int:
         "solves": solves,
         "fd_over_analytic": ratio,
         "atlas": atlas,
+        "replanning": replanning,
     }
     with open(args.json, "w") as fh:
         json.dump(out, fh, indent=1)
