@@ -224,31 +224,77 @@ def test_atlas_readers_and_writers_refuse_in_one_line(tmp_path):
         plot_atlas(SweepSpec(), [], tmp_path / "atlas.png", ("rise", "height"))
 
 
+#: The first of two sweeps, a real one that holds its lock until the test lets it go: its
+#: points are not solved before ``GO`` (argv[1]) exists, so it cannot finish (and release the
+#: lock) before the second sweep has tried to take it.
+GATED_SWEEP = """
+import sys, time
+from pathlib import Path
+import rabbit_pin.sweep.driver as driver
+from rabbit_pin.cli import main
+
+go, run = Path(sys.argv[1]), driver._run
+deadline = time.monotonic() + 300
+
+
+def gated(*args, **kwargs):
+    while not go.exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return run(*args, **kwargs)
+
+
+driver._run = gated
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+def _wait_for(condition, what: str, proc: subprocess.Popen, seconds: float = 120.0) -> None:
+    """Wait until ``condition()`` holds (an event, polled): fail if ``proc`` ends first or
+    nothing happens within ``seconds`` (a hang, not a timing assumption)."""
+    deadline = time.monotonic() + seconds
+    while not condition():
+        assert proc.poll() is None, f"the first sweep ended before {what}"
+        assert time.monotonic() < deadline, f"no {what} within {seconds:g} s"
+        time.sleep(0.05)
+
+
 def test_two_sweep_processes_into_one_directory(tmp_path):
-    """The second of two real sweeps into the same directory is refused while the first runs."""
-    argv = [sys.executable, "-m", "rabbit_pin.cli", "sweep", "--duration", "0.5:0.6:2"]
-    argv += ["--workers", "1", "-o", "s", "--quiet"]
+    """The second of two real sweeps into the same directory is refused while the first runs;
+    the first, let go afterwards, finishes its grid. Synchronized on events (the first's lock
+    file naming it, then a gate file), so the outcome does not depend on the machine's load."""
+    sweep = ["sweep", "--duration", "0.5", "--workers", "1", "-o", "s", "--quiet"]
+    go = tmp_path / "go"
     first = subprocess.Popen(
-        argv,
+        [sys.executable, "-c", GATED_SWEEP, str(go), *sweep],
         cwd=tmp_path,
         env=_env(),
         start_new_session=True,
         stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     try:
         lock = tmp_path / "s" / ".lock"
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline:
-            if lock.exists() and f"pid {first.pid}" in lock.read_text():
-                break
-            assert first.poll() is None, "the first sweep ended before it took the lock"
-            time.sleep(0.2)
+        _wait_for(
+            lambda: lock.exists() and f"pid {first.pid}" in lock.read_text(), "its lock", first
+        )
         second = subprocess.run(
-            argv, cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=120
+            [sys.executable, "-m", "rabbit_pin.cli", *sweep],
+            cwd=tmp_path,
+            env=_env(),
+            capture_output=True,
+            text=True,
+            timeout=300,
         )
         assert second.returncode == EXIT_BAD_INPUT
         _one_line(second.stderr, "another sweep", f"pid {first.pid}")
+        assert not (tmp_path / "s" / "rows.jsonl").exists()  # neither has solved a point
+        go.touch()
+        _, err = first.communicate(timeout=300)
+        assert first.returncode == 0, err
+        from rabbit_pin.sweep import read_table
+
+        assert len(read_table(tmp_path / "s" / "atlas.csv")) == 1
     finally:
         if first.poll() is None:
             os.kill(first.pid, signal.SIGKILL)  # its workers die with it

@@ -264,13 +264,22 @@ def test_live_server_listens_on_localhost_only_and_is_gone_after_close(robot):
 
 
 def test_serve_replay_stops_its_server_on_ctrl_c(tmp_path, step):
+    """Ctrl-C while the replay plays ends it normally and stops the server. The interrupt is
+    sent once the replay has announced that it plays (an event, not a delay: a SIGINT that
+    came before the replay's ``try`` would be an uncaught KeyboardInterrupt), and the waits
+    are bounds against a hang only."""
     t, q = step
     np.savez(tmp_path / "step.npz", t=t, q=q)
     code = textwrap.dedent(
         f"""
         import numpy as np
         from rabbit_pin import load_rabbit
-        from rabbit_pin.viewer import serve_replay
+        from rabbit_pin.viewer import Viewer, serve_replay
+        play = Viewer.play
+        def announced(self, *args, **kwargs):
+            print("playing", flush=True)
+            return play(self, *args, **kwargs)
+        Viewer.play = announced
         d = np.load({str(tmp_path / "step.npz")!r})
         serve_replay(load_rabbit(), d["t"], d["q"], "left", 0.2, 0.4, 3)
         print("returned", flush=True)
@@ -289,9 +298,10 @@ def test_serve_replay_stops_its_server_on_ctrl_c(tmp_path, step):
         servers = _children(proc.pid)
         assert len(servers) == 1
         assert {ip for ip, _ in _listening_sockets(servers[0])} == {"127.0.0.1"}
-        time.sleep(0.3)  # playing
+        line = proc.stdout.readline()
+        assert line.strip() == "playing", line + proc.stderr.read()
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=20)
+        out, err = proc.communicate(timeout=300)
     finally:
         if proc.poll() is None:
             proc.kill()
