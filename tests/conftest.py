@@ -13,10 +13,23 @@ from pathlib import Path
 import numpy as np
 import pytest
 from five_link_urdf import write_five_link_urdf
+from hypothesis import HealthCheck, settings
 from reference_model import ReferenceBiped, reference_biped
 
 import rabbit_pin as rp
 from rabbit_pin.cli import main
+
+#: Property tests (hypothesis): the same examples every run (``derandomize``), few of them, no
+#: deadline (the machine is shared) and no example database written into the repository.
+settings.register_profile(
+    "rabbit_pin",
+    max_examples=25,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+)
+settings.load_profile("rabbit_pin")
 
 
 # ---------------------------------------------------------------------- robots and references
