@@ -30,7 +30,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     try:
         return COMMANDS[args.command](args)
-    except RabbitPinError as exc:
+    except (RabbitPinError, OSError) as exc:  # OSError: a write failed (a full disk)
         print(f"rabbit-pin {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
