@@ -7,9 +7,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
+@pytest.mark.slow  # moved from the fast suite, see docs/testing.md
 def test_benchmark_quick_run(tmp_path):
     out = tmp_path / "bench.json"
     proc = subprocess.run(

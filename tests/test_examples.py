@@ -85,6 +85,7 @@ def test_custom_biped_spec_toml_loads_like_the_dict(tmp_path):
     assert rp.limits_for(a) == rp.limits_for(b)
 
 
+@pytest.mark.slow  # moved from the fast suite, see docs/testing.md
 def test_sweep_dask_two_points_on_a_local_cluster(tmp_path):
     pytest.importorskip("dask.distributed")
     known = {  # remove once solve() no longer forks inside a Dask worker

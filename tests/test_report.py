@@ -15,6 +15,10 @@ from rabbit_pin.cli import main
 from rabbit_pin.report import metrics_rows, write_report
 from rabbit_pin.sweep import point_dir, read_rows
 
+#: Playwright's waits [ms]: a bound against a hang, not a delay (the pages are ready in a few
+#: seconds on an idle machine and took over 30 s on a loaded one).
+BROWSER_TIMEOUT = 180_000
+
 CHROMIUM = Path("/usr/bin/chromium")
 REPO = Path(__file__).resolve().parent.parent
 #: The paper's four figures and the solver history.
@@ -132,6 +136,7 @@ def test_page_renders_offline_in_headless_chromium(walk_dir):
         browser = _browser(p)
         try:
             page = browser.new_page(viewport={"width": 1400, "height": 900})
+            page.set_default_timeout(BROWSER_TIMEOUT)
             _offline(page, errors, off_disk)
             page.goto((walk_dir / "report.html").as_uri())
             # the metrics table: one row per row of Solution.table()
@@ -140,17 +145,18 @@ def test_page_renders_offline_in_headless_chromium(walk_dir):
             # every figure is drawn by plotly (an SVG per figure), with its traces
             for name in FIGURES:
                 fig = page.locator(f'.fig[data-figure="{name}"]')
-                fig.locator(".main-svg").first.wait_for(timeout=15000)
+                fig.locator(".main-svg").first.wait_for(timeout=BROWSER_TIMEOUT)
                 assert fig.locator(".js-plotly-plot").count() == 1
                 assert fig.locator(".scatterlayer .trace").count() >= 2, name
             # the 3D replay in the iframe: the animation is loaded and the canvas shows the robot
             frame = page.frame_locator("#replay")
             inner = next(f for f in page.frames if f != page.main_frame)
             inner.wait_for_function(
-                "typeof viewer !== 'undefined' && viewer.animator.duration > 0", timeout=30000
+                "typeof viewer !== 'undefined' && viewer.animator.duration > 0",
+                timeout=BROWSER_TIMEOUT,
             )
             assert inner.evaluate("viewer.animator.duration") == pytest.approx(2.5)
-            frame.locator("canvas").first.wait_for(timeout=10000)
+            frame.locator("canvas").first.wait_for(timeout=BROWSER_TIMEOUT)
             page.wait_for_timeout(500)
             img = Image.open(io.BytesIO(page.locator("#replay").screenshot())).convert("RGB")
             img = np.asarray(img)
@@ -171,12 +177,12 @@ def test_page_renders_offline_in_headless_chromium(walk_dir):
             page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2, steps=5)
             page.wait_for_function(  # the unified hover box lists the traces' values at t
                 "document.querySelector('#fig-torques .hoverlayer').textContent.includes('u2')",
-                timeout=5000,
+                timeout=BROWSER_TIMEOUT,
             )
             torques.locator(".legend .traces").first.click()
             page.wait_for_function(
                 "document.getElementById('fig-torques').data[0].visible === 'legendonly'",
-                timeout=5000,
+                timeout=BROWSER_TIMEOUT,
             )
         finally:
             browser.close()
@@ -213,6 +219,7 @@ def test_bad_directories_and_outputs_exit_1_with_one_line(tmp_path, walk_dir, ca
         write_report(tmp_path / "missing")
 
 
+@pytest.mark.slow  # moved from the fast suite, see docs/testing.md
 def test_sweep_report_links_every_point_to_its_gait_page(tmp_path):
     sync_playwright = _playwright()
     d = tmp_path / "atlas"
@@ -234,16 +241,19 @@ def test_sweep_report_links_every_point_to_its_gait_page(tmp_path):
         browser = _browser(p)
         try:
             page = browser.new_page(viewport={"width": 1200, "height": 800})
+            page.set_default_timeout(BROWSER_TIMEOUT)
             _offline(page, errors, off_disk)
             page.goto(atlas.as_uri())
-            page.locator("#fig-atlas .main-svg").first.wait_for(timeout=15000)
+            page.locator("#fig-atlas .main-svg").first.wait_for(timeout=BROWSER_TIMEOUT)
             assert page.locator("#fig-atlas .scatterlayer .point").count() == 2
             hrefs = page.eval_on_selector_all("#points a", "els => els.map(e => e.href)")
             assert sorted(hrefs) == sorted(q.as_uri() for q in pages)
             # a click on a point of the map opens its gait's page
             page.locator("#fig-atlas .scatterlayer .point").first.click(force=True)
-            page.wait_for_url("**/points/*/report.html", wait_until="commit", timeout=10000)
-            page.locator("#metrics tbody tr").first.wait_for(timeout=15000)
+            page.wait_for_url(
+                "**/points/*/report.html", wait_until="commit", timeout=BROWSER_TIMEOUT
+            )
+            page.locator("#metrics tbody tr").first.wait_for(timeout=BROWSER_TIMEOUT)
             assert page.locator("#metrics tbody tr").count() > 5
             back = page.eval_on_selector("a", "e => e.href")
             assert back == atlas.as_uri()

@@ -469,6 +469,7 @@ def test_a_forked_pool_is_shut_down_whole_by_the_next_one():
             os.kill(pid, 0)
 
 
+@pytest.mark.slow  # moved from the fast suite, see docs/testing.md
 def test_a_process_that_solved_several_times_exits_cleanly():
     """A user's script of several solves exits with nothing on stderr (see above)."""
     import subprocess

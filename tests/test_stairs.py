@@ -93,6 +93,7 @@ def _sampled_clearance(st, a, b, n=4001):
     return st.distance(a[:, None] + s[:, None] * (b - a)[:, None]).min(axis=1)
 
 
+@pytest.mark.slow  # moved from the fast suite, see docs/testing.md
 def test_segment_clearance_of_segments_outside_the_stairs(rng):
     """Random segments around the stance tread that stay outside the stairs: the exact
     distance never exceeds a 4001-point sampling of the segment and is within 1e-6 of it (the
@@ -107,6 +108,7 @@ def test_segment_clearance_of_segments_outside_the_stairs(rng):
     np.testing.assert_allclose(got, sampled[out], rtol=0, atol=1e-6)
 
 
+@pytest.mark.slow  # moved from the fast suite, see docs/testing.md
 def test_segment_clearance_of_segments_through_the_stairs(rng):
     """Segments cutting into the stairs: the exact depth is never shallower than any sample
     and within the sampling's own error of the deepest of 4001 samples (the signed distance
@@ -178,6 +180,7 @@ def test_nosing_distances_and_gradients(rng):
         np.testing.assert_allclose(db[..., k], num_b, atol=1e-6)
 
 
+@pytest.mark.slow  # moved from the fast suite, see docs/testing.md
 def test_segment_clearance_sees_a_cut_through_a_tread(rng):
     """Segments that cut into the stairs have a negative clearance, at most the sampled one
     plus 3e-3 m (the current approximation inside a box, see the xfail test above) and never

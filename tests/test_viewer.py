@@ -44,6 +44,10 @@ from rabbit_pin.viewer import (
 )
 from rabbit_pin.viewer.frames import resample
 
+#: Playwright's waits [ms]: a bound against a hang, not a delay (the pages are ready in a few
+#: seconds on an idle machine and took over 30 s on a loaded one).
+BROWSER_TIMEOUT = 180_000
+
 Q_INITIAL = np.array([0.2618, 1.3140, -1.2267, -0.0219, 0.0])  # the paper's Table 2
 Q_FINAL = np.array([0.1964, 0.0, 0.0219, 1.2267, 1.3140])
 #: Added to the swing hip (q4) and knee (q5) with weight sin(pi s): the swing foot lifts.
@@ -408,12 +412,14 @@ def test_replay_html_plays_offline_in_headless_chromium(replay_html):
         browser = p.chromium.launch(executable_path=str(CHROMIUM), args=args)
         try:
             page = browser.new_page(viewport={"width": 960, "height": 540})
+            page.set_default_timeout(BROWSER_TIMEOUT)
             page.on("console", lambda m: m.type == "error" and errors.append(f"console: {m.text}"))
             page.on("pageerror", lambda e: errors.append(f"pageerror: {e}"))
             page.route("**/*", route)
             page.goto(replay_html.as_uri())
             page.wait_for_function(
-                "typeof viewer !== 'undefined' && viewer.animator.duration > 0", timeout=30000
+                "typeof viewer !== 'undefined' && viewer.animator.duration > 0",
+                timeout=BROWSER_TIMEOUT,
             )
             assert page.evaluate("viewer.animator.duration") == pytest.approx(2.5)
             assert page.evaluate("viewer.animator.playing")
