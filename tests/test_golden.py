@@ -41,6 +41,7 @@ def assert_reproduces(new: dict, ref: dict) -> None:
         assert new["metrics"][key] == pytest.approx(ref["metrics"][key], rel=0.05, abs=1e-3), key
 
 
+@pytest.mark.xdist_group("default_climb")  # one solve of the climb per run
 def test_the_default_climb_reproduces_its_golden_output(default_climb):
     """The README's ``rabbit-pin climb`` (solved once per run, figures and all) against
     tests/golden/climb.json, in the fast suite."""

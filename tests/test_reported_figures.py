@@ -44,6 +44,7 @@ def dense_grid_size(problem: rp.ClimbProblem) -> int:
 
 
 # ---------------------------------------------------------------------- the default climb
+@pytest.mark.xdist_group("default_climb")  # one solve of the climb per run
 def test_the_default_climb_is_saved_and_judged_on_its_dense_grid(default_climb, ref):
     """solution.json of ``rabbit-pin climb`` holds the dense grid (401 samples from 0 to T,
     not the optimizer's 41), its q, dq, ddq are the saved polynomial's there, u, tau_v and grf
