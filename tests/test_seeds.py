@@ -45,3 +45,17 @@ def test_the_seed_moves_the_random_start_and_only_it(solves):
     assert a[4] != b[4], "the seed did not change the random start"
     assert solves[0, 2].success and solves[5, 2].success
     assert solves[5, 2].cost == pytest.approx(solves[0, 2].cost, rel=1e-6)
+
+
+def test_the_cli_passes_its_seed_and_workers_to_the_solve(solves, tmp_path):
+    """``rabbit-pin climb --starts 5 --seed 5 --workers 1`` on the same problem: its starts
+    are the library's seed-5 starts (on two workers)."""
+    import json
+
+    from rabbit_pin.cli import main
+
+    args = ["climb", "--samples", "11", "--dense-factor", "2", "--starts", str(STARTS)]
+    args += ["--seed", "5", "--workers", "1", "--no-figures", "-q", "--output", str(tmp_path)]
+    assert main(args) == 0
+    saved = json.loads((tmp_path / "solution.json").read_text())["solver"]["starts"]
+    assert [{k: v for k, v in r.items() if k != "time"} for r in saved] == _records(solves[5, 2])
