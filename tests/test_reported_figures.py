@@ -233,3 +233,21 @@ def test_a_motion_feasible_at_its_samples_but_not_between_them_is_infeasible(rob
     text = verdict(True, between["max_violation"] <= FEASIBILITY_TOL, 0, "ok", between)
     assert text.startswith("converged at the samples but a limit is violated on the dense grid")
     assert f": {kind} by {between['violations'][kind]:.3g}" in text
+
+
+@pytest.mark.parametrize("mode", ["bound", "exact"])
+def test_each_formulations_dense_grid_spans_the_step_and_holds_its_samples(robot, mode):
+    """The dense grid of either formulation runs from lift-off to touch-down (0 to T in time,
+    0 to 1 in phase) with ``dense_factor`` points per sample interval, and its every
+    ``dense_factor``-th point is one of the optimizer's samples: nothing is left between the
+    last sample and the strike."""
+    from rabbit_pin.formulations import formulation_for
+
+    p = rp.stair_problem(robot, rise=0.2, tread=0.4, hip_back=0.4, degree=6, periodic=True)
+    form = formulation_for(robot, p.with_(zero_dynamics=mode, samples=9, dense_factor=7))
+    dense, end = np.asarray(form.dense_grid), form.end
+    assert dense.shape == (8 * 7 + 1,)
+    assert dense[0] == 0.0 and dense[-1] == end
+    assert np.all(np.diff(dense) > 0.0)
+    np.testing.assert_allclose(dense[::7], np.linspace(0.0, end, 9), rtol=0, atol=1e-12 * end)
+    np.testing.assert_allclose(np.asarray(form.grid), dense[::7], rtol=0, atol=1e-12 * end)
