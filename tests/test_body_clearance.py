@@ -72,7 +72,10 @@ def test_the_deepest_point_of_a_segment_inside_a_box_is_found():
     assert exact == pytest.approx(dense, abs=2e-6)
 
 
-@pytest.mark.parametrize("st", STAIRS, ids=str)
+# the paper's stairs in the fast suite, the others slow (docs/testing.md)
+@pytest.mark.parametrize(
+    "st", [STAIRS[0], *(pytest.param(s, marks=pytest.mark.slow) for s in STAIRS[1:])], ids=str
+)
 def test_segment_clearance_is_the_minimum_of_the_point_distance(st):
     rng = np.random.default_rng(14)
     n = 12 if st.tread < 0.1 else 60

@@ -145,6 +145,7 @@ def test_the_certificate_stays_feasible_and_converges_where_it_starts(robot):
     assert dense_check(form, x, 1e-6).worst <= 1e-6
 
 
+@pytest.mark.slow  # moved from the fast suite, see docs/testing.md
 def test_the_certificate_factorizes_densely_up_to_its_row_threshold(robot, monkeypatch):
     """trust-constr's KKT system: a dense QR for a round of at most DENSE_KKT_ROWS rows, a
     sparse LU above (both scipy's); either way the certificate of the same start converges to
