@@ -80,10 +80,11 @@ def _crosses(p, q, a, b) -> np.ndarray:
 
 
 def segment_distance(p: np.ndarray, q: np.ndarray, tread: float, rise: float) -> tuple:
-    """Signed distance of segments [p, q] (N, 2) to the stairs, and whether it is exact (N,):
-    exact when the segment stays out of the solid (the least distance between it and a
-    surface segment, 0 where they touch); for a segment that cuts in, the least signed
-    distance over 2001 points of it (within 1/4000 of its length of the exact value)."""
+    """Signed distance of segments [p, q] (N, 2) to the stairs, and how far from the exact
+    value it can be [m] (N,): exact (0) when the segment stays out of the solid (the least
+    distance between it and a surface segment, 0 where they touch); for a segment that cuts
+    in, the least signed distance over 2001 points of it (1-Lipschitz: within half their
+    spacing, 1/4000 of its length)."""
     p, q = np.atleast_2d(p), np.atleast_2d(q)
     a, b = stair_polyline(tread, rise, *_window(np.concatenate((p, q)), tread, rise))
     ends = np.minimum(_point_segment(p, a, b).min(axis=1), _point_segment(q, a, b).min(axis=1))
@@ -97,7 +98,7 @@ def segment_distance(p: np.ndarray, q: np.ndarray, tread: float, rise: float) ->
     cut = inside(pts, tread, rise).any(axis=1)
     if cut.any():
         out[cut] = point_distance(pts[cut], tread, rise).min(axis=1)
-    return out, ~cut
+    return out, np.where(cut, np.hypot(*ab.T) / 4000, 0.0)
 
 
 # ---------------------------------------------------------------------- the URDF, on its own
@@ -147,7 +148,7 @@ def recompute(
     }
     measured = {name: segment_distance(P[a], P[b], w, h) for name, (a, b) in segments.items()}
     dist = {name: d for name, (d, _) in measured.items()}
-    exact = all(e.all() for _, e in measured.values())
+    error = max(float(e.max()) for _, e in measured.values())
     interior = (t > 0.0) & (t < T)
     ramp = lim.clearance_ramp * T
     full = (t >= ramp) & (t <= T - ramp)
@@ -223,7 +224,7 @@ def recompute(
         "normalized_violations": normalized,
         "max_violation": float(max(normalized.values())),
         # not a metric: how near the distances above are to the exact ones [m]
-        "distance_tolerance": 1e-9 if exact else 1e-4,
+        "distance_tolerance": max(1e-9, 1.01 * error),
     }
 
 
