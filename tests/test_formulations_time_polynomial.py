@@ -48,6 +48,7 @@ def test_collocation_jacobian(robot):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("default_climb")
 def test_analytic_gradients_at_the_optimum(default_climb):
     _, sol, _ = default_climb
     from rabbit_pin.formulations import TimePolynomial

@@ -36,6 +36,10 @@ BROWSER_ARGS = [
 SWEEP = ["--rise", "0.0:0.1:2", "--solver", "SLSQP", "--samples", "21", "--dense-factor", "2"]
 
 
+#: one worker builds this module's solve under pytest -n 2 --dist loadgroup
+pytestmark = pytest.mark.xdist_group("walk_dir")
+
+
 @pytest.fixture(scope="module")
 def walk_dir(tmp_path_factory) -> Path:
     """A solved level-ground step, with its report written by ``walk --report``."""

@@ -19,6 +19,10 @@ ROBUST += ["--solver", "SLSQP"]
 MU, TORQUE = 0.69, 150.0
 
 
+#: one worker builds this module's solve under pytest -n 2 --dist loadgroup
+pytestmark = pytest.mark.xdist_group("robust")
+
+
 @pytest.fixture(scope="module")
 def robust(tmp_path_factory):
     out = tmp_path_factory.mktemp("robust")
@@ -60,6 +64,7 @@ def test_the_robust_gait_survives_the_push_in_mujoco(robot, robust, push):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("exact")
 def test_the_nominal_exact_gait_slips_under_the_same_push(robot, exact):
     """The contrast: without the push margin the +0.3 push makes the stance foot slip."""
     _, sol = exact

@@ -60,6 +60,7 @@ def test_simulate_cli_flags_the_paper_steps_impact(paper, tmp_path, capsys):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("exact")
 def test_closed_loop_climb_of_ten_stairs_recovers_from_a_push(robot, exact, tmp_path, capsys):
     """Input-output linearization of the virtual constraints, torques saturated: 10 stairs
     with no slip, no scuff, valid impacts, from a pushed start back to the planned step; the

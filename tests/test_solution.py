@@ -17,6 +17,7 @@ from rabbit_pin.solution import NOT_STARTED, metrics, verdict
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("default_climb")
 def test_metrics_recomputed_through_the_independent_model(default_climb):
     _, sol, _ = default_climb
     ref = reference_biped()

@@ -24,6 +24,7 @@ from rabbit_pin.problem import TABLE2_END, TABLE2_START
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("default_climb")
 def test_default_climb_is_a_feasible_optimum(default_climb):
     code, sol, out = default_climb
     assert code == 0 and sol.success, sol.message
@@ -116,6 +117,7 @@ def test_periodic_climb_of_the_paper_stairs(robot, tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("exact")
 def test_exact_periodic_climb(robot, exact, tmp_path):
     """Periodic, tau_v = 0 along the step: every limit of the climb on the dense grid, tau_v
     through the independent sympy model, periodicity through the impact map from the file."""

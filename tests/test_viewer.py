@@ -447,6 +447,7 @@ def test_replay_html_plays_offline_in_headless_chromium(replay_html):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("default_climb")
 def test_view_html_of_the_climb(default_climb, tmp_path):
     _, _, out = default_climb
     html = tmp_path / "climb.html"
@@ -455,6 +456,7 @@ def test_view_html_of_the_climb(default_climb, tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("default_climb")
 def test_viewer_plays_a_solution(default_climb):
     from rabbit_pin.viewer import Viewer
 
