@@ -105,7 +105,7 @@ def test_readme_commands_are_the_setup_and_ci_commands():
     text = README.read_text()
     ci = [ln.strip() for ln in (ROOT / ".ci" / "run").read_text().splitlines()]
     test_cmd = [ln for ln in ci if ln.startswith("python -m pytest")]
-    assert test_cmd == ["python -m pytest -q"]
+    assert test_cmd == ["python -m pytest -q -n 2 --dist loadgroup"]
     blocks = "\n".join(FENCE.findall(text))
     commands = [_uncomment(ln).strip() for ln in blocks.splitlines()]
     assert SETUP in commands
