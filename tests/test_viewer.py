@@ -44,6 +44,10 @@ from rabbit_pin.viewer import (
 )
 from rabbit_pin.viewer.frames import resample
 
+#: Playwright's waits [ms]: a bound against a hang, not a delay (the pages are ready in a few
+#: seconds on an idle machine and took over 30 s on a loaded one).
+BROWSER_TIMEOUT = 180_000
+
 Q_INITIAL = np.array([0.2618, 1.3140, -1.2267, -0.0219, 0.0])  # the paper's Table 2
 Q_FINAL = np.array([0.1964, 0.0, 0.0219, 1.2267, 1.3140])
 #: Added to the swing hip (q4) and knee (q5) with weight sin(pi s): the swing foot lifts.
@@ -264,13 +268,22 @@ def test_live_server_listens_on_localhost_only_and_is_gone_after_close(robot):
 
 
 def test_serve_replay_stops_its_server_on_ctrl_c(tmp_path, step):
+    """Ctrl-C while the replay plays ends it normally and stops the server. The interrupt is
+    sent once the replay has announced that it plays (an event, not a delay: a SIGINT that
+    came before the replay's ``try`` would be an uncaught KeyboardInterrupt), and the waits
+    are bounds against a hang only."""
     t, q = step
     np.savez(tmp_path / "step.npz", t=t, q=q)
     code = textwrap.dedent(
         f"""
         import numpy as np
         from rabbit_pin import load_rabbit
-        from rabbit_pin.viewer import serve_replay
+        from rabbit_pin.viewer import Viewer, serve_replay
+        play = Viewer.play
+        def announced(self, *args, **kwargs):
+            print("playing", flush=True)
+            return play(self, *args, **kwargs)
+        Viewer.play = announced
         d = np.load({str(tmp_path / "step.npz")!r})
         serve_replay(load_rabbit(), d["t"], d["q"], "left", 0.2, 0.4, 3)
         print("returned", flush=True)
@@ -289,9 +302,10 @@ def test_serve_replay_stops_its_server_on_ctrl_c(tmp_path, step):
         servers = _children(proc.pid)
         assert len(servers) == 1
         assert {ip for ip, _ in _listening_sockets(servers[0])} == {"127.0.0.1"}
-        time.sleep(0.3)  # playing
+        line = proc.stdout.readline()
+        assert line.strip() == "playing", line + proc.stderr.read()
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=20)
+        out, err = proc.communicate(timeout=300)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -398,12 +412,14 @@ def test_replay_html_plays_offline_in_headless_chromium(replay_html):
         browser = p.chromium.launch(executable_path=str(CHROMIUM), args=args)
         try:
             page = browser.new_page(viewport={"width": 960, "height": 540})
+            page.set_default_timeout(BROWSER_TIMEOUT)
             page.on("console", lambda m: m.type == "error" and errors.append(f"console: {m.text}"))
             page.on("pageerror", lambda e: errors.append(f"pageerror: {e}"))
             page.route("**/*", route)
             page.goto(replay_html.as_uri())
             page.wait_for_function(
-                "typeof viewer !== 'undefined' && viewer.animator.duration > 0", timeout=30000
+                "typeof viewer !== 'undefined' && viewer.animator.duration > 0",
+                timeout=BROWSER_TIMEOUT,
             )
             assert page.evaluate("viewer.animator.duration") == pytest.approx(2.5)
             assert page.evaluate("viewer.animator.playing")
@@ -431,6 +447,7 @@ def test_replay_html_plays_offline_in_headless_chromium(replay_html):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("default_climb")
 def test_view_html_of_the_climb(default_climb, tmp_path):
     _, _, out = default_climb
     html = tmp_path / "climb.html"
@@ -439,6 +456,7 @@ def test_view_html_of_the_climb(default_climb, tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("default_climb")
 def test_viewer_plays_a_solution(default_climb):
     from rabbit_pin.viewer import Viewer
 
