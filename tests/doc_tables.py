@@ -795,6 +795,92 @@ def model_table() -> str:
 
 
 #: name -> (the table's generator, its sources as the marker line names them)
+
+def _bench_caption(name: str) -> str:
+    """The date and Python a benchmark JSON records, for a table's caption."""
+    data = bench(name)
+    return caption(f"{name}.json: written {data.get('date', '?')} by `python benchmarks/{name}.py`")
+
+
+def free_postures_table() -> str:
+    """Every gait of benchmarks/free_posture.py: the rule postures against the free ones."""
+    rows = []
+    for name, g in bench("free_posture")["gaits"].items():
+        if "cost" not in g:
+            rows.append([name, f"`{g['command']}`", f"exit {g['exit']}", "", "", "", "", "", ""])
+            continue
+        bound = f" ({g['duration_on_bound']} bound)" if g.get("duration_on_bound") else ""
+        lean = g["torso_lean_range"]
+        rows.append(
+            [
+                name,
+                f"`{g['command']}`",
+                f"{g['cost']:.2f}",
+                f"{g['duration']:.3f}{bound}",
+                ", ".join(f"{v:.3f}" for v in g["q_start"]),
+                f"{g['foot_offset']:+.3f}",
+                f"{lean[0]:.3f} .. {lean[1]:.3f}",
+                f"{g['max_abs_u_all']:.1f}",
+                f"{g['impact_friction']:.3f}",
+            ]
+        )
+    head = ["gait", "command", "J [N²·m²·s]", "T [s]", "q(0) [rad]", "foot offset [m]",
+            "torso lean [rad]", "max \\|u\\| [N·m]", "impact \\|F_x\\|/F_z"]  # fmt: skip
+    return md_table(head, rows) + _bench_caption("free_posture")
+
+
+def free_simulation_table() -> str:
+    """The closed loop of the free exact gaits (benchmarks/free_posture.json): clean steps of 10
+    per engine and push."""
+    rows = []
+    for name, g in bench("free_posture")["gaits"].items():
+        for run, out in g.get("simulation", {}).items():
+            engine, push = run.split()
+            rows.append([name, engine, push, f"{out['clean_steps']} of {out['of']}"])
+    head = ["gait", "engine", "push on dq1 [rad/s]", "clean stairs (ground friction 0.69)"]
+    return md_table(head, rows) + _bench_caption("free_posture")
+
+
+def readme_free_table() -> str:
+    """The README's free-posture rows (benchmarks/free_posture.json)."""
+    rows = []
+    for name, g in bench("free_posture")["gaits"].items():
+        if "cost" not in g:
+            continue
+        bound = " (bound)" if g.get("duration_on_bound") else ""
+        lean = g["torso_lean_range"]
+        rows.append([name, f"{g['cost']:.2f}", f"{g['duration']:.2f}{bound}",
+                     f"{lean[0]:.2f} .. {lean[1]:.2f}", f"{g['max_abs_u_all']:.1f}"])  # fmt: skip
+    head = ["gait (20 × 40 cm)", "J [N²·m²·s]", "T [s]", "torso lean [rad]", "max \\|u\\| [N·m]"]
+    return md_table(head, rows)
+
+
+def replanning_table() -> str:
+    """Section 8 of benchmarks/run.py (benchmarks/results.json's "replanning")."""
+    r = bench("results")["replanning"]
+    rows = []
+    for pair in r["pairs"]:
+        change = ", ".join(f"{k} {v:g}" for k, v in pair["change"].items())
+        c, w = pair["cold"], pair["warm"]
+        rows.append(
+            [
+                f"{change} (from {pair['from']['rise']:g} m)",
+                f"{c['F']:.0f} F ({c['s']:.3f} s)",
+                f"{w['F']:.0f} F ({w['s']:.3f} s)",
+                str(w["iterations"]),
+                f"{c['cost']:.4f}",
+                f"{w['cost']:.4f}",
+                "yes" if pair["same_optimum"] else "**no**",
+            ]
+        )
+    head = ["pair", "cold", "warm", "warm iterations", "J cold", "J warm", "same optimum"]
+    tail = caption(
+        f"F = {r['F_s'] * 1e3:.3f} ms. Warm: median {r['warm_median_F']:.0f} F, worst "
+        f"{r['warm_worst_F']:.0f} F; cold median {r['cold_median_F']:.0f} F; the cold optimum "
+        f"reached warm in {r['same_optimum']} of {len(r['pairs'])} pairs."
+    )
+    return md_table(head, rows) + tail
+
 TABLES: dict[str, tuple[Callable[[], str], str]] = {
     "results": (results_table, "tests/golden/{climb,descend,walk}.json"),
     "calibration": (calibration_table, "tests/golden/calibration{,_dense}.json"),
@@ -823,6 +909,10 @@ TABLES: dict[str, tuple[Callable[[], str], str]] = {
     "periodic-ipopt": (periodic_ipopt_table, "benchmarks/periodic_tau_v.json and the issue"),
     "continuation": (continuation_table, "docs/results/continuation.json"),
     "model": (model_table, "models/rabbit.urdf"),
+    "free-postures": (free_postures_table, "benchmarks/free_posture.json"),
+    "free-simulation": (free_simulation_table, "benchmarks/free_posture.json"),
+    "readme-free-postures": (readme_free_table, "benchmarks/free_posture.json"),
+    "replanning": (replanning_table, "benchmarks/results.json"),
 }
 
 

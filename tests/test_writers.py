@@ -81,9 +81,12 @@ class FullDisk:
 
 
 def snapshot(root: Path) -> dict[str, bytes]:
-    """Every file under ``root`` (hidden ones too) and its bytes."""
+    """Every file under ``root`` (hidden ones too) and its bytes; a folder's ``.lock`` only by
+    its presence: it notes its last holder's pid, which every run rewrites by design."""
     return {
-        str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()
+        str(p.relative_to(root)): b"" if p.name == ".lock" else p.read_bytes()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
     }
 
 

@@ -108,10 +108,13 @@ def locked_directory(
                         "or choose another -o"
                     ) from None
                 time.sleep(0.1)
-        fh.seek(0)
-        fh.truncate()
-        fh.write(f"{command} pid {os.getpid()}\n")
-        fh.flush()
+        try:  # the holder's note, for the message of a second writer: the lock is the flock
+            fh.seek(0)
+            fh.truncate()
+            fh.write(f"{command} pid {os.getpid()}\n")
+            fh.flush()
+        except OSError:  # a full disk: the write it guards will say so itself
+            pass
         yield
     finally:
         fh.close()
