@@ -239,16 +239,22 @@ class Formulation(ABC):
     def linear_path_rows(self, points: np.ndarray | None = None):
         """Speed and joint-range rows as  G x <= h  at ``points`` (affine formulations). At the
         grid (``points`` None) they are built once per grid: every solve and row exchange on
-        it asks again. Treat the arrays as read-only."""
+        it asks again; at other points (the dense grid of every check) once per points. Treat
+        the arrays as read-only."""
         if not self.affine_kinds:
             return np.zeros((0, self.size)), np.zeros(0), empty_rows(0)
         cached = self._linear_rows
         if points is None and cached is not None and cached[0] is self.grid:
             return cached[1]
+        other = getattr(self, "_linear_rows_at", None)
+        if points is not None and other is not None and np.array_equal(other[0], points):
+            return other[1]
         pts, q0, dq0, jq, jdq = self.affine_motion(points)
         rows = affine_rows(self.problem, self.ranges, pts, q0, dq0, jq, jdq)
         if points is None:
             self._linear_rows = (self.grid, rows)
+        else:
+            self._linear_rows_at = (np.array(points, dtype=float, copy=True), rows)
         return rows
 
     def linear_values(self, x: np.ndarray, points: np.ndarray | None = None) -> Rows:
