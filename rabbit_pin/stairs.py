@@ -14,6 +14,7 @@ outer ones unbounded; each box distance is C^1 outside the box) and the nosings;
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,8 +41,11 @@ class Stairs:
 
     def __post_init__(self) -> None:
         for name in ("tread", "rise"):
-            if not np.isfinite(getattr(self, name)):
-                raise InvalidArgumentError(f"stairs {name}={getattr(self, name)!r} is not finite")
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, numbers.Real):
+                raise InvalidArgumentError(f"stairs {name}={v!r}; expected a finite number in m")
+            if not np.isfinite(v):
+                raise InvalidArgumentError(f"stairs {name}={v!r} is not finite")
         if self.tread <= 0.0:
             raise InvalidArgumentError(f"stairs tread={self.tread}; expected a positive width in m")
 

@@ -315,6 +315,7 @@ def _sweep(args: argparse.Namespace) -> int:
         AXES,
         SweepSpec,
         executor_for,
+        parse_axes,
         parse_range,
         plot_atlas,
         run_sweep,
@@ -322,13 +323,7 @@ def _sweep(args: argparse.Namespace) -> int:
     )
 
     axes = {a: parse_range(getattr(args, a), a) for a in AXES}
-    map_axes = None
-    if args.axes:
-        map_axes = tuple(args.axes.split(","))
-        if len(map_axes) != 2 or any(a not in AXES for a in map_axes):
-            raise InvalidArgumentError(
-                f"--axes {args.axes!r}: expected two of {AXES}, e.g. rise,duration"
-            )
+    map_axes = parse_axes(args.axes)
     spec = SweepSpec(
         axes=axes,
         robot=args.robot,

@@ -38,7 +38,7 @@ from threadpoolctl import threadpool_limits
 from ..errors import InvalidArgumentError
 from ..formulations import Formulation, formulation_for
 from ..model import Biped, load_rabbit
-from ..problem import ClimbProblem
+from ..problem import ClimbProblem, check_feasible
 from ..solution import FEASIBILITY_TOL, Solution, metrics, verdict
 from .adapters import SOLVERS, hessian_name
 from .dense import dense_check
@@ -49,10 +49,46 @@ DERIVATIVES = ("analytic", "fd")
 
 
 def _check_arguments(
-    solver, derivatives, starts, seed, max_rounds, maxiter, workers, sqp_first=True
+    solver,
+    derivatives,
+    starts,
+    seed,
+    max_rounds,
+    maxiter,
+    workers,
+    sqp_first=True,
+    *,
+    problem=None,
+    robot=None,
+    progress=None,
+    initial=None,
+    fallback=True,
 ) -> None:
-    if not isinstance(sqp_first, bool):
-        raise InvalidArgumentError(f"sqp_first={sqp_first!r}; expected True or False")
+    if problem is not None and not isinstance(problem, ClimbProblem):
+        raise TypeError(
+            f"problem={problem!r}; expected a rabbit_pin.ClimbProblem (rabbit_pin.stair_problem "
+            "builds one) or None (the paper's climb)"
+        )
+    if robot is not None and not isinstance(robot, Biped):
+        raise TypeError(
+            f"robot={robot!r}; expected a rabbit_pin.Biped (rabbit_pin.load_biped('rabbit')) or "
+            "None (RABBIT)"
+        )
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress={progress!r}; expected a callable(dict) or None")
+    if initial is not None:
+        try:
+            x = np.asarray(initial, dtype=float)
+        except (TypeError, ValueError):
+            x = None
+        if x is None or not np.all(np.isfinite(x)):
+            raise InvalidArgumentError(
+                f"initial={initial!r}; expected an array of finite numbers (a decision vector, "
+                "or Bernstein coefficients (5, degree + 1))"
+            )
+    for name, value in (("sqp_first", sqp_first), ("fallback", fallback)):
+        if not isinstance(value, (bool, np.bool_)):
+            raise InvalidArgumentError(f"{name}={value!r}; expected True or False")
     if not sqp_first and starts != 1:
         raise InvalidArgumentError(
             f"sqp_first=False runs the solver's rounds from one start; got starts={starts!r} "
@@ -224,9 +260,24 @@ def solve(
     -------
     Solution (check ``success``; a failed solve is returned, not raised).
     """
+    _check_arguments(
+        solver,
+        derivatives,
+        starts,
+        seed,
+        max_rounds,
+        maxiter,
+        workers,
+        sqp_first,
+        problem=problem,
+        robot=robot,
+        progress=progress,
+        initial=initial,
+        fallback=fallback,
+    )
     problem = ClimbProblem() if problem is None else problem
     robot = load_rabbit() if robot is None else robot
-    _check_arguments(solver, derivatives, starts, seed, max_rounds, maxiter, workers, sqp_first)
+    check_feasible(problem, robot)  # what no motion can satisfy is refused before any work
     if derivatives == "fd":  # finite differences are for comparison: one start, the rounds
         starts, sqp_first = 1, False
     start = time.perf_counter()

@@ -39,8 +39,25 @@ saved as ``DIR/points/<key>/solution.json`` (:func:`point_dir`), for ``rabbit-pi
 
 from ..processes import die_with_parent
 from .atlas import plot_atlas, read_table, table_columns, text_progress, write_table
-from .driver import check_grid, executor_for, locked, read_rows, run_sweep, sweep_rows
-from .grid import AXES, DEFAULTS, MAX_POINTS, SweepSpec, parse_range, point_dir, point_key
+from .driver import (
+    check_grid,
+    check_points,
+    executor_for,
+    locked,
+    read_rows,
+    run_sweep,
+    sweep_rows,
+)
+from .grid import (
+    AXES,
+    DEFAULTS,
+    MAX_POINTS,
+    SweepSpec,
+    parse_axes,
+    parse_range,
+    point_dir,
+    point_key,
+)
 from .point import METRIC_COLUMNS, RUN_COLUMNS, U_COLUMNS, solve_point
 
 __all__ = [
@@ -52,9 +69,11 @@ __all__ = [
     "U_COLUMNS",
     "SweepSpec",
     "check_grid",
+    "check_points",
     "die_with_parent",
     "executor_for",
     "locked",
+    "parse_axes",
     "parse_range",
     "plot_atlas",
     "point_dir",

@@ -62,8 +62,12 @@ def plot_atlas(spec: SweepSpec, rows: list[dict], path: str | Path, axes=None) -
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    if axes is not None and (len(axes) != 2 or any(a not in AXES for a in axes)):
-        raise InvalidArgumentError(f"axes={axes!r}; expected two of {AXES}, e.g. rise,duration")
+    if axes is not None and (
+        len(axes) != 2 or any(a not in AXES for a in axes) or axes[0] == axes[1]
+    ):
+        raise InvalidArgumentError(
+            f"axes={axes!r}; expected two of {AXES}, not the same one twice, e.g. rise,duration"
+        )
     varying = [a for a in AXES if len(spec.values(a)) > 1] or ["rise", "duration"]
     ax_x, ax_y = axes or (varying + [a for a in AXES if a not in varying])[:2]
     xs, ys = spec.values(ax_x), spec.values(ax_y)

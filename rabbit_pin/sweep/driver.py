@@ -10,6 +10,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from dataclasses import replace
 from pathlib import Path
 
 from ..errors import InvalidArgumentError, SweepError
@@ -18,7 +19,7 @@ from ..processes import die_with_parent
 from ..solution import write_atomically
 from .atlas import write_table
 from .grid import AXES, SweepSpec, point_dir, point_key
-from .point import solve_point
+from .point import point_problem, solve_point
 from .refine import refine
 
 LOCK_NAME = ".lock"
@@ -176,13 +177,32 @@ def run_sweep(
     executor : concurrent.futures.Executor, optional
         Default: a ``ProcessPoolExecutor`` of ``workers`` processes (all cores).
     progress : callable(done, failed, total, eta_seconds), optional
+
+    Raises
+    ------
+    TypeError
+        An argument of the wrong type.
+    InvalidArgumentError
+        Bad ``workers``, or every point of the grid refused before any solve
+        (:func:`check_points`).
+    SweepError
+        The directory is locked by another sweep or holds another grid.
     """
+    if not isinstance(spec, SweepSpec):
+        raise TypeError(f"spec={spec!r}; expected a rabbit_pin.SweepSpec")
+    if not isinstance(output, (str, os.PathLike)):
+        raise TypeError(f"output={output!r}; expected the sweep's directory (a path)")
+    if executor is not None and not isinstance(executor, Executor):
+        raise TypeError(f"executor={executor!r}; expected a concurrent.futures.Executor or None")
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress={progress!r}; expected a callable(done, failed, total, eta)")
     if workers is not None and (
         isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
     ):
         raise InvalidArgumentError(
             f"workers={workers!r}; expected an integer >= 1 (or None: all cores)"
         )
+    check_points(spec)
     out = check_output_dir(output, "the sweep")
     with locked(out):
         check_grid(spec, out)
@@ -190,6 +210,49 @@ def run_sweep(
             out / "sweep.json", json.dumps({"axes": spec.axes, **spec.settings()}, indent=1) + "\n"
         )
         return _run(spec, out, executor, workers, progress)
+
+
+def check_points(spec: SweepSpec) -> dict[tuple, str]:
+    """Why each point of the grid that no motion can satisfy is refused (point key -> reason),
+    by the checks climb makes before any solve (:func:`~rabbit_pin.problem.stair_problem`:
+    stairs the robot cannot stand on, :func:`~rabbit_pin.problem.check_feasible`). Those points
+    become failed rows with that reason; a grid whose every point is refused is refused.
+
+    Raises
+    ------
+    InvalidArgumentError
+        Every point is refused (the message gives one and its reason).
+    RabbitPinError
+        The robot cannot be loaded.
+    """
+    from ..model import load_biped
+    from ..problem import check_feasible
+
+    robot = load_biped(spec.robot)
+    settings = spec.settings()
+    stairs: dict[tuple, object] = {}  # (rise, tread) -> a problem built for them
+    refused = {}
+    for p in spec.points():
+        key = (p["rise"], p["tread"])
+        try:
+            if key in stairs:  # the stairs were checked: the duration and mu are left
+                base = stairs[key]
+                problem = base.with_(
+                    duration=p["duration"], limits=replace(base.limits, mu=p["mu"])
+                )
+                check_feasible(problem, robot)
+            else:
+                stairs[key] = point_problem(p, settings, robot)
+        except InvalidArgumentError as exc:
+            refused[point_key(p)] = str(exc)
+    if refused and len(refused) == len(spec.points()):
+        p = spec.points()[0]
+        where = ", ".join(f"{a} {p[a]:g}" for a in AXES)
+        raise InvalidArgumentError(
+            f"every point of the grid is refused before any solve; at {where}: "
+            f"{refused[point_key(p)]}"
+        )
+    return refused
 
 
 def _refine(spec, out: Path, done: dict, executor, settings) -> None:

@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import math
+import numbers
+import os
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import InvalidArgumentError
+from ..problem import ClimbProblem, Limits
+from ..stairs import Stairs
 
 AXES = ("rise", "tread", "duration", "mu")
 #: The largest grid a sweep accepts (each point is a solve of seconds to minutes).
@@ -44,6 +49,18 @@ def parse_range(text: str, name: str) -> list[float]:
     return [round(v, 12) for v in values]
 
 
+def parse_axes(text: str | None) -> tuple[str, str] | None:
+    """``"rise,duration"`` -> the two axes of the atlas map (None: the varied ones)."""
+    if text is None:
+        return None
+    axes = tuple(a.strip() for a in str(text).split(","))
+    if len(axes) != 2 or any(a not in AXES for a in axes) or axes[0] == axes[1]:
+        raise InvalidArgumentError(
+            f"--axes {text!r}: expected two of {AXES}, not the same one twice, e.g. rise,duration"
+        )
+    return axes
+
+
 @dataclass(frozen=True)
 class SweepSpec:
     """The grid and the solve settings shared by every point."""
@@ -57,11 +74,26 @@ class SweepSpec:
     timeout: float = 300.0  # wall-time limit per point [s]
 
     def __post_init__(self) -> None:
-        for k in self.axes:
+        from ..solver import SOLVERS
+
+        if not isinstance(self.axes, Mapping):
+            raise TypeError(f"axes={self.axes!r}; expected a dict axis -> list of values")
+        axes = {}
+        for k, values in self.axes.items():
             if k not in AXES:
                 raise InvalidArgumentError(f"unknown sweep axis {k!r}; expected one of {AXES}")
-        if not self.timeout > 0:
-            raise InvalidArgumentError(f"timeout={self.timeout}; expected > 0 seconds")
+            axes[k] = _axis_values(k, values)
+        object.__setattr__(self, "axes", axes)
+        if not isinstance(self.robot, (str, os.PathLike)):
+            raise TypeError(
+                f"robot={self.robot!r}; expected a robot name, URDF or spec path (a string)"
+            )
+        object.__setattr__(self, "robot", str(self.robot))
+        if self.solver not in SOLVERS:
+            raise InvalidArgumentError(f"solver={self.solver!r}; expected one of {tuple(SOLVERS)}")
+        t = self.timeout
+        if isinstance(t, bool) or not isinstance(t, numbers.Real) or not (0 < t < math.inf):
+            raise InvalidArgumentError(f"timeout={t!r}; expected a finite number of seconds > 0")
         for name, low in (("samples", 3), ("dense_factor", 1), ("maxiter", 1)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
@@ -74,8 +106,23 @@ class SweepSpec:
                 "into several sweeps or use fewer values per axis"
             )
         for a in AXES:
-            if not self.values(a):
-                raise InvalidArgumentError(f"sweep axis {a!r} has no values")
+            values = self.values(a)
+            keys = [round(v, 9) for v in values]  # as point_key tells points apart
+            if len(set(keys)) < len(keys):
+                twice = sorted({v for v, k in zip(values, keys, strict=True) if keys.count(k) > 1})
+                raise InvalidArgumentError(
+                    f"sweep axis {a!r} has {twice} more than once; expected distinct values "
+                    "(each point is solved once)"
+                )
+        ClimbProblem(samples=self.samples, dense_factor=self.dense_factor)  # the sizes climb takes
+        # the values a step cannot have, refused as climb refuses them
+        for axis, build in (
+            ("duration", lambda v: ClimbProblem(duration=v)),
+            ("tread", lambda v: Stairs(tread=v)),
+            ("mu", lambda v: Limits(mu=v)),
+        ):
+            for v in self.values(axis):
+                _refused_as(axis, v, build)
 
     def values(self, axis: str) -> list[float]:
         return list(self.axes.get(axis, [DEFAULTS[axis]]))
@@ -104,6 +151,39 @@ class SweepSpec:
             "maxiter": self.maxiter,
             "timeout": self.timeout,
         }
+
+
+def _axis_values(axis: str, values) -> list[float]:
+    """An axis' values as a list of finite floats (a list, tuple or array of numbers)."""
+    if isinstance(values, (str, bytes, Mapping)) or not isinstance(values, Iterable):
+        raise InvalidArgumentError(
+            f"sweep axis {axis!r} = {values!r}; expected a list of numbers, e.g. [0.1, 0.2] "
+            "(parse_range('0.1:0.2:2', axis) reads a range)"
+        )
+    if hasattr(values, "__len__") and len(values) > MAX_POINTS:
+        raise InvalidArgumentError(
+            f"sweep axis {axis!r} has {len(values)} values; a sweep has at most {MAX_POINTS} points"
+        )
+    out = []
+    for v in values:
+        if (
+            isinstance(v, (bool, np.bool_))
+            or not isinstance(v, numbers.Real)
+            or not math.isfinite(v)
+        ):
+            raise InvalidArgumentError(f"sweep axis {axis!r} has {v!r}; expected finite numbers")
+        out.append(float(v))
+    if not out:
+        raise InvalidArgumentError(f"sweep axis {axis!r} has no values")
+    return out
+
+
+def _refused_as(axis: str, value: float, build) -> None:
+    """``build(value)`` (the problem's own check of that value), its refusal naming the axis."""
+    try:
+        build(value)
+    except InvalidArgumentError as exc:
+        raise InvalidArgumentError(f"sweep axis {axis!r} has {value:g}: {exc}") from None
 
 
 def point_key(p: dict) -> tuple:

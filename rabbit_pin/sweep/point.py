@@ -66,7 +66,6 @@ def solve_point(
     if refine is not None and (refine not in REFINE_MODES or initial is None):
         raise ValueError(f"refine={refine!r} needs an initial; expected one of {REFINE_MODES}")
     only = refine is not None
-    from ..problem import limits_for, stair_problem
     from ..solver import solve
 
     start = time.perf_counter()
@@ -78,15 +77,7 @@ def solve_point(
                 raise _Timeout
 
         robot = _robot(settings["robot"])
-        problem = stair_problem(
-            robot,
-            rise=point["rise"],
-            tread=point["tread"],
-            duration=point["duration"],
-            limits=limits_for(robot, mu=point["mu"]),
-            samples=settings["samples"],
-            dense_factor=settings["dense_factor"],
-        )
+        problem = point_problem(point, settings, robot)
         return solve(
             problem,
             robot,
@@ -128,6 +119,22 @@ def solve_point(
         row.update(_failed(f"{type(exc).__name__}: {exc}"))
     row["wall_time"] = time.perf_counter() - start
     return row
+
+
+def point_problem(point: dict, settings: dict, robot):
+    """The problem of a grid point (:func:`~rabbit_pin.problem.stair_problem` of its stairs,
+    duration and friction, with the sweep's samples and dense grid)."""
+    from ..problem import limits_for, stair_problem
+
+    return stair_problem(
+        robot,
+        rise=point["rise"],
+        tread=point["tread"],
+        duration=point["duration"],
+        limits=limits_for(robot, mu=point["mu"]),
+        samples=settings["samples"],
+        dense_factor=settings["dense_factor"],
+    )
 
 
 def _failed(reason: str) -> dict:
