@@ -28,6 +28,9 @@ from .kinematics import PlanarPoints
 from .maps import StanceMap, read_planar_points, stance_map
 from .urdf import URDFTree, mesh_package_dirs
 
+#: The shortest femur or tibia accepted [m] (hip to knee, knee to foot, in the sagittal plane).
+MIN_SEGMENT_LENGTH = 1e-3
+
 
 @dataclass(frozen=True)
 class Leg:
@@ -306,6 +309,17 @@ def _identify_legs(
             _joint_xz(robot, knee),
             _frame_xz(robot, foot),
         )
+        for segment, a, b, length in (
+            ("femur", f"hip {hip!r}", f"knee {knee!r}", np.linalg.norm(p_knee - p_hip)),
+            ("tibia", f"knee {knee!r}", f"foot frame {foot!r}", np.linalg.norm(p_foot - p_knee)),
+        ):
+            if not length >= MIN_SEGMENT_LENGTH:
+                raise LegStructureError(
+                    tree.path,
+                    f"the {side} {segment} is {length:.3g} m long in the sagittal plane ({a} to "
+                    f"{b}); expected at least {MIN_SEGMENT_LENGTH} m (a leg segment of no "
+                    "length cannot carry the step)",
+                )
         legs[side] = Leg(
             name=side,
             hip_joint=hip,

@@ -7,7 +7,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from .biped import Biped
-from .spec import KNEE_DIRECTIONS, rabbit_urdf_path, resolve_spec
+from .spec import KNEE_DIRECTIONS, check_arguments, rabbit_urdf_path, resolve_spec
 
 
 def load_biped(
@@ -39,9 +39,10 @@ def load_biped(
     ------
     URDFError subclasses, naming the file, element and value; RobotSpecError for a bad spec.
     """
+    legs, head_frame, lock = check_arguments(legs, head_frame, lock)
     rs = resolve_spec(source, spec)
     if legs is not None:
-        rs = replace(rs, legs={side: tuple(names) for side, names in legs.items()})
+        rs = replace(rs, legs=legs)
     if head_frame is not None:
         rs = replace(rs, head_frame=head_frame)
     if lock is not None:

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import importlib.resources
 import math
+import os
 import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -203,6 +204,8 @@ def spec_from_dict(d: Mapping, source: str, base_dir: Path | None = None) -> Rob
                     )
             legs[side] = names
     lock = {}
+    if not isinstance(d.get("lock", {}), Mapping):
+        raise RobotSpecError(source, f"[lock] = {d['lock']!r}; expected a table joint = angle")
     for joint, value in dict(d.get("lock", {})).items():
         if (
             isinstance(value, bool)
@@ -216,9 +219,7 @@ def spec_from_dict(d: Mapping, source: str, base_dir: Path | None = None) -> Rob
     limits = d.get("limits", {})
     if not isinstance(limits, Mapping):
         raise RobotSpecError(source, f"[limits] = {limits!r}; expected a table of limit values")
-    limits = dict(limits)
-    if "knee" in limits and limits["knee"] is not None:
-        limits["knee"] = tuple(limits["knee"])
+    limits = {str(k): _limit_value(source, str(k), v) for k, v in limits.items()}
     return RobotSpec(
         urdf=urdf,
         name=Path(source).stem if source not in ("arguments",) else "robot",
@@ -229,6 +230,70 @@ def spec_from_dict(d: Mapping, source: str, base_dir: Path | None = None) -> Rob
         limits=limits,
         source=source,
     )
+
+
+def _number(value) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+
+
+def _limit_value(source: str, key: str, value):
+    """A ``[limits]`` value: a finite number, or for ``knee`` a pair of them (the range of the
+    knee flexions [rad]); the values themselves are checked by the problem's Limits."""
+    if key == "knee":
+        if value is None:
+            return None
+        if (
+            isinstance(value, (str, bytes, Mapping))
+            or not isinstance(value, (list, tuple))
+            or len(value) != 2
+            or not all(_number(v) for v in value)
+        ):
+            raise RobotSpecError(
+                source,
+                f"[limits] knee = {value!r}; expected [lower, upper], two finite knee flexions "
+                "in rad",
+            )
+        return (float(value[0]), float(value[1]))
+    if not _number(value):
+        raise RobotSpecError(source, f"[limits] {key} = {value!r}; expected a finite number")
+    return value
+
+
+def check_arguments(
+    legs: Mapping | None, head_frame: str | None, lock: Mapping | None
+) -> tuple[dict | None, str | None, dict | None]:
+    """:func:`rabbit_pin.load_biped`'s ``legs`` (side -> (hip, knee, foot) names),
+    ``head_frame`` and ``lock`` (joint -> finite angle), normalized.
+
+    Raises
+    ------
+    RobotSpecError
+        Naming the argument, what it holds and what was expected.
+    """
+    where = "load_biped arguments"
+    if legs is not None:
+        if not isinstance(legs, Mapping) or set(legs) != {"left", "right"}:
+            got = sorted(legs) if isinstance(legs, Mapping) else legs
+            raise RobotSpecError(
+                where, f"legs = {got!r}; expected {{'left': (hip, knee, foot), 'right': (...)}}"
+            )
+        out = {}
+        for side, names in legs.items():
+            if isinstance(names, (str, bytes)) or not isinstance(names, (list, tuple)):
+                names = None
+            if names is None or len(names) != 3 or not all(isinstance(n, str) for n in names):
+                raise RobotSpecError(
+                    where, f"legs[{side!r}] = {legs[side]!r}; expected (hip, knee, foot) names"
+                )
+            out[side] = tuple(names)
+        legs = out
+    if head_frame is not None and not isinstance(head_frame, str):
+        raise RobotSpecError(where, f"head_frame = {head_frame!r}; expected a frame name")
+    if lock is not None:
+        if not isinstance(lock, Mapping):
+            raise RobotSpecError(where, f"lock = {lock!r}; expected a mapping joint -> angle")
+        lock = spec_from_dict({"lock": dict(lock)}, where).lock
+    return legs, head_frame, lock
 
 
 def read_spec(path: str | Path) -> RobotSpec:
@@ -243,6 +308,13 @@ def resolve_spec(source: str | Path, spec: str | Path | Mapping | RobotSpec | No
     A spec given separately adds to (and overrides) the source's legs, head, locks and limits;
     its ``urdf`` is ignored: ``source`` names the robot.
     """
+    if not isinstance(source, (str, os.PathLike)):
+        raise TypeError(
+            f"source={source!r}; expected a built-in robot name {BUILTIN_ROBOTS}, a URDF path or "
+            "a robot spec TOML path"
+        )
+    if spec is not None and not isinstance(spec, (str, os.PathLike, Mapping, RobotSpec)):
+        raise TypeError(f"spec={spec!r}; expected a spec TOML path, a mapping or None")
     src = str(source)
     if src in BUILTIN_ROBOTS:
         base = builtin_spec(src)

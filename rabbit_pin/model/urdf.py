@@ -8,6 +8,7 @@ subclass that names the file, the element, its line, the value and what was expe
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -93,6 +94,8 @@ def read_urdf(path: str | Path) -> URDFTree:
     URDFNotFoundError, URDFSyntaxError, InvalidMassError, InvalidInertiaError,
     UnsupportedJointError, JointLimitError
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"urdf_path={path!r}; expected the path of a URDF file")
     path = Path(path)
     if not path.is_file():
         raise URDFNotFoundError(path, "no such file; expected the path of a URDF robot description")
