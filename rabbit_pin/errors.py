@@ -95,3 +95,8 @@ class ReportError(RabbitPinError):
 class OutputError(RabbitPinError):
     """An output path cannot be used: a file where a directory is expected (or the reverse), a
     folder that cannot be created or written, or one another run is writing."""
+
+
+class SimulationError(RabbitPinError):
+    """A closed-loop simulation cannot go on: its integrator exceeded the budget of a step
+    (a closed loop too stiff to integrate)."""

@@ -10,6 +10,7 @@ import math
 import re
 
 from ..problem import ClimbProblem, Limits
+from ..simulate.rigid import MAX_OMEGA, MAX_STAIRS
 from ..solver import SOLVERS
 
 
@@ -64,6 +65,18 @@ def nonnegative_int(text: str) -> int:
     if v < 0:
         raise argparse.ArgumentTypeError(f"{v}: expected an integer >= 0")
     return v
+
+
+def at_most(high: float, why: str, integer: bool = False):
+    """A type: a number > 0 (an integer >= 1 with ``integer``) and at most ``high``."""
+
+    def check(text: str):
+        v = positive_int(text) if integer else positive(text)
+        if v > high:
+            raise argparse.ArgumentTypeError(f"{text}: expected at most {high:g} ({why})")
+        return v
+
+    return check
 
 
 def port(text: str) -> int:
@@ -367,7 +380,12 @@ def _simulate_parser(sub) -> None:
         "saturated), impacts at touch-down, and print the Poincare return map's eigenvalues.",
     )
     sim.add_argument("dir", metavar="DIR", help="folder with solution.json")
-    sim.add_argument("--stairs", type=positive_int, default=10, help="steps to climb (default 10)")
+    sim.add_argument(
+        "--stairs",
+        type=at_most(MAX_STAIRS, "each stair takes seconds", integer=True),
+        default=10,
+        help=f"steps to climb, at most {MAX_STAIRS} (default 10)",
+    )
     sim.add_argument(
         "--perturb",
         type=finite,
@@ -376,7 +394,10 @@ def _simulate_parser(sub) -> None:
         help="push: add DQ1 [rad/s] to the stance tibia's initial angular velocity (default 0)",
     )
     sim.add_argument(
-        "--omega", type=finite, default=20.0, help="output-dynamics bandwidth [rad/s] (default 20)"
+        "--omega",
+        type=at_most(MAX_OMEGA, "the closed loop gets as stiff as omega to integrate"),
+        default=20.0,
+        help=f"output-dynamics bandwidth [rad/s], at most {MAX_OMEGA:g} (default 20)",
     )
     sim.add_argument(
         "--torque-limit",

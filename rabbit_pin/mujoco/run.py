@@ -8,6 +8,7 @@ import numpy as np
 
 from rabbit_pin.errors import InvalidArgumentError
 from rabbit_pin.simulate import DEFAULT_OMEGA, Reference
+from rabbit_pin.simulate.rigid import MAX_OMEGA, MAX_STAIRS
 
 from .controller import MujocoController
 from .model import MujocoBiped, require_mujoco
@@ -27,10 +28,10 @@ class MujocoSimulator:
         contact: dict | None = None,
         mu: float | None = None,
     ) -> None:
-        if not omega > 0:
-            raise InvalidArgumentError(f"omega={omega}; expected a positive bandwidth [rad/s]")
-        if stairs < 1:
-            raise InvalidArgumentError(f"stairs={stairs}; expected at least 1")
+        if not 0 < omega <= MAX_OMEGA:  # the rigid engine's bounds (rabbit_pin.simulate.rigid)
+            raise InvalidArgumentError(f"omega={omega}; expected a bandwidth in (0, {MAX_OMEGA:g}]")
+        if not 1 <= stairs <= MAX_STAIRS:
+            raise InvalidArgumentError(f"stairs={stairs}; expected 1 .. {MAX_STAIRS}")
         if torque_limit is not None and not (np.isfinite(torque_limit) and torque_limit > 0):
             raise InvalidArgumentError(
                 f"torque_limit={torque_limit}; expected a finite controller saturation > 0 [N m]"

@@ -37,13 +37,14 @@ linearization is taken by central differences about the fixed point reached by i
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..body import body_clearance
-from ..errors import InvalidArgumentError
+from ..errors import InvalidArgumentError, SimulationError
 from ..model.pinned import PinnedStance
 from .reference import Reference
 
@@ -54,6 +55,24 @@ RTOL, ATOL = 1e-8, 1e-8
 ARM_FRACTION = 0.5
 #: The integration of a step stops at this multiple of the nominal duration (a fall).
 MAX_STEP_FACTOR = 3.0
+#: The largest output-dynamics bandwidth [rad/s]: the closed loop's eigenvalues are -omega,
+#: so the explicit integrator's steps shrink as 1/omega (RABBIT's level step: about 1,000
+#: right-hand sides at 20 rad/s, 14,000 at 1,000, 36,000 at 3,000; 1e6 ran 10 minutes for 2
+#: stairs); beyond this the torques saturate anyway and the model says nothing new.
+MAX_OMEGA = 1000.0
+#: Right-hand-side evaluations one step may take (7 times what 1,000 rad/s needs); beyond it
+#: the step is stopped with a SimulationError instead of running on for hours.
+MAX_EVALUATIONS = 100_000
+#: The most stairs one run climbs (each takes seconds, its 139 samples go to simulation.json).
+MAX_STAIRS = 1000
+
+
+class _OverBudget(Exception):
+    pass
+
+
+def _real(value) -> bool:
+    return not isinstance(value, (bool, np.bool_)) and isinstance(value, numbers.Real)
 
 
 @dataclass
@@ -115,19 +134,31 @@ class Simulator:
         """``torque_limit``: the controller's saturation [N m]; ``mu``: the friction the
         ground offers (``inf``: no friction limit, only F_z > 0 holds the contact); each
         defaults to the solution's limit (the plan may keep a margin below both)."""
-        if not omega > 0:
-            raise InvalidArgumentError(f"omega={omega}; expected a positive bandwidth [rad/s]")
+        from ..model import Biped
+        from ..solution import Solution
+
+        if not isinstance(robot, Biped):
+            raise TypeError(f"robot={robot!r}; expected a rabbit_pin.Biped")
+        if not isinstance(sol, Solution):
+            raise TypeError(f"sol={sol!r}; expected a rabbit_pin.Solution (Solution.load(DIR))")
+        if not (_real(omega) and 0 < omega <= MAX_OMEGA):
+            raise InvalidArgumentError(
+                f"omega={omega!r}; expected a positive bandwidth of at most {MAX_OMEGA:g} rad/s "
+                "(the closed loop is as stiff as omega: the integrator's steps shrink as 1/omega)"
+            )
         self.robot, self.sol = robot, sol
         self.ref = Reference(sol)
         self.stairs = sol.problem.stairs
-        if mu is not None and not mu > 0:
+        if mu is not None and not (_real(mu) and mu > 0):
             raise InvalidArgumentError(
-                f"mu={mu}; expected a friction coefficient > 0 (inf: no friction limit)"
+                f"mu={mu!r}; expected a friction coefficient > 0 (inf: no friction limit)"
             )
         self.mu = sol.problem.limits.mu if mu is None else float(mu)
-        if torque_limit is not None and not (np.isfinite(torque_limit) and torque_limit > 0):
+        if torque_limit is not None and not (
+            _real(torque_limit) and np.isfinite(torque_limit) and torque_limit > 0
+        ):
             raise InvalidArgumentError(
-                f"torque_limit={torque_limit}; expected a finite controller saturation > 0 [N m]"
+                f"torque_limit={torque_limit!r}; expected a finite controller saturation > 0 [N m]"
             )
         self.limit = sol.problem.limits.torque if torque_limit is None else float(torque_limit)
         self.kp, self.kd = omega**2, 2.0 * omega
@@ -200,9 +231,26 @@ class Simulator:
         they share ``t_arm``). A step whose contact fails before ``t_arm`` has
         ``int(60 t_end / t_arm) + 1`` (at least 2) from 0 to ``t_end``, and one whose contact
         fails at once the one sample at 0. The last sample is the end state."""
+        try:
+            return self._step(q0, dq0, stance, index)
+        except _OverBudget:
+            raise SimulationError(
+                f"step {index} needed more than {MAX_EVALUATIONS} evaluations of the dynamics "
+                f"(a closed loop too stiff to integrate: bandwidth {np.sqrt(self.kp):g} rad/s, "
+                f"torque limit {self.limit:g} N m); expected a lower omega or a smaller push"
+            ) from None
+
+    def _step(self, q0, dq0, stance: str, index: int):
         T = self.ref.T
         x0 = np.concatenate((q0, dq0))
-        f = lambda t, x: self.rhs(t, x, stance)  # noqa: E731
+        budget = [MAX_EVALUATIONS]
+
+        def f(t, x):
+            budget[0] -= 1
+            if budget[0] < 0:
+                raise _OverBudget
+            return self.rhs(t, x, stance)
+
         max_step = T / 50.0
         contact = self._contact_events(stance)
         opts = dict(method="DOP853", rtol=RTOL, atol=ATOL, max_step=max_step, dense_output=True)
@@ -313,15 +361,26 @@ class Simulator:
         The run stops at the first step that is not clean (``not report.ok``: it ended in a
         slip, a flight, no touch-down or an inadmissible impact, or it scuffed); that step's
         report says how and where (``ending``, ``end_time``, ``end_state``)."""
-        if isinstance(stairs, bool) or not isinstance(stairs, (int, np.integer)) or stairs < 1:
-            raise InvalidArgumentError(f"stairs={stairs!r}; expected an integer >= 1")
+        if (
+            isinstance(stairs, bool)
+            or not isinstance(stairs, (int, np.integer))
+            or not 1 <= stairs <= MAX_STAIRS
+        ):
+            raise InvalidArgumentError(
+                f"stairs={stairs!r}; expected an integer in 1 .. {MAX_STAIRS} (each stair takes "
+                "seconds and adds its samples to simulation.json)"
+            )
+        if progress is not None and not callable(progress):
+            raise TypeError(f"progress={progress!r}; expected a callable(done, stairs) or None")
         q, dq = np.array(self.sol.q[0]), np.array(self.sol.dq[0])
         if dq_push is not None:
-            dq_push = np.asarray(dq_push, dtype=float)
-            if dq_push.shape != (5,) or not np.all(np.isfinite(dq_push)):
-                raise InvalidArgumentError(
-                    f"dq_push={dq_push.tolist()}; expected 5 finite rates [rad/s]"
-                )
+            try:
+                push = np.asarray(dq_push, dtype=float)
+            except (TypeError, ValueError):
+                push = np.zeros(0)
+            if push.shape != (5,) or not np.all(np.isfinite(push)):
+                raise InvalidArgumentError(f"dq_push={dq_push!r}; expected 5 finite rates [rad/s]")
+            dq_push = push
             dq = dq + np.asarray(dq_push, dtype=float)
         stance = self.sol.problem.stance
         reports, samples, states = [], [], [(q.copy(), dq.copy())]
