@@ -7,6 +7,11 @@ PR_SET_PDEATHSIG on Linux, and a watchdog thread polling ``os.getppid()`` elsewh
 parent that dies while the initializer runs). Use it as
 ``ProcessPoolExecutor(..., initializer=die_with_parent)``. :func:`forked_map` runs jobs on such
 a pool of forked workers.
+
+Ctrl-C reaches every process of the terminal's group: a worker waiting for a job printed a
+KeyboardInterrupt traceback of its own. Workers therefore ignore SIGINT (:func:`die_with_parent`)
+and the parent, interrupted, ends them (:func:`stop_workers`): one line from the command, however
+many workers.
 """
 
 from __future__ import annotations
@@ -30,9 +35,11 @@ PR_SET_PDEATHSIG = 1
 def die_with_parent() -> None:
     """Make this (worker) process end when its parent does: PR_SET_PDEATHSIG on Linux, and a
     daemon thread polling os.getppid() (other systems, and a parent that dies while this
-    runs). The ``initializer`` of the sweep's ``ProcessPoolExecutor``.
+    runs); and ignore Ctrl-C, which the parent handles (:func:`stop_workers`). The
+    ``initializer`` of the sweep's ``ProcessPoolExecutor`` and of :func:`forked_map`'s pools.
     """
     parent = os.getppid()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and ends us
     if sys.platform.startswith("linux"):
         try:
             libc = ctypes.CDLL(None, use_errno=True)
@@ -102,8 +109,19 @@ def forked_map(
         _FORKED = None
         if finished:  # kept, idle, to be shut down off a later solve (joining costs ~12 ms)
             _IDLE = ex
-        else:  # an error: cancel what is queued and wait for the workers
-            ex.shutdown(wait=True, cancel_futures=True)
+        else:  # an error or Ctrl-C: the workers' jobs are of no use, end them
+            stop_workers(ex)
+
+
+def stop_workers(executor: ProcessPoolExecutor) -> None:
+    """End a pool now: terminate its worker processes (which ignore Ctrl-C) instead of waiting
+    for the jobs they run, then shut it down. A parent interrupted or failing calls this, so
+    that it neither waits minutes for solves nobody will read nor leaves them running."""
+    # ProcessPoolExecutor._processes (pid -> Process) is CPython's; 3.14 has terminate_workers()
+    for proc in list((getattr(executor, "_processes", None) or {}).values()):
+        if proc.is_alive():
+            proc.terminate()
+    executor.shutdown(wait=True, cancel_futures=True)
 
 
 def _retire_idle() -> None:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from ..errors import InvalidArgumentError, SweepError
 from ..outputs import check_output_dir
-from ..processes import die_with_parent
+from ..processes import die_with_parent, stop_workers
 from ..solution import write_atomically
 from .atlas import write_table
 from .grid import AXES, SweepSpec, point_dir, point_key
@@ -309,6 +309,7 @@ def _run(spec, out, executor, workers, progress) -> list[dict]:
             per_point = (time.perf_counter() - started) / n_new if n_new else float("nan")
             progress(n, failed, total, per_point * (total - n))
 
+    finished = False
     try:
         with open(path, "a") as fh:
             for chain in chains:
@@ -335,9 +336,12 @@ def _run(spec, out, executor, workers, progress) -> list[dict]:
                     next_of(chain, row)
                 report()
         _refine(spec, out, done, executor, settings)
+        finished = True
     finally:
-        if own:
+        if own and finished:
             executor.shutdown(wait=False, cancel_futures=True)
+        elif own:  # Ctrl-C or an error: the running points are of no use, end their workers
+            stop_workers(executor)
     rows = [done[point_key(p)] for p in spec.points()]
     write_table(rows, out / "atlas.csv")
     return rows
