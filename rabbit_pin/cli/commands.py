@@ -266,7 +266,7 @@ def _solution_robot(args: argparse.Namespace, sol, where) -> object:
 
 def _view(args: argparse.Namespace) -> int:
     from ..solution import Solution
-    from ..viewer import serve_replay, write_replay_html
+    from ..viewer import DEFAULT_STEPS, serve_replay, write_replay_html
 
     if args.html is not None:
         check_output_file(args.html, "--html", (".html",))
@@ -275,13 +275,12 @@ def _view(args: argparse.Namespace) -> int:
     sol = Solution.load(args.dir)
     robot = _solution_robot(args, sol, args.dir)
     st, stance = sol.problem.stairs, sol.problem.stance
+    steps = DEFAULT_STEPS if args.steps is None else args.steps
     if args.html:
-        path = write_replay_html(
-            robot, sol.t, sol.q, stance, st.rise, st.tread, args.steps, args.html
-        )
+        path = write_replay_html(robot, sol.t, sol.q, stance, st.rise, st.tread, steps, args.html)
         print(f"wrote {path}")
     else:
-        serve_replay(robot, sol.t, sol.q, stance, st.rise, st.tread, args.steps, port=args.port)
+        serve_replay(robot, sol.t, sol.q, stance, st.rise, st.tread, steps, port=args.port)
     return 0
 
 
@@ -293,7 +292,7 @@ def _view_simulation(args: argparse.Namespace) -> int:
     data, solution_path = read_simulation(args.dir)
     sol = Solution.load(solution_path)
     robot = _solution_robot(args, sol, Path(args.dir) / "simulation.json")
-    times, frames = simulation_frames(robot, data["samples"])
+    times, frames = simulation_frames(robot, data["samples"], args.steps)
     st = sol.problem.stairs
     with Viewer(robot, port=args.port) as v:
         v.set_scene(frames, st.rise, st.tread)

@@ -12,6 +12,7 @@ import re
 from ..problem import ClimbProblem, Limits
 from ..simulate.rigid import MAX_OMEGA, MAX_STAIRS
 from ..solver import SOLVERS
+from ..viewer.frames import DEFAULT_STEPS, MAX_STEPS
 
 
 class ArgumentError(Exception):
@@ -92,8 +93,14 @@ def _default(cls, name: str):
     return f.default if f.default is not dataclasses.MISSING else f.default_factory()
 
 
-def _robot_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
+def _robot_arguments(p: argparse.ArgumentParser, urdf: bool = False) -> None:
+    """--robot and --spec (and with ``urdf``, --urdf: another name for --robot, not with it)."""
+    robot = p.add_mutually_exclusive_group() if urdf else p
+    if urdf:
+        robot.add_argument(
+            "--urdf", default=None, help="URDF path (default: the built-in RABBIT); or --robot"
+        )
+    robot.add_argument(
         "--robot",
         default=None,
         metavar="NAME_OR_URDF",
@@ -332,8 +339,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     info = sub.add_parser("info", help="load a biped URDF and print its model summary")
-    info.add_argument("--urdf", default=None, help="URDF path (default: the built-in RABBIT)")
-    _robot_arguments(info)
+    _robot_arguments(info, urdf=True)
     for name, rise, text in (
         ("climb", 0.2, "optimize one step up the stairs (default: the paper's)"),
         ("descend", -0.2, "optimize one step down 20 cm stairs"),
@@ -358,7 +364,12 @@ def get_argument_parser() -> argparse.ArgumentParser:
         help="write one self-contained offline HTML file instead of serving live",
     )
     view.add_argument(
-        "--steps", type=positive_int, default=5, metavar="K", help="stairs (default 5)"
+        "--steps",
+        type=at_most(MAX_STEPS, "each step adds about 40 kB to an HTML replay", integer=True),
+        default=None,
+        metavar="K",
+        help=f"stairs: the solved step chained K times (default {DEFAULT_STEPS}), or with "
+        f"--simulation its first K simulated steps (default all); at most {MAX_STEPS}",
     )
     view.add_argument(
         "--port", type=port, default=None, help="port of the live page (default: any)"

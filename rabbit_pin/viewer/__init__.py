@@ -2,7 +2,10 @@
 the :class:`Viewer`, and the two things the command line does with them."""
 
 from .frames import (
+    DEFAULT_STEPS,
+    MAX_STEPS,
     chain_steps,
+    check_steps,
     foot_paths,
     simulation_frames,
     stair_range,
@@ -14,9 +17,12 @@ from .server import SERVER_HOST
 from .viewer import Viewer
 
 __all__ = [
+    "DEFAULT_STEPS",
+    "MAX_STEPS",
     "SERVER_HOST",
     "Viewer",
     "chain_steps",
+    "check_steps",
     "foot_paths",
     "serve_replay",
     "simulation_frames",

@@ -21,6 +21,23 @@ from ..errors import InvalidArgumentError
 from ..model import STANCES, Biped, check_stance, other_leg
 from ..model.coordinates import as_samples
 
+#: Steps a replay chains by default, and at most: each adds about 40 kB to an offline HTML
+#: replay (1,000 wrote 40 MB) and its frames to a live one.
+DEFAULT_STEPS = 5
+MAX_STEPS = 100
+
+
+def check_steps(steps, name: str = "steps") -> int:
+    """A number of steps to replay: an integer in 1 .. :data:`MAX_STEPS`."""
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+        raise InvalidArgumentError(f"{name}={steps!r}; expected an integer >= 1")
+    if steps > MAX_STEPS:
+        raise InvalidArgumentError(
+            f"{name}={steps}; expected at most {MAX_STEPS} (each step adds about 40 kB to an "
+            "HTML replay: 1,000 steps wrote 40 MB)"
+        )
+    return int(steps)
+
 
 def check_times(t: ArrayLike, n: int | None = None, strict: bool = False) -> np.ndarray:
     times = np.asarray(t, dtype=float)
@@ -117,7 +134,7 @@ def chain_steps(
     stance: str = "left",
     rise: float = 0.2,
     tread: float = 0.4,
-    steps: int = 5,
+    steps: int = DEFAULT_STEPS,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Repeat one solved single-support step ``steps`` times up (or down) a flight of stairs.
 
@@ -140,7 +157,7 @@ def chain_steps(
     tread : float [m]
         Stair tread w > 0: the stance foot advances by w per step.
     steps : int
-        Number of steps K >= 1.
+        Number of steps K, 1 .. :data:`MAX_STEPS`.
 
     Returns
     -------
@@ -157,8 +174,7 @@ def chain_steps(
         raise InvalidArgumentError(f"tread={tread!r}; expected a finite tread > 0 m")
     if not math.isfinite(rise):
         raise InvalidArgumentError(f"rise={rise!r}; expected a finite rise [m]")
-    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise InvalidArgumentError(f"steps={steps!r}; expected an integer >= 1")
+    steps = check_steps(steps)
     period = times1[-1] - times1[0]
     ts, qq, stances, feet = [], [], [], []
     for k, s in enumerate(step_stances(stance, int(steps))):
@@ -211,12 +227,27 @@ def resample(times: np.ndarray, frames: np.ndarray, fps: float) -> tuple[np.ndar
     return number, out
 
 
-def simulation_frames(robot: Biped, samples: list[dict]) -> tuple[np.ndarray, np.ndarray]:
+def simulation_frames(
+    robot: Biped, samples: list[dict], steps: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Pinocchio frames of a simulated climb: ``samples`` as a simulation.json holds them (per
     step: ``t``, ``q`` in that step's paper coordinates, its ``stance`` leg and stance ``foot``
-    position in the world)."""
+    position in the world), its first ``steps`` steps (default all, at most
+    :data:`MAX_STEPS`)."""
+    held = len(samples)
+    if steps is not None:
+        steps = check_steps(steps)
+        if steps > held:
+            raise InvalidArgumentError(
+                f"steps={steps}: the simulation holds {held} steps; expected at most {held}"
+            )
+    elif held > MAX_STEPS:
+        raise InvalidArgumentError(
+            f"the simulation holds {held} steps; a replay shows at most {MAX_STEPS}: choose the "
+            "first ones (view --steps K)"
+        )
     t, q, st, ft = [], [], [], []
-    for s in samples:
+    for s in samples[:steps]:
         n = len(s["t"])
         t += s["t"]
         q += s["q"]

@@ -10,7 +10,7 @@ from typing import IO
 from numpy.typing import ArrayLike
 
 from ..model import Biped
-from .frames import chain_steps
+from .frames import DEFAULT_STEPS, chain_steps
 from .viewer import Viewer
 
 
@@ -21,7 +21,7 @@ def write_replay_html(
     stance: str = "left",
     rise: float = 0.2,
     tread: float = 0.4,
-    steps: int = 5,
+    steps: int = DEFAULT_STEPS,
     path: str | os.PathLike[str] = "replay.html",
     fps: float = 30.0,
 ) -> Path:
@@ -47,7 +47,7 @@ def serve_replay(
     stance: str = "left",
     rise: float = 0.2,
     tread: float = 0.4,
-    steps: int = 5,
+    steps: int = DEFAULT_STEPS,
     port: int | None = None,
     speed: float = 1.0,
     loops: int | None = None,

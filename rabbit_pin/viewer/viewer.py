@@ -28,7 +28,7 @@ from numpy.typing import ArrayLike
 from ..errors import InvalidArgumentError, ViewerError
 from ..model import Biped, load_rabbit
 from ..model.coordinates import as_samples
-from .frames import chain_steps, check_times, foot_paths, resample, stair_range
+from .frames import DEFAULT_STEPS, chain_steps, check_times, foot_paths, resample, stair_range
 from .scene import CAMERA_FOV, STAIR_BASE, camera_for_box, stair_boxes
 from .server import launch_server, stop_process, tail, wait_server
 
@@ -37,6 +37,9 @@ ROBOT_NODE = "rabbit"
 STAIRS_NODE = "stairs"
 PATHS_NODE = "foot_paths"
 _PATH_COLORS = {"left": 0xD9541A, "right": 0x1A73CC}
+#: The most keyframes a recorded animation holds (each adds about 2.7 kB to an HTML page:
+#: 100 steps of 1 s at 30 frames a second are 3,000).
+MAX_KEYFRAMES = 6000
 
 
 def rgb(color: ArrayLike) -> int:
@@ -372,6 +375,13 @@ class Viewer:
         ts = check_times(times, qp.shape[0])
         if not (math.isfinite(fps) and fps > 0):
             raise InvalidArgumentError(f"fps={fps!r}; expected keyframes per second > 0")
+        count = (ts[-1] - ts[0]) * fps + 2
+        if count > MAX_KEYFRAMES:
+            raise InvalidArgumentError(
+                f"{ts[-1] - ts[0]:g} s at fps={fps:g} is {count:.0f} keyframes; expected at most "
+                f"{MAX_KEYFRAMES} (each adds about 2.7 kB to the page): a lower fps or a "
+                "shorter motion"
+            )
         numbers, resampled = resample(ts, qp, fps)
         anim = meshcat.animation.Animation(default_framerate=fps)
         viz = self._viz
@@ -403,7 +413,7 @@ class Viewer:
         stance: str = "left",
         rise: float = 0.2,
         tread: float = 0.4,
-        steps: int = 5,
+        steps: int = DEFAULT_STEPS,
         fps: float = 30.0,
         record: bool = True,
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -415,7 +425,9 @@ class Viewer:
             self.record(times, frames, fps=fps, loop=True)
         return times, frames
 
-    def replay_solution(self, solution, steps: int = 5, fps: float = 30.0, record: bool = True):
+    def replay_solution(
+        self, solution, steps: int = DEFAULT_STEPS, fps: float = 30.0, record: bool = True
+    ):
         """:meth:`replay` of a :class:`rabbit_pin.Solution` on its own stairs."""
         st = solution.problem.stairs
         return self.replay(
