@@ -19,7 +19,7 @@ import numpy as np
 
 import rabbit_pin as rp
 from rabbit_pin.formulations import formulation_for
-from rabbit_pin.limits import dense_check
+from rabbit_pin.solver.dense import dense_check
 from rabbit_pin.sweep import sweep_rows
 
 

@@ -1,8 +1,10 @@
 """A still of a MuJoCo closed-loop run: frames of the robot from MuJoCo's own offscreen
 renderer (headless through EGL), side by side in one PNG.
 
-    MUJOCO_GL=egl PYTHONPATH=. python tools/mujoco_still.py DIR [--push 0.3] [--png PATH]
-        [--times 0.0,0.2,0.55,1.1,2.7,5.3]
+    python tools/mujoco_still.py DIR [--push 0.3] [--png PATH] [--times 0.0,0.2,0.55,1.1,2.7,5.3]
+
+from any folder: DIR and PATH are taken from the current folder, PATH defaults to this
+checkout's docs/robust-mujoco.png, and this checkout's rabbit_pin is the one imported.
 
 DIR holds a solution.json (e.g. the robust gait of docs/beyond-the-paper.md); the run climbs 10
 stairs from a push of --push on dq1, with the paper's friction 0.69 and 150 N m motors, and a
@@ -14,7 +16,10 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from pathlib import Path
 
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))  # this checkout's rabbit_pin, from any folder
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import matplotlib  # noqa: E402
@@ -62,12 +67,21 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dir")
     ap.add_argument("--push", type=float, default=0.3)
-    ap.add_argument("--png", default="docs/robust-mujoco.png")
+    ap.add_argument("--png", default=str(ROOT / "docs" / "robust-mujoco.png"))
     ap.add_argument("--times", default="0.0,0.2,0.41,0.9,2.7,5.3")
     args = ap.parse_args(argv)
+    try:
+        times = [float(t) for t in args.times.split(",")]
+    except ValueError:
+        ap.error(f"--times {args.times!r}: expected comma-separated times in s")
+    if not Path(args.png).parent.is_dir():
+        ap.error(f"--png {args.png}: no folder {Path(args.png).parent} to write it in")
     robot = rp.load_rabbit()
-    sol = rp.Solution.load(args.dir)
-    shots, reports, extra = frames(robot, sol, args.push, [float(t) for t in args.times.split(",")])
+    try:
+        sol = rp.Solution.load(args.dir)
+    except rp.RabbitPinError as exc:
+        ap.error(str(exc))
+    shots, reports, extra = frames(robot, sol, args.push, times)
     fig, axes = plt.subplots(1, len(shots), figsize=(2.4 * len(shots), 2.4))
     for ax, (t, img) in zip(np.atleast_1d(axes), shots, strict=True):
         ax.imshow(img)
