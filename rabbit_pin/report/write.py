@@ -58,6 +58,11 @@ def write_report(directory: str | os.PathLike[str], html=None, robot=None) -> Pa
     SolutionFileError
         The directory holds no readable solution.
     """
+    for name, value in (("directory", directory), ("html", html)):
+        if not (isinstance(value, (str, os.PathLike)) or (name == "html" and value is None)):
+            raise TypeError(f"{name}={value!r}; expected a path")
+    if robot is not None and not isinstance(robot, rp.Biped):
+        raise TypeError(f"robot={robot!r}; expected a rabbit_pin.Biped or None")
     d = Path(directory)
     if not d.is_dir():
         raise ReportError(

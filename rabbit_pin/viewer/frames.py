@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike
 from ..errors import InvalidArgumentError
 from ..model import STANCES, Biped, check_stance, other_leg
 from ..model.coordinates import as_samples
+from ..stairs import Stairs
 
 #: Steps a replay chains by default, and at most: each adds about 40 kB to an offline HTML
 #: replay (1,000 wrote 40 MB) and its frames to a live one.
@@ -39,8 +40,22 @@ def check_steps(steps, name: str = "steps") -> int:
     return int(steps)
 
 
+def numbers_of(x: ArrayLike, name: str) -> np.ndarray:
+    """``x`` as a float array, or an InvalidArgumentError naming ``name`` (not numpy's)."""
+    try:
+        return np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(f"{name}={x!r:.80}; expected an array of numbers") from None
+
+
+def check_robot(robot) -> Biped:
+    if not isinstance(robot, Biped):
+        raise TypeError(f"robot={robot!r}; expected a rabbit_pin.Biped (rabbit_pin.load_biped)")
+    return robot
+
+
 def check_times(t: ArrayLike, n: int | None = None, strict: bool = False) -> np.ndarray:
-    times = np.asarray(t, dtype=float)
+    times = numbers_of(t, "t")
     if times.ndim != 1 or times.shape[0] < 1:
         raise InvalidArgumentError(f"t has shape {times.shape}; expected (N,) with N >= 1")
     if n is not None and times.shape[0] != n:
@@ -93,7 +108,8 @@ def trajectory_frames(
     InvalidArgumentError
         On shapes that do not match, non-finite values, decreasing times or an unknown stance.
     """
-    qs, _ = as_samples(q, "q", 5)
+    check_robot(robot)
+    qs, _ = as_samples(numbers_of(q, "q"), "q", 5)
     n = qs.shape[0]
     times = check_times(t, n)
     if isinstance(stance_per_sample, str):
@@ -106,7 +122,7 @@ def trajectory_frames(
             )
         for s in set(stances.tolist()):
             check_stance(s)
-    feet = np.asarray(foot_per_sample, dtype=float)
+    feet = numbers_of(foot_per_sample, "foot_per_sample")
     if feet.shape == (2,):
         feet = np.broadcast_to(feet, (n, 2))
     if feet.shape != (n, 2):
@@ -164,16 +180,14 @@ def chain_steps(
     times : (M,) array [s], M = K (N - 1) + 1
     q_pin : (M, nq) array
     """
-    qs, _ = as_samples(q, "q", 5)
+    check_robot(robot)
+    qs, _ = as_samples(numbers_of(q, "q"), "q", 5)
     n = qs.shape[0]
     times1 = check_times(t, n, strict=True)
     if n < 2:
         raise InvalidArgumentError("t has one sample; a step needs at least two")
     check_stance(stance)
-    if not (math.isfinite(tread) and tread > 0):
-        raise InvalidArgumentError(f"tread={tread!r}; expected a finite tread > 0 m")
-    if not math.isfinite(rise):
-        raise InvalidArgumentError(f"rise={rise!r}; expected a finite rise [m]")
+    Stairs(tread=tread, rise=rise)  # finite numbers, tread > 0
     steps = check_steps(steps)
     period = times1[-1] - times1[0]
     ts, qq, stances, feet = [], [], [], []

@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import io
 import math
+import numbers
 import os
 import time
 import weakref
@@ -28,7 +29,15 @@ from numpy.typing import ArrayLike
 from ..errors import InvalidArgumentError, ViewerError
 from ..model import Biped, load_rabbit
 from ..model.coordinates import as_samples
-from .frames import DEFAULT_STEPS, chain_steps, check_times, foot_paths, resample, stair_range
+from .frames import (
+    DEFAULT_STEPS,
+    chain_steps,
+    check_robot,
+    check_times,
+    foot_paths,
+    resample,
+    stair_range,
+)
 from .scene import CAMERA_FOV, STAIR_BASE, camera_for_box, stair_boxes
 from .server import launch_server, stop_process, tail, wait_server
 
@@ -94,9 +103,11 @@ class Viewer:
         zmq_port: int | None = None,
         timeout: float = 20.0,
     ) -> None:
-        if not (math.isfinite(timeout) and timeout > 0):
+        if isinstance(timeout, bool) or not (
+            isinstance(timeout, numbers.Real) and math.isfinite(timeout) and timeout > 0
+        ):
             raise InvalidArgumentError(f"timeout={timeout!r}; expected seconds > 0")
-        self.robot = load_rabbit() if robot is None else robot
+        self.robot = load_rabbit() if robot is None else check_robot(robot)
         self._closed = False
         self._animated = False
         self._proc, self._err = launch_server(port, zmq_port)
