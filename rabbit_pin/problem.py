@@ -27,6 +27,13 @@ MAX_SAMPLES = 2001
 MAX_QUADRATURE = 200
 #: The dense grid's points, (samples - 1) * dense_factor + 1 (its check holds every path row).
 MAX_DENSE_POINTS = 10_001
+#: The longest step [s]: single support of minutes is standing, and the time scales overflow
+#: (1e200 s did, in the cost).
+MAX_DURATION = 100.0
+#: The smallest positive limit (torque, speed, friction, normal force, tau_v; in their units).
+MIN_LIMIT = 1e-6
+#: The shortest clearance ramp, as a fraction of T.
+MIN_RAMP = 1e-3
 
 
 def _finite(name: str, value: float) -> None:
@@ -104,11 +111,21 @@ class Limits:
                 raise InvalidArgumentError(
                     f"limits.{name}={getattr(self, name)}; expected a positive value"
                 )
+            if getattr(self, name) < MIN_LIMIT:
+                raise InvalidArgumentError(
+                    f"limits.{name}={getattr(self, name)}; expected at least {MIN_LIMIT:g} (the "
+                    "optimizer's rows are divided by their limit: smaller ones overflow)"
+                )
         if self.clearance < 0.0:
             raise InvalidArgumentError(f"limits.clearance={self.clearance}; expected >= 0")
         if not 0.0 < self.clearance_ramp < 0.5:
             raise InvalidArgumentError(
                 f"limits.clearance_ramp={self.clearance_ramp}; expected a fraction in (0, 0.5)"
+            )
+        if self.clearance_ramp < MIN_RAMP:
+            raise InvalidArgumentError(
+                f"limits.clearance_ramp={self.clearance_ramp}; expected at least {MIN_RAMP:g} "
+                "(a ramp shorter than 0.1 % of the step is a jump no grid resolves)"
             )
         if self.knee is not None:
             knee = self.knee
@@ -230,6 +247,11 @@ class ClimbProblem:
         _finite("duration", self.duration)
         if self.duration <= 0.0:
             raise InvalidArgumentError(f"duration={self.duration} s; expected T > 0")
+        if self.duration > MAX_DURATION:
+            raise InvalidArgumentError(
+                f"duration={self.duration:g} s; expected at most {MAX_DURATION:g} s (one step of "
+                "single support)"
+            )
         _integer("degree", self.degree, 2, MAX_DEGREE, "higher degrees lose digits in the basis")
         for name in ("q_start", "q_end"):
             object.__setattr__(self, name, _angles(name, getattr(self, name)))
@@ -386,9 +408,9 @@ def boundary_configurations(
         dx = x_hip - foot[0]
         if abs(dx) >= reach:
             raise InvalidArgumentError(
-                f"stairs with tread {stairs.tread} m and rise {stairs.rise} m are out of reach: "
-                f"the hip, {abs(dx):.3f} m from the {name} foot horizontally, is beyond that "
-                f"leg's {reach:.3f} m (hip_back {hip_back}, knee_bend {knee_bend} rad)"
+                f"stairs with tread {stairs.tread:g} m and rise {stairs.rise:g} m are out of "
+                f"reach: the hip, {abs(dx):.4g} m from the {name} foot horizontally, is beyond "
+                f"that leg's {reach:.3f} m (hip_back {hip_back:g}, knee_bend {knee_bend:g} rad)"
             )
         heights[name] = foot[1] + math.sqrt(reach**2 - dx**2)
     hip = np.array([x_hip, min(heights.values())])
@@ -396,9 +418,9 @@ def boundary_configurations(
         length = leg.tibia_length + leg.femur_length
         if hip[1] - foot[1] < 0.5 * length:
             raise InvalidArgumentError(
-                f"stairs with tread {stairs.tread} m and rise {stairs.rise} m are out of reach: "
-                f"the hip would be {hip[1] - foot[1]:.3f} m above the {name} foot; expected at "
-                f"least half the leg length ({0.5 * length:.3f} m)"
+                f"stairs with tread {stairs.tread:g} m and rise {stairs.rise:g} m are out of "
+                f"reach: the hip would be {hip[1] - foot[1]:.4g} m above the {name} foot; "
+                f"expected at least half the leg length ({0.5 * length:.3f} m)"
             )
     knee = float(getattr(robot, "knee_direction", 1.0))  # -1: knees bend backward (Bolt)
     phi1, phi2 = _leg_angles(feet["stance"][0], hip, st.tibia_length, st.femur_length, knee)
@@ -481,8 +503,8 @@ def stair_problem(
             stance,
         )
     problem = ClimbProblem(stairs=stairs, q_start=q0, q_end=q1, periodic=periodic, **kwargs)
-    problem.check_boundary(robot)  # stairs the robot cannot stand on are refused here
-    check_feasible(problem, robot)  # and what no motion can satisfy, before any solve
+    check_feasible(problem, robot)  # what no motion can satisfy is refused before any solve
+    problem.check_boundary(robot)  # and stairs the robot cannot stand on
     return problem
 
 

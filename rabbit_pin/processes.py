@@ -17,6 +17,7 @@ many workers.
 from __future__ import annotations
 
 import ctypes
+import numbers
 import os
 import signal
 import sys
@@ -25,6 +26,8 @@ import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from multiprocessing import current_process, get_context
+
+from .errors import InvalidArgumentError
 
 #: Seconds between the watchdog's checks that the parent process is alive.
 WATCHDOG_PERIOD = 1.0
@@ -54,6 +57,29 @@ def die_with_parent() -> None:
                 os._exit(1)
 
     threading.Thread(target=watch, name="rabbit-pin-parent-watchdog", daemon=True).start()
+
+
+#: Worker processes per core a pool may have: more only share the cores (each worker is a
+#: process of its own, with its own copy of the problem); ``--workers 1000000000`` tried to
+#: fork that many.
+WORKERS_PER_CORE = 4
+
+
+def check_workers(workers, name: str = "workers") -> int | None:
+    """``workers``: None (the default: one per core) or an integer in 1 .. 4 per core."""
+    if workers is None:
+        return None
+    high = WORKERS_PER_CORE * (os.cpu_count() or 1)
+    if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
+        raise InvalidArgumentError(
+            f"{name}={workers!r}; expected an integer >= 1 (or None: all cores)"
+        )
+    if workers > high:
+        raise InvalidArgumentError(
+            f"{name}={workers}; expected at most {high} ({WORKERS_PER_CORE} per core of this "
+            "machine: more processes only share the cores)"
+        )
+    return int(workers)
 
 
 #: The function and jobs of the pool being started (:func:`forked_map`): forked workers inherit

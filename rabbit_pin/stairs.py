@@ -22,6 +22,8 @@ import numpy as np
 from .errors import InvalidArgumentError
 
 TREADS = (-1, 0, 1)
+#: The narrowest tread [m] (the exact distances look at every tread within reach).
+MIN_TREAD = 1e-3
 
 
 @dataclass(frozen=True)
@@ -48,6 +50,11 @@ class Stairs:
                 raise InvalidArgumentError(f"stairs {name}={v!r} is not finite")
         if self.tread <= 0.0:
             raise InvalidArgumentError(f"stairs tread={self.tread}; expected a positive width in m")
+        if self.tread < MIN_TREAD:
+            raise InvalidArgumentError(
+                f"stairs tread={self.tread:g} m; expected at least {MIN_TREAD:g} m (a robot's "
+                "reach would span millions of treads)"
+            )
 
     @property
     def start_foot(self) -> np.ndarray:

@@ -83,18 +83,19 @@ def _step(args: argparse.Namespace) -> int:
                 flush=True,
             )
 
+    # the solve writes nothing: a refused or interrupted one leaves no run directory behind
+    sol = solve(
+        problem,
+        robot,
+        solver=args.solver,
+        maxiter=args.maxiter,
+        progress=progress,
+        starts=args.starts,
+        seed=args.seed,
+        workers=args.workers,
+        sqp_first=args.sqp_first,
+    )
     with RunDirectory(args.output) as run:
-        sol = solve(
-            problem,
-            robot,
-            solver=args.solver,
-            maxiter=args.maxiter,
-            progress=progress,
-            starts=args.starts,
-            seed=args.seed,
-            workers=args.workers,
-            sqp_first=args.sqp_first,
-        )
         for rec in sol.solver.get("starts", []):
             print(
                 f"  start {rec['start']:3d}: cost {rec['cost']:12.6g}  violation "
@@ -333,7 +334,7 @@ def _sweep(args: argparse.Namespace) -> int:
         timeout=args.timeout,
     )
     load_biped(args.robot)  # a bad robot fails here, in one line, not on every worker
-    check_output_dir(args.output, "the sweep")
+    check_output_dir(args.output, "the sweep", create=False)  # run_sweep creates it
     n = len(spec.points())
     start = time.perf_counter()
     with executor_for(args.scheduler) as executor:

@@ -316,6 +316,10 @@ def resolve_spec(source: str | Path, spec: str | Path | Mapping | RobotSpec | No
     if spec is not None and not isinstance(spec, (str, os.PathLike, Mapping, RobotSpec)):
         raise TypeError(f"spec={spec!r}; expected a spec TOML path, a mapping or None")
     src = str(source)
+    if not src.strip():
+        raise RobotSpecError(
+            repr(src), f"an empty robot name; expected one of {BUILTIN_ROBOTS} or a path"
+        )
     if src in BUILTIN_ROBOTS:
         base = builtin_spec(src)
     elif src.lower().endswith(".toml"):

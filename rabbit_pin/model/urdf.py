@@ -97,6 +97,8 @@ def read_urdf(path: str | Path) -> URDFTree:
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"urdf_path={path!r}; expected the path of a URDF file")
     path = Path(path)
+    if path.is_dir():
+        raise URDFNotFoundError(path, "is a directory; expected the path of a URDF file")
     if not path.is_file():
         raise URDFNotFoundError(path, "no such file; expected the path of a URDF robot description")
     try:

@@ -65,6 +65,9 @@ MAX_OMEGA = 1000.0
 MAX_EVALUATIONS = 100_000
 #: The most stairs one run climbs (each takes seconds, its 139 samples go to simulation.json).
 MAX_STAIRS = 1000
+#: The largest push on any rate [rad/s], ten times the paper's speed limit (a push of 1e300
+#: overflowed the dynamics and the integrator ran on in NaNs).
+MAX_PUSH = 100.0
 
 
 class _OverBudget(Exception):
@@ -235,9 +238,10 @@ class Simulator:
             return self._step(q0, dq0, stance, index)
         except _OverBudget:
             raise SimulationError(
-                f"step {index} needed more than {MAX_EVALUATIONS} evaluations of the dynamics "
-                f"(a closed loop too stiff to integrate: bandwidth {np.sqrt(self.kp):g} rad/s, "
-                f"torque limit {self.limit:g} N m); expected a lower omega or a smaller push"
+                f"step {index} needed more than {MAX_EVALUATIONS} evaluations of the dynamics, "
+                "or its state overflowed (a closed loop too stiff to integrate: bandwidth "
+                f"{np.sqrt(self.kp):g} rad/s, torque limit {self.limit:g} N m); expected a lower "
+                "omega or a smaller push"
             ) from None
 
     def _step(self, q0, dq0, stance: str, index: int):
@@ -247,7 +251,7 @@ class Simulator:
 
         def f(t, x):
             budget[0] -= 1
-            if budget[0] < 0:
+            if budget[0] < 0 or not np.all(np.isfinite(x)):
                 raise _OverBudget
             return self.rhs(t, x, stance)
 
@@ -378,8 +382,10 @@ class Simulator:
                 push = np.asarray(dq_push, dtype=float)
             except (TypeError, ValueError):
                 push = np.zeros(0)
-            if push.shape != (5,) or not np.all(np.isfinite(push)):
-                raise InvalidArgumentError(f"dq_push={dq_push!r}; expected 5 finite rates [rad/s]")
+            if push.shape != (5,) or not np.all(np.abs(push) <= MAX_PUSH):
+                raise InvalidArgumentError(
+                    f"dq_push={dq_push!r}; expected 5 finite rates of at most {MAX_PUSH:g} rad/s"
+                )
             dq_push = push
             dq = dq + np.asarray(dq_push, dtype=float)
         stance = self.sol.problem.stance

@@ -39,6 +39,7 @@ from ..errors import InvalidArgumentError
 from ..formulations import Formulation, formulation_for
 from ..model import Biped, load_rabbit
 from ..problem import ClimbProblem, check_feasible
+from ..processes import check_workers
 from ..solution import FEASIBILITY_TOL, Solution, metrics, verdict
 from .adapters import SOLVERS, hessian_name
 from .dense import dense_check
@@ -46,6 +47,8 @@ from .rounds import Rounds
 from .starts import DEFAULT_STARTS, initial_guess, multistart, start_points
 
 DERIVATIVES = ("analytic", "fd")
+#: The most starts a multi-start takes.
+MAX_STARTS = 1000
 
 
 def _check_arguments(
@@ -103,12 +106,17 @@ def _check_arguments(
         ("max_rounds", max_rounds, 1),
         ("maxiter", maxiter, 1),
         ("seed", seed, 0),
-        ("workers", workers, 1),
     ):
-        if value is None and name in ("starts", "workers"):
+        if value is None and name == "starts":
             continue
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
             raise InvalidArgumentError(f"{name}={value!r}; expected an integer >= {low}")
+    if starts is not None and starts > MAX_STARTS:
+        raise InvalidArgumentError(
+            f"starts={starts}; expected at most {MAX_STARTS} (each start is a local solve of "
+            "seconds, and the start points are built at once)"
+        )
+    check_workers(workers)
 
 
 def _project(form: Formulation, x: np.ndarray) -> np.ndarray:

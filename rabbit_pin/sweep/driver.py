@@ -15,7 +15,7 @@ from pathlib import Path
 
 from ..errors import InvalidArgumentError, SweepError
 from ..outputs import check_output_dir
-from ..processes import die_with_parent, stop_workers
+from ..processes import check_workers, die_with_parent, stop_workers
 from ..solution import write_atomically
 from .atlas import write_table
 from .grid import AXES, SweepSpec, point_dir, point_key
@@ -196,12 +196,7 @@ def run_sweep(
         raise TypeError(f"executor={executor!r}; expected a concurrent.futures.Executor or None")
     if progress is not None and not callable(progress):
         raise TypeError(f"progress={progress!r}; expected a callable(done, failed, total, eta)")
-    if workers is not None and (
-        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
-    ):
-        raise InvalidArgumentError(
-            f"workers={workers!r}; expected an integer >= 1 (or None: all cores)"
-        )
+    check_workers(workers)
     check_points(spec)
     out = check_output_dir(output, "the sweep")
     with locked(out):
@@ -282,8 +277,8 @@ def _run(spec, out, executor, workers, progress) -> list[dict]:
     total = len(spec.points())
     own = executor is None
     if own:
-        executor = ProcessPoolExecutor(
-            max_workers=workers or os.cpu_count() or 1,
+        executor = ProcessPoolExecutor(  # no more processes than chains to run in parallel
+            max_workers=min(workers or os.cpu_count() or 1, len(spec.chains())),
             initializer=die_with_parent,
         )
     settings = spec.settings()

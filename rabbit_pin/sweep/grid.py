@@ -46,7 +46,7 @@ def parse_range(text: str, name: str) -> list[float]:
         ) from None
     if not all(math.isfinite(v) for v in values):
         raise InvalidArgumentError(f"--{name} {text!r}: values must be finite")
-    return [round(v, 12) for v in values]
+    return [float(f"{v:.12g}") for v in values]  # linspace's last digits: 12 significant
 
 
 def parse_axes(text: str | None) -> tuple[str, str] | None:
