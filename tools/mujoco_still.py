@@ -63,12 +63,17 @@ def frames(robot, sol, push: float, times: list[float], size=(480, 360)):
     return shots, reports, extra
 
 
-def main(argv=None) -> int:
+def get_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dir")
     ap.add_argument("--push", type=float, default=0.3)
     ap.add_argument("--png", default=str(ROOT / "docs" / "robust-mujoco.png"))
     ap.add_argument("--times", default="0.0,0.2,0.41,0.9,2.7,5.3")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = get_parser()
     args = ap.parse_args(argv)
     try:
         times = [float(t) for t in args.times.split(",")]

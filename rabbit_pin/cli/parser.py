@@ -61,7 +61,7 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message: str):
         # "argument --stairs: 0: expected ..." -> "--stairs 0: expected ..."
-        message = re.sub(r"^argument (\S+): (\S+): ", r"\1 \2: ", message)
+        message = re.sub(r"^argument (\S+): ('[^']*'|\S+): ", r"\1 \2: ", message)
         raise ArgumentError(f"{message} (see {self.prog} --help)")
 
     def parse_args(self, args=None, namespace=None):
