@@ -8,11 +8,11 @@ turn one into cost and constraint functions for a given robot, and
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
 
+from .arguments import finite, flag, instance, integer, reals
 from .errors import InvalidArgumentError, RobotSpecError
 from .model import Biped, check_stance, other_leg
 from .stairs import Stairs
@@ -21,50 +21,11 @@ from .stairs import Stairs
 TABLE2_START = (0.2618, 1.3140, -1.2267, -0.0219, 0.0)
 TABLE2_END = (0.1964, 0.0, 0.0219, 1.2267, 1.3140)
 ZERO_DYNAMICS_MODES = ("bound", "collocation", "exact")
-#: Upper bounds of a problem's sizes, refused beyond (the reason is in each message).
-MAX_DEGREE = 30
-MAX_SAMPLES = 2001
-MAX_QUADRATURE = 200
-#: The dense grid's points, (samples - 1) * dense_factor + 1 (its check holds every path row).
-MAX_DENSE_POINTS = 10_001
-#: The longest step [s]: single support of minutes is standing, and the time scales overflow
-#: (1e200 s did, in the cost).
-MAX_DURATION = 100.0
-#: The smallest positive limit (torque, speed, friction, normal force, tau_v; in their units).
-MIN_LIMIT = 1e-6
-#: The shortest clearance ramp, as a fraction of T.
-MIN_RAMP = 1e-3
-
-
-def _finite(name: str, value: float) -> None:
-    """A real number (not a bool: ``True`` is no torque limit) that is finite."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise InvalidArgumentError(f"{name}={value!r} is not a number; expected a finite number")
-    if not math.isfinite(value):
-        raise InvalidArgumentError(f"{name}={value!r} is not a finite number")
-
-
-def _integer(name: str, value, low: int, high: int, why: str = "") -> None:
-    """An int (not a bool) in [low, high]; ``why`` says what bounds it above."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise InvalidArgumentError(f"{name}={value!r}; expected an integer >= {low}")
-    if not low <= value <= high:
-        raise InvalidArgumentError(
-            f"{name}={value!r}; expected an integer in {low} .. {high}"
-            + (f" ({why})" if why else "")
-        )
-
-
-def _angles(name: str, value) -> tuple[float, ...]:
-    """Five finite angles [rad] as a tuple of floats."""
-    try:
-        out = tuple(float(v) for v in value if not isinstance(v, (bool, str, bytes)))
-        ok = not isinstance(value, (str, bytes)) and len(out) == len(value) == 5
-    except (TypeError, ValueError):
-        ok = False
-    if not ok or not all(math.isfinite(v) for v in out):
-        raise InvalidArgumentError(f"{name}={value!r}; expected 5 finite angles in rad")
-    return out
+#: Bounds of a problem's sizes and limits (each refusal says why): the dense grid's points,
+#: (samples - 1) * dense_factor + 1; the longest step [s] (1e200 s overflowed the cost); the
+#: smallest positive limit, in its units; the shortest clearance ramp, a fraction of T.
+MAX_DEGREE, MAX_SAMPLES, MAX_QUADRATURE, MAX_DENSE_POINTS = 30, 2001, 200, 10_001
+MAX_DURATION, MIN_LIMIT, MIN_RAMP = 100.0, 1e-6, 1e-3
 
 
 @dataclass(frozen=True)
@@ -105,7 +66,7 @@ class Limits:
     def __post_init__(self) -> None:
         for f in fields(self):
             if f.name != "knee":
-                _finite(f"limits.{f.name}", getattr(self, f.name))
+                finite(f"limits.{f.name}", getattr(self, f.name))
         for name in ("torque", "speed", "mu", "normal_force", "tau_v"):
             if getattr(self, name) <= 0.0:
                 raise InvalidArgumentError(
@@ -128,18 +89,12 @@ class Limits:
                 "(a ramp shorter than 0.1 % of the step is a jump no grid resolves)"
             )
         if self.knee is not None:
-            knee = self.knee
-            if isinstance(knee, (str, bytes)) or not hasattr(knee, "__len__") or len(knee) != 2:
-                raise InvalidArgumentError(
-                    f"limits.knee={knee!r}; expected None or a pair (lower, upper) of knee "
-                    "flexions in rad"
-                )
-            lo, hi = knee
-            _finite("limits.knee[0]", lo)
-            _finite("limits.knee[1]", hi)
+            lo, hi = reals(
+                "limits.knee", self.knee, 2, "None or (lower, upper) knee flexions [rad]"
+            )
             if not lo < hi:
-                raise InvalidArgumentError(f"limits.knee={knee}; expected lower < upper")
-            object.__setattr__(self, "knee", (float(lo), float(hi)))
+                raise InvalidArgumentError(f"limits.knee={self.knee}; expected lower < upper")
+            object.__setattr__(self, "knee", (lo, hi))
 
 
 def limits_for(robot: Biped, **overrides) -> Limits:
@@ -176,10 +131,7 @@ def limits_for(robot: Biped, **overrides) -> Limits:
 
 
 def _check_robot(robot) -> None:
-    if not isinstance(robot, Biped):
-        raise TypeError(
-            f"robot={robot!r}; expected a rabbit_pin.Biped (rabbit_pin.load_biped('rabbit'))"
-        )
+    instance("robot", robot, Biped, "a rabbit_pin.Biped (rabbit_pin.load_biped('rabbit'))")
 
 
 @dataclass(frozen=True)
@@ -240,11 +192,9 @@ class ClimbProblem:
     push: float = 0.0
 
     def __post_init__(self) -> None:
-        if not isinstance(self.stairs, Stairs):
-            raise TypeError(f"stairs={self.stairs!r}; expected a rabbit_pin.Stairs")
-        if not isinstance(self.limits, Limits):
-            raise TypeError(f"limits={self.limits!r}; expected a rabbit_pin.Limits")
-        _finite("duration", self.duration)
+        instance("stairs", self.stairs, Stairs, "a rabbit_pin.Stairs")
+        instance("limits", self.limits, Limits, "a rabbit_pin.Limits")
+        finite("duration", self.duration)
         if self.duration <= 0.0:
             raise InvalidArgumentError(f"duration={self.duration} s; expected T > 0")
         if self.duration > MAX_DURATION:
@@ -252,25 +202,25 @@ class ClimbProblem:
                 f"duration={self.duration:g} s; expected at most {MAX_DURATION:g} s (one step of "
                 "single support)"
             )
-        _integer("degree", self.degree, 2, MAX_DEGREE, "higher degrees lose digits in the basis")
+        integer("degree", self.degree, 2, MAX_DEGREE, "higher degrees lose digits in the basis")
         for name in ("q_start", "q_end"):
-            object.__setattr__(self, name, _angles(name, getattr(self, name)))
+            value = reals(name, getattr(self, name), 5, "5 finite angles in rad")
+            object.__setattr__(self, name, value)
         check_stance(self.stance)
-        if not isinstance(self.periodic, (bool, np.bool_)):
-            raise InvalidArgumentError(f"periodic={self.periodic!r}; expected True or False")
+        flag("periodic", self.periodic)
         if not isinstance(self.zero_dynamics, str) or self.zero_dynamics not in ZERO_DYNAMICS_MODES:
             raise InvalidArgumentError(
                 f"zero_dynamics={self.zero_dynamics!r}; expected one of {ZERO_DYNAMICS_MODES}"
             )
-        _finite("push", self.push)
+        finite("push", self.push)
         if self.push < 0.0 or (self.push > 0.0 and self.zero_dynamics != "exact"):
             raise InvalidArgumentError(
                 f"push={self.push} rad/s; expected a push margin >= 0, and > 0 only with the "
                 f"exact zero dynamics (zero_dynamics={self.zero_dynamics!r})"
             )
-        _integer("samples", self.samples, 3, MAX_SAMPLES, "each sample carries every path row")
-        _integer("quadrature", self.quadrature, 2, MAX_QUADRATURE)
-        _integer("dense_factor", self.dense_factor, 1, MAX_DENSE_POINTS)
+        integer("samples", self.samples, 3, MAX_SAMPLES, "each sample carries every path row")
+        integer("quadrature", self.quadrature, 2, MAX_QUADRATURE)
+        integer("dense_factor", self.dense_factor, 1, MAX_DENSE_POINTS)
         dense = (self.samples - 1) * self.dense_factor + 1
         if dense > MAX_DENSE_POINTS:
             raise InvalidArgumentError(
@@ -281,7 +231,7 @@ class ClimbProblem:
         if self.zero_dynamics == "collocation":
             free = 5 * (self.degree - 1)
             why = f"fewer than the {free} free coefficients of degree {self.degree}"
-            _integer("collocation_points", self.collocation_points, 1, free - 1, why)
+            integer("collocation_points", self.collocation_points, 1, free - 1, why)
 
     def with_(self, **changes) -> ClimbProblem:
         """A copy with some fields changed (validated again)."""
@@ -390,7 +340,7 @@ def boundary_configurations(
     check_stance(stance)
     hip_back = default_hip_back(stairs.rise) if hip_back is None else hip_back
     for name, v in (("torso_lean", torso_lean), ("hip_back", hip_back), ("knee_bend", knee_bend)):
-        _finite(name, v)
+        finite(name, v)
     if not 0.0 <= knee_bend < math.pi:
         # the reach depends on cos(knee_bend): -b would silently give the posture of +b
         raise InvalidArgumentError(
@@ -459,10 +409,9 @@ def stair_problem(
     Raises
     ------
     InvalidArgumentError
-        If the legs cannot reach the treads, a boundary posture puts a body segment inside
-        the stairs (:meth:`ClimbProblem.check_boundary`), or the problem fails one of the
-        necessary conditions of :func:`check_feasible` (a posture outside the joint ranges, a
-        step too short for the speed limit, a clearance the legs cannot reach).
+        If the legs cannot reach the treads, or a boundary posture puts a body segment inside
+        the stairs (:meth:`ClimbProblem.check_boundary`); solve refuses what no motion can
+        satisfy (:mod:`rabbit_pin.feasibility`).
     TypeError
         ``robot`` is not a :class:`Biped`, or a keyword is not a :class:`ClimbProblem` field.
     """
@@ -472,26 +421,20 @@ def stair_problem(
     unknown = sorted(set(kwargs) - set(allowed))
     if unknown:
         raise TypeError(
-            f"stair_problem() got unexpected keyword arguments {unknown}; expected the stairs "
-            f"(rise, tread), the posture (torso_lean, hip_back, knee_bend), periodic, or "
-            f"ClimbProblem fields {allowed}"
+            f"stair_problem() got unexpected keyword arguments {unknown}; expected rise, tread, "
+            f"torso_lean, hip_back, knee_bend, periodic or ClimbProblem fields {allowed}"
         )
-    if periodic is not None and not isinstance(periodic, (bool, np.bool_)):
-        raise InvalidArgumentError(f"periodic={periodic!r}; expected True, False or None")
-    for name, value in (
-        ("torso_lean", torso_lean),
-        ("hip_back", hip_back),
-        ("knee_bend", knee_bend),
-    ):
-        if value is not None:
-            _finite(name, value)
+    if periodic is not None:
+        flag("periodic", periodic)
+    posture = {"torso_lean": torso_lean, "hip_back": hip_back, "knee_bend": knee_bend}
+    for name in (k for k, v in posture.items() if v is not None):
+        finite(name, posture[name])
     stairs = Stairs(tread=tread, rise=rise)
     stance = kwargs.get("stance", "left")
     if periodic is None:
         periodic = kwargs.get("zero_dynamics") == "exact"
-    posture = (torso_lean, hip_back, knee_bend)
     paper = (tread, rise) == TABLE2_STAIRS and robot.name == "rabbit" and stance == "left"
-    if paper and posture == (None, None, None):
+    if paper and all(v is None for v in posture.values()):
         q0, q1 = TABLE2_START, TABLE2_END
     else:
         q0, q1 = boundary_configurations(
@@ -503,126 +446,5 @@ def stair_problem(
             stance,
         )
     problem = ClimbProblem(stairs=stairs, q_start=q0, q_end=q1, periodic=periodic, **kwargs)
-    check_feasible(problem, robot)  # what no motion can satisfy is refused before any solve
-    problem.check_boundary(robot)  # and stairs the robot cannot stand on
+    problem.check_boundary(robot)  # stairs the robot cannot stand on are refused here
     return problem
-
-
-#: How far [rad] a boundary posture may be outside a joint range (a solution's joint-range
-#: violation is judged against 1e-6 rad, FEASIBILITY_TOL over the range's 1 rad scale).
-RANGE_TOL = 1e-6
-
-
-def check_feasible(problem: ClimbProblem, robot: Biped) -> None:
-    """Refuse a problem that no motion can satisfy, by necessary conditions cheap to check.
-
-    Each is a bound that every motion from ``q_start`` to ``q_end`` in ``duration`` must
-    respect, whatever the optimizer finds:
-
-    * both boundary postures inside every joint range (the URDF's, and ``limits.knee`` on the
-      knee flexions q2, q5): the step starts and ends there;
-    * ``|q_end_i - q_start_i| / T <= limits.speed`` for each paper coordinate: some instant
-      moves that fast (the mean value theorem);
-    * ``limits.clearance`` within the reach of the swing tibia: its knee is never farther from
-      the stance foot than the stance leg, the hips' offset and the swing femur together, which
-      bounds its distance to the stairs (the exact distance, sampled on a disc, plus the
-      sampling's spacing: the distance is 1-Lipschitz);
-    * ``limits.normal_force`` at most the mean normal force the step can have,
-      m (g + (v_z(T) - v_z(0)) / T), with the COM's vertical speed at lift-off and touch-down
-      bounded through its Jacobian by the speed limit.
-
-    Called by :func:`stair_problem` and by :func:`~rabbit_pin.solver.solve` before any work.
-
-    Raises
-    ------
-    InvalidArgumentError
-        The first condition that fails, naming the value and the bound.
-    """
-    from .limits import joint_ranges
-
-    lim, T = problem.limits, problem.duration
-    for name, q in (("q_start (lift-off)", problem.q_start), ("q_end (touch-down)", problem.q_end)):
-        for row, off, lo, hi, joint in joint_ranges(robot, problem):
-            value = float(np.dot(row, q) + off)
-            if not lo - RANGE_TOL <= value <= hi + RANGE_TOL:
-                where = "limits.knee" if joint in ("q2", "q5") else "its URDF range"
-                raise InvalidArgumentError(
-                    f"the boundary posture {name} puts {joint} at {value:.4f} rad, outside "
-                    f"{where} [{lo:g}, {hi:g}] rad: no step can start or end there; expected "
-                    "a posture inside the joint ranges (torso_lean, hip_back and knee_bend "
-                    "set it)"
-                )
-    move = np.abs(np.subtract(problem.q_end, problem.q_start))
-    k = int(np.argmax(move))
-    if move[k] / T > lim.speed * (1.0 + 1e-9):
-        raise InvalidArgumentError(
-            f"q{k + 1} moves {move[k]:.4f} rad from q_start to q_end in T = {T:g} s, a mean "
-            f"speed of {move[k] / T:.4g} rad/s above limits.speed = {lim.speed:g} rad/s; "
-            f"expected a duration >= {move[k] / lim.speed:.4g} s or a higher speed limit"
-        )
-    reach, farthest = _tibia_reach(problem, robot)
-    if lim.clearance > farthest:
-        st = problem.stairs
-        raise InvalidArgumentError(
-            f"limits.clearance={lim.clearance:g} m is beyond the legs' reach: the swing knee is "
-            f"never more than {reach:.3f} m from the stance foot, so the swing tibia is never "
-            f"more than {farthest:.3f} m from these stairs (tread {st.tread:g} m, rise "
-            f"{st.rise:g} m); expected a clearance below {farthest:.3f} m"
-        )
-    most, speeds = _mean_normal_force_bound(problem, robot)
-    if lim.normal_force > most:
-        raise InvalidArgumentError(
-            f"limits.normal_force={lim.normal_force:g} N cannot hold for T = {T:g} s: the stance "
-            f"foot's normal force averages m (g + (v_z(T) - v_z(0)) / T), at most {most:.4g} N "
-            f"for {robot.total_mass:.4g} kg whose COM rises or falls at most "
-            f"{speeds[0]:.3g} m/s at lift-off and {speeds[1]:.3g} m/s at touch-down "
-            f"(|dq_i| <= {lim.speed:g} rad/s); expected a minimum F_z below {most:.4g} N"
-        )
-
-
-def _tibia_reach(problem: ClimbProblem, robot: Biped) -> tuple[float, float]:
-    """How far the swing knee can be from the stance foot [m], and an upper bound of the
-    swing tibia's distance to the stairs [m] (the knee's, largest over that disc)."""
-    st, sw = robot.legs[problem.stance], robot.legs[other_leg(problem.stance)]
-    pts = robot.points(np.array(problem.q_start), problem.stance)
-    hips = float(np.linalg.norm(pts["swing_hip"] - pts["stance_hip"]))
-    reach = st.tibia_length + st.femur_length + hips + sw.femur_length
-    return reach, _largest_distance(problem.stairs, reach, 1e-3 * reach)
-
-
-def _largest_distance(stairs: Stairs, radius: float, tol: float) -> float:
-    """An upper bound, within ``tol`` [m], of the distance to the stairs over the disc of
-    ``radius`` [m] about the origin: square cells, each bounded by the distance at its
-    centre plus its half-diagonal (the distance is 1-Lipschitz), split while they may hold
-    more than the best centre inside the disc."""
-    half = radius / 8.0
-    axis = np.arange(-radius + half, radius, 2.0 * half)
-    centres = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
-    while True:
-        diag = half * math.sqrt(2.0)
-        centres = centres[np.hypot(centres[:, 0], centres[:, 1]) <= radius + diag]
-        d = stairs.distance(centres)
-        inside = np.hypot(centres[:, 0], centres[:, 1]) <= radius
-        best = d[inside].max(initial=-np.inf)
-        upper = d + diag
-        if diag <= tol:
-            return float(upper.max())
-        centres = centres[upper > best]
-        half /= 2.0
-        offsets = half * np.array([[-1.0, -1.0], [-1.0, 1.0], [1.0, -1.0], [1.0, 1.0]])
-        centres = (centres[:, None, :] + offsets[None]).reshape(-1, 2)
-
-
-def _mean_normal_force_bound(problem: ClimbProblem, robot: Biped) -> tuple[float, tuple]:
-    """The largest mean F_z [N] a step can have, and the COM's largest vertical speeds [m/s]
-    at q_start and q_end (sum over i of |d z_com / d q_i| times limits.speed)."""
-    import pinocchio as pin
-
-    speeds = []
-    for q in (problem.q_start, problem.q_end):
-        v = robot.velocity(np.tile(q, (5, 1)), np.eye(5), problem.stance)  # (5, nv) columns
-        J = pin.jacobianCenterOfMass(robot.model, robot.model.createData(),
-                                     robot.configuration(np.array(q), problem.stance))  # fmt: skip
-        speeds.append(float(np.abs(J[2] @ v.T).sum()) * problem.limits.speed)
-    m, g = robot.total_mass, 9.81
-    return m * (g + (speeds[0] + speeds[1]) / problem.duration), tuple(speeds)

@@ -26,7 +26,7 @@ from helpers import FAST_FAILURE
 import rabbit_pin as rp
 from rabbit_pin.cli import EXIT_BAD_INPUT, EXIT_FAILED, main
 from rabbit_pin.errors import InvalidArgumentError, RobotSpecError, SimulationError
-from rabbit_pin.problem import check_feasible
+from rabbit_pin.feasibility import check_feasible
 
 REPO = Path(__file__).resolve().parent.parent
 ENV = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
@@ -287,7 +287,7 @@ def test_the_clearance_bound_is_reached_by_a_posture(robot):
     """The bound is an upper bound within 1e-3 of the reach: a posture with the swing knee at
     that reach, the stance leg straight and the swing femur pointing up and back, puts the
     swing tibia within 2e-3 m of it (so the bound refuses nothing a posture allows)."""
-    from rabbit_pin.problem import _tibia_reach
+    from rabbit_pin.feasibility import _tibia_reach
 
     p = rp.ClimbProblem()
     reach, bound = _tibia_reach(p, robot)
@@ -530,7 +530,7 @@ API = [
     ("solve", lambda R, P, S: rp.solve(P, R, progress=42), TypeError, "progress=42"),
     ("solve", lambda R, P, S: rp.solve(P, R, initial="x"), InvalidArgumentError, "initial='x'"),
     ("solve", lambda R, P, S: rp.solve(P, R, fallback=1), InvalidArgumentError, "fallback=1"),
-    ("solve", lambda R, P, S: rp.solve(P, R, starts=10**9), InvalidArgumentError, "at most 1000"),
+    ("solve", lambda R, P, S: rp.solve(P, R, starts=10**9), InvalidArgumentError, r"1 \.\. 1000"),
     # using a gait
     ("Simulator", lambda R, P, S: rp.Simulator(R, None), TypeError, "sol=None"),
     ("Simulator", lambda R, P, S: rp.Simulator(None, S), TypeError, "robot=None"),
@@ -702,7 +702,7 @@ def test_view_html_steps_is_capped(tmp_path, solved):
         (["climb", "--rise", "1e300"], ("rise 1e+300 m are out of reach", "-1e+300 m")),
         (["climb", "--degree", "31"], ("degree=31", "2 .. 30")),
         (["climb", "--samples", "1000000"], ("samples=1000000", "3 .. 2001")),
-        (["climb", "--starts", "1000000000"], ("starts=1000000000", "at most 1000")),
+        (["climb", "--starts", "1000000000"], ("starts=1000000000", "1 .. 1000")),
         (["climb", "--workers", "1000000000"], ("workers=1000000000", "per core")),
         (["climb", "--no-sqp-first"], ("sqp_first=False",)),
         (["sweep", "--workers", "1000000000"], ("workers=1000000000", "per core")),

@@ -37,12 +37,12 @@ linearization is taken by central differences about the fixed point reached by i
 
 from __future__ import annotations
 
-import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from ..arguments import instance, integer, is_real, numbers_of
 from ..body import body_clearance
 from ..errors import InvalidArgumentError, SimulationError
 from ..model.pinned import PinnedStance
@@ -55,27 +55,17 @@ RTOL, ATOL = 1e-8, 1e-8
 ARM_FRACTION = 0.5
 #: The integration of a step stops at this multiple of the nominal duration (a fall).
 MAX_STEP_FACTOR = 3.0
-#: The largest output-dynamics bandwidth [rad/s]: the closed loop's eigenvalues are -omega,
-#: so the explicit integrator's steps shrink as 1/omega (RABBIT's level step: about 1,000
-#: right-hand sides at 20 rad/s, 14,000 at 1,000, 36,000 at 3,000; 1e6 ran 10 minutes for 2
-#: stairs); beyond this the torques saturate anyway and the model says nothing new.
-MAX_OMEGA = 1000.0
-#: Right-hand-side evaluations one step may take (7 times what 1,000 rad/s needs); beyond it
-#: the step is stopped with a SimulationError instead of running on for hours.
-MAX_EVALUATIONS = 100_000
-#: The most stairs one run climbs (each takes seconds, its 139 samples go to simulation.json).
-MAX_STAIRS = 1000
-#: The largest push on any rate [rad/s], ten times the paper's speed limit (a push of 1e300
-#: overflowed the dynamics and the integrator ran on in NaNs).
-MAX_PUSH = 100.0
+#: Bounds of a run. The bandwidth [rad/s]: the closed loop's eigenvalues are -omega, so the
+#: explicit integrator's steps shrink as 1/omega (RABBIT's level step: 1,000 right-hand sides
+#: at 20 rad/s, 14,000 at 1,000; 1e6 ran 10 minutes for 2 stairs). The right-hand sides of one
+#: step, 7 times what 1,000 rad/s needs (beyond, a SimulationError instead of hours). The
+#: stairs of a run (each takes seconds). The push on any rate [rad/s], ten times the paper's
+#: speed limit (1e300 overflowed the dynamics, and the integrator ran on in NaNs).
+MAX_OMEGA, MAX_EVALUATIONS, MAX_STAIRS, MAX_PUSH = 1000.0, 100_000, 1000, 100.0
 
 
 class _OverBudget(Exception):
     pass
-
-
-def _real(value) -> bool:
-    return not isinstance(value, (bool, np.bool_)) and isinstance(value, numbers.Real)
 
 
 @dataclass
@@ -140,11 +130,9 @@ class Simulator:
         from ..model import Biped
         from ..solution import Solution
 
-        if not isinstance(robot, Biped):
-            raise TypeError(f"robot={robot!r}; expected a rabbit_pin.Biped")
-        if not isinstance(sol, Solution):
-            raise TypeError(f"sol={sol!r}; expected a rabbit_pin.Solution (Solution.load(DIR))")
-        if not (_real(omega) and 0 < omega <= MAX_OMEGA):
+        instance("robot", robot, Biped, "a rabbit_pin.Biped")
+        instance("sol", sol, Solution, "a rabbit_pin.Solution (Solution.load(DIR))")
+        if not (is_real(omega) and 0 < omega <= MAX_OMEGA):
             raise InvalidArgumentError(
                 f"omega={omega!r}; expected a positive bandwidth of at most {MAX_OMEGA:g} rad/s "
                 "(the closed loop is as stiff as omega: the integrator's steps shrink as 1/omega)"
@@ -152,13 +140,13 @@ class Simulator:
         self.robot, self.sol = robot, sol
         self.ref = Reference(sol)
         self.stairs = sol.problem.stairs
-        if mu is not None and not (_real(mu) and mu > 0):
+        if mu is not None and not (is_real(mu) and mu > 0):
             raise InvalidArgumentError(
                 f"mu={mu!r}; expected a friction coefficient > 0 (inf: no friction limit)"
             )
         self.mu = sol.problem.limits.mu if mu is None else float(mu)
         if torque_limit is not None and not (
-            _real(torque_limit) and np.isfinite(torque_limit) and torque_limit > 0
+            is_real(torque_limit) and np.isfinite(torque_limit) and torque_limit > 0
         ):
             raise InvalidArgumentError(
                 f"torque_limit={torque_limit!r}; expected a finite controller saturation > 0 [N m]"
@@ -365,23 +353,12 @@ class Simulator:
         The run stops at the first step that is not clean (``not report.ok``: it ended in a
         slip, a flight, no touch-down or an inadmissible impact, or it scuffed); that step's
         report says how and where (``ending``, ``end_time``, ``end_state``)."""
-        if (
-            isinstance(stairs, bool)
-            or not isinstance(stairs, (int, np.integer))
-            or not 1 <= stairs <= MAX_STAIRS
-        ):
-            raise InvalidArgumentError(
-                f"stairs={stairs!r}; expected an integer in 1 .. {MAX_STAIRS} (each stair takes "
-                "seconds and adds its samples to simulation.json)"
-            )
+        integer("stairs", stairs, 1, MAX_STAIRS, "each stair takes seconds")
         if progress is not None and not callable(progress):
             raise TypeError(f"progress={progress!r}; expected a callable(done, stairs) or None")
         q, dq = np.array(self.sol.q[0]), np.array(self.sol.dq[0])
         if dq_push is not None:
-            try:
-                push = np.asarray(dq_push, dtype=float)
-            except (TypeError, ValueError):
-                push = np.zeros(0)
+            push = numbers_of("dq_push", dq_push, finite=False)
             if push.shape != (5,) or not np.all(np.abs(push) <= MAX_PUSH):
                 raise InvalidArgumentError(
                     f"dq_push={dq_push!r}; expected 5 finite rates of at most {MAX_PUSH:g} rad/s"

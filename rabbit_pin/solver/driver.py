@@ -35,10 +35,12 @@ from collections.abc import Callable
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from ..arguments import flag, instance, integer, numbers_of
 from ..errors import InvalidArgumentError
+from ..feasibility import check_feasible
 from ..formulations import Formulation, formulation_for
 from ..model import Biped, load_rabbit
-from ..problem import ClimbProblem, check_feasible
+from ..problem import ClimbProblem
 from ..processes import check_workers
 from ..solution import FEASIBILITY_TOL, Solution, metrics, verdict
 from .adapters import SOLVERS, hessian_name
@@ -47,51 +49,37 @@ from .rounds import Rounds
 from .starts import DEFAULT_STARTS, initial_guess, multistart, start_points
 
 DERIVATIVES = ("analytic", "fd")
-#: The most starts a multi-start takes.
+#: The most starts a multi-start takes (each a local solve of seconds; built at once).
 MAX_STARTS = 1000
 
 
 def _check_arguments(
+    problem,
+    robot,
     solver,
     derivatives,
-    starts,
-    seed,
+    initial,
     max_rounds,
     maxiter,
+    progress,
+    starts,
+    seed,
     workers,
-    sqp_first=True,
-    *,
-    problem=None,
-    robot=None,
-    progress=None,
-    initial=None,
-    fallback=True,
-) -> None:
-    if problem is not None and not isinstance(problem, ClimbProblem):
-        raise TypeError(
-            f"problem={problem!r}; expected a rabbit_pin.ClimbProblem (rabbit_pin.stair_problem "
-            "builds one) or None (the paper's climb)"
-        )
-    if robot is not None and not isinstance(robot, Biped):
-        raise TypeError(
-            f"robot={robot!r}; expected a rabbit_pin.Biped (rabbit_pin.load_biped('rabbit')) or "
-            "None (RABBIT)"
-        )
+    sqp_first,
+    fallback,
+) -> tuple[ClimbProblem, Biped]:
+    """:func:`solve`'s arguments, before any work: the problem and robot (default the paper's
+    climb and RABBIT), if the problem is one some motion can satisfy (:func:`check_feasible`)."""
+    if problem is not None:
+        instance("problem", problem, ClimbProblem, "a rabbit_pin.ClimbProblem or None")
+    if robot is not None:
+        instance("robot", robot, Biped, "a rabbit_pin.Biped (rabbit_pin.load_biped) or None")
     if progress is not None and not callable(progress):
         raise TypeError(f"progress={progress!r}; expected a callable(dict) or None")
     if initial is not None:
-        try:
-            x = np.asarray(initial, dtype=float)
-        except (TypeError, ValueError):
-            x = None
-        if x is None or not np.all(np.isfinite(x)):
-            raise InvalidArgumentError(
-                f"initial={initial!r}; expected an array of finite numbers (a decision vector, "
-                "or Bernstein coefficients (5, degree + 1))"
-            )
-    for name, value in (("sqp_first", sqp_first), ("fallback", fallback)):
-        if not isinstance(value, (bool, np.bool_)):
-            raise InvalidArgumentError(f"{name}={value!r}; expected True or False")
+        numbers_of("initial", initial)
+    flag("sqp_first", sqp_first)
+    flag("fallback", fallback)
     if not sqp_first and starts != 1:
         raise InvalidArgumentError(
             f"sqp_first=False runs the solver's rounds from one start; got starts={starts!r} "
@@ -101,22 +89,16 @@ def _check_arguments(
         raise InvalidArgumentError(f"solver={solver!r}; expected one of {tuple(SOLVERS)}")
     if derivatives not in DERIVATIVES:
         raise InvalidArgumentError(f"derivatives={derivatives!r}; expected one of {DERIVATIVES}")
-    for name, value, low in (
-        ("starts", starts, 1),
-        ("max_rounds", max_rounds, 1),
-        ("maxiter", maxiter, 1),
-        ("seed", seed, 0),
-    ):
-        if value is None and name == "starts":
-            continue
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-            raise InvalidArgumentError(f"{name}={value!r}; expected an integer >= {low}")
-    if starts is not None and starts > MAX_STARTS:
-        raise InvalidArgumentError(
-            f"starts={starts}; expected at most {MAX_STARTS} (each start is a local solve of "
-            "seconds, and the start points are built at once)"
-        )
+    if starts is not None:
+        integer("starts", starts, 1, MAX_STARTS, "each start is a local solve of seconds")
+    integer("max_rounds", max_rounds, 1)
+    integer("maxiter", maxiter, 1)
+    integer("seed", seed, 0)
     check_workers(workers)
+    problem = ClimbProblem() if problem is None else problem
+    robot = load_rabbit() if robot is None else robot
+    check_feasible(problem, robot)
+    return problem, robot
 
 
 def _project(form: Formulation, x: np.ndarray) -> np.ndarray:
@@ -268,24 +250,7 @@ def solve(
     -------
     Solution (check ``success``; a failed solve is returned, not raised).
     """
-    _check_arguments(
-        solver,
-        derivatives,
-        starts,
-        seed,
-        max_rounds,
-        maxiter,
-        workers,
-        sqp_first,
-        problem=problem,
-        robot=robot,
-        progress=progress,
-        initial=initial,
-        fallback=fallback,
-    )
-    problem = ClimbProblem() if problem is None else problem
-    robot = load_rabbit() if robot is None else robot
-    check_feasible(problem, robot)  # what no motion can satisfy is refused before any work
+    problem, robot = _check_arguments(**locals())  # before any work; defaults filled in
     if derivatives == "fd":  # finite differences are for comparison: one start, the rounds
         starts, sqp_first = 1, False
     start = time.perf_counter()

@@ -210,7 +210,7 @@ def run_sweep(
 def check_points(spec: SweepSpec) -> dict[tuple, str]:
     """Why each point of the grid that no motion can satisfy is refused (point key -> reason),
     by the checks climb makes before any solve (:func:`~rabbit_pin.problem.stair_problem`:
-    stairs the robot cannot stand on, :func:`~rabbit_pin.problem.check_feasible`). Those points
+    stairs the robot cannot stand on, :func:`~rabbit_pin.feasibility.check_feasible`). Those points
     become failed rows with that reason; a grid whose every point is refused is refused.
 
     Raises
@@ -220,8 +220,8 @@ def check_points(spec: SweepSpec) -> dict[tuple, str]:
     RabbitPinError
         The robot cannot be loaded.
     """
+    from ..feasibility import check_feasible
     from ..model import load_biped
-    from ..problem import check_feasible
 
     robot = load_biped(spec.robot)
     settings = spec.settings()
@@ -237,7 +237,9 @@ def check_points(spec: SweepSpec) -> dict[tuple, str]:
                 )
                 check_feasible(problem, robot)
             else:
-                stairs[key] = point_problem(p, settings, robot)
+                problem = point_problem(p, settings, robot)
+                check_feasible(problem, robot)
+                stairs[key] = problem
         except InvalidArgumentError as exc:
             refused[point_key(p)] = str(exc)
     if refused and len(refused) == len(spec.points()):

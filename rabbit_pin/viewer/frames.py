@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from ..arguments import instance, numbers_of
 from ..errors import InvalidArgumentError
 from ..model import STANCES, Biped, check_stance, other_leg
 from ..model.coordinates import as_samples
@@ -40,22 +41,12 @@ def check_steps(steps, name: str = "steps") -> int:
     return int(steps)
 
 
-def numbers_of(x: ArrayLike, name: str) -> np.ndarray:
-    """``x`` as a float array, or an InvalidArgumentError naming ``name`` (not numpy's)."""
-    try:
-        return np.asarray(x, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidArgumentError(f"{name}={x!r:.80}; expected an array of numbers") from None
-
-
 def check_robot(robot) -> Biped:
-    if not isinstance(robot, Biped):
-        raise TypeError(f"robot={robot!r}; expected a rabbit_pin.Biped (rabbit_pin.load_biped)")
-    return robot
+    return instance("robot", robot, Biped, "a rabbit_pin.Biped (rabbit_pin.load_biped)")
 
 
 def check_times(t: ArrayLike, n: int | None = None, strict: bool = False) -> np.ndarray:
-    times = numbers_of(t, "t")
+    times = numbers_of("t", t, finite=False)
     if times.ndim != 1 or times.shape[0] < 1:
         raise InvalidArgumentError(f"t has shape {times.shape}; expected (N,) with N >= 1")
     if n is not None and times.shape[0] != n:
@@ -109,7 +100,7 @@ def trajectory_frames(
         On shapes that do not match, non-finite values, decreasing times or an unknown stance.
     """
     check_robot(robot)
-    qs, _ = as_samples(numbers_of(q, "q"), "q", 5)
+    qs, _ = as_samples(numbers_of("q", q, finite=False), "q", 5)
     n = qs.shape[0]
     times = check_times(t, n)
     if isinstance(stance_per_sample, str):
@@ -122,7 +113,7 @@ def trajectory_frames(
             )
         for s in set(stances.tolist()):
             check_stance(s)
-    feet = numbers_of(foot_per_sample, "foot_per_sample")
+    feet = numbers_of("foot_per_sample", foot_per_sample, finite=False)
     if feet.shape == (2,):
         feet = np.broadcast_to(feet, (n, 2))
     if feet.shape != (n, 2):
@@ -181,7 +172,7 @@ def chain_steps(
     q_pin : (M, nq) array
     """
     check_robot(robot)
-    qs, _ = as_samples(numbers_of(q, "q"), "q", 5)
+    qs, _ = as_samples(numbers_of("q", q, finite=False), "q", 5)
     n = qs.shape[0]
     times1 = check_times(t, n, strict=True)
     if n < 2:
@@ -226,8 +217,21 @@ def stair_range(robot: Biped, q_pin: ArrayLike, tread: float, margin: int = 1) -
     )
 
 
+#: The most keyframes a recorded animation holds (each adds about 2.7 kB to an HTML page:
+#: 100 steps of 1 s at 30 frames a second are 3,000).
+MAX_KEYFRAMES = 6000
+
+
 def resample(times: np.ndarray, frames: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]:
-    """Frames at times[0] + i / fps, plus the final instant (as a fractional frame number)."""
+    """Frames at times[0] + i / fps, plus the final instant (as a fractional frame number), at
+    most :data:`MAX_KEYFRAMES` of them."""
+    count = (times[-1] - times[0]) * fps + 2
+    if count > MAX_KEYFRAMES:
+        raise InvalidArgumentError(
+            f"{times[-1] - times[0]:g} s at fps={fps:g} is {count:.0f} keyframes; expected at "
+            f"most {MAX_KEYFRAMES} (each adds about 2.7 kB to the page): a lower fps or a "
+            "shorter motion"
+        )
     # at a repeated instant (impact) keep the later sample, so np.interp sees increasing times
     keep = np.append(np.diff(times) > 0, True)
     tk, fk = times[keep], frames[keep]

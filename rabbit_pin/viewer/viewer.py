@@ -16,7 +16,6 @@ from __future__ import annotations
 import contextlib
 import io
 import math
-import numbers
 import os
 import time
 import weakref
@@ -26,18 +25,11 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from ..arguments import instance, is_real
 from ..errors import InvalidArgumentError, ViewerError
 from ..model import Biped, load_rabbit
 from ..model.coordinates import as_samples
-from .frames import (
-    DEFAULT_STEPS,
-    chain_steps,
-    check_robot,
-    check_times,
-    foot_paths,
-    resample,
-    stair_range,
-)
+from .frames import DEFAULT_STEPS, chain_steps, check_times, foot_paths, resample, stair_range
 from .scene import CAMERA_FOV, STAIR_BASE, camera_for_box, stair_boxes
 from .server import launch_server, stop_process, tail, wait_server
 
@@ -46,9 +38,6 @@ ROBOT_NODE = "rabbit"
 STAIRS_NODE = "stairs"
 PATHS_NODE = "foot_paths"
 _PATH_COLORS = {"left": 0xD9541A, "right": 0x1A73CC}
-#: The most keyframes a recorded animation holds (each adds about 2.7 kB to an HTML page:
-#: 100 steps of 1 s at 30 frames a second are 3,000).
-MAX_KEYFRAMES = 6000
 
 
 def rgb(color: ArrayLike) -> int:
@@ -103,11 +92,9 @@ class Viewer:
         zmq_port: int | None = None,
         timeout: float = 20.0,
     ) -> None:
-        if isinstance(timeout, bool) or not (
-            isinstance(timeout, numbers.Real) and math.isfinite(timeout) and timeout > 0
-        ):
+        if not (is_real(timeout) and math.isfinite(timeout) and timeout > 0):
             raise InvalidArgumentError(f"timeout={timeout!r}; expected seconds > 0")
-        self.robot = load_rabbit() if robot is None else check_robot(robot)
+        self.robot = load_rabbit() if robot is None else instance("robot", robot, Biped, "a Biped")
         self._closed = False
         self._animated = False
         self._proc, self._err = launch_server(port, zmq_port)
@@ -386,13 +373,6 @@ class Viewer:
         ts = check_times(times, qp.shape[0])
         if not (math.isfinite(fps) and fps > 0):
             raise InvalidArgumentError(f"fps={fps!r}; expected keyframes per second > 0")
-        count = (ts[-1] - ts[0]) * fps + 2
-        if count > MAX_KEYFRAMES:
-            raise InvalidArgumentError(
-                f"{ts[-1] - ts[0]:g} s at fps={fps:g} is {count:.0f} keyframes; expected at most "
-                f"{MAX_KEYFRAMES} (each adds about 2.7 kB to the page): a lower fps or a "
-                "shorter motion"
-            )
         numbers, resampled = resample(ts, qp, fps)
         anim = meshcat.animation.Animation(default_framerate=fps)
         viz = self._viz
