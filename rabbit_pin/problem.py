@@ -226,7 +226,7 @@ class ClimbProblem:
             raise InvalidArgumentError(
                 f"dense_factor={self.dense_factor} with samples={self.samples} makes a dense grid "
                 f"of {dense} points; expected at most {MAX_DENSE_POINTS} (each point holds every "
-                "path row of the check, about 10 kB: 80,000 points took 0.8 GB a worker)"
+                "path row of the check, about 8 kB: 80,000 points took 0.8 GB a worker)"
             )
         if self.zero_dynamics == "collocation":
             free = 5 * (self.degree - 1)
