@@ -384,9 +384,6 @@ def test_ctrl_c_during_a_multi_start_is_one_line(tmp_path):
     assert proc.returncode == 130, err
     assert lines == ["rabbit-pin climb: interrupted"], err
     assert not (tmp_path / "out").exists()  # the solve writes nothing
-    deadline = time.monotonic() + 30  # the workers end with the command
-    while _children(proc.pid) and time.monotonic() < deadline:
-        time.sleep(0.1)
 
 
 def test_stop_workers_ends_running_jobs_without_waiting(tmp_path):
