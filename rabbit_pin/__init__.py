@@ -45,7 +45,8 @@ from .model import (
     load_rabbit,
     rabbit_urdf_path,
 )
-from .problem import ClimbProblem, Limits, limits_for, stair_problem
+from .postures import stair_problem
+from .problem import ClimbProblem, Limits, limits_for
 from .simulate import Simulator
 from .solution import Solution
 from .solver import Planner, solve

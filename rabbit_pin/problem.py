@@ -7,14 +7,13 @@ turn one into cost and constraint functions for a given robot, and
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
 
+from .arguments import finite, flag, instance, integer, reals
 from .errors import InvalidArgumentError, RobotSpecError
 from .model import Biped, check_stance
-from .postures import boundary_configurations
 from .stairs import Stairs
 
 #: The paper's Table 2 (stance leg = the leading leg, on the middle tread), rad.
@@ -23,11 +22,11 @@ TABLE2_END = (0.1964, 0.0, 0.0219, 1.2267, 1.3140)
 ZERO_DYNAMICS_MODES = ("bound", "collocation", "exact")
 #: ClimbProblem.foot_margin's default [m]: each foot 5 cm from its tread's nosing and riser.
 FOOT_MARGIN = 0.05
-
-
-def _finite(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value)):
-        raise InvalidArgumentError(f"{name}={value!r} is not a finite number")
+#: Bounds of a problem's sizes and limits (each refusal says why): the dense grid's points,
+#: (samples - 1) * dense_factor + 1; the longest step [s] (1e200 s overflowed the cost); the
+#: smallest positive limit, in its units; the shortest clearance ramp, a fraction of T.
+MAX_DEGREE, MAX_SAMPLES, MAX_QUADRATURE, MAX_DENSE_POINTS = 30, 2001, 200, 10_001
+MAX_DURATION, MIN_LIMIT, MIN_RAMP = 100.0, 1e-6, 1e-3
 
 
 @dataclass(frozen=True)
@@ -72,17 +71,27 @@ class Limits:
     def __post_init__(self) -> None:
         for f in fields(self):
             if f.name not in RANGE_LIMITS:
-                _finite(f"limits.{f.name}", getattr(self, f.name))
+                finite(f"limits.{f.name}", getattr(self, f.name))
         for name in ("torque", "speed", "mu", "normal_force", "tau_v"):
             if getattr(self, name) <= 0.0:
                 raise InvalidArgumentError(
                     f"limits.{name}={getattr(self, name)}; expected a positive value"
+                )
+            if getattr(self, name) < MIN_LIMIT:
+                raise InvalidArgumentError(
+                    f"limits.{name}={getattr(self, name)}; expected at least {MIN_LIMIT:g} (the "
+                    "optimizer's rows are divided by their limit: smaller ones overflow)"
                 )
         if self.clearance < 0.0:
             raise InvalidArgumentError(f"limits.clearance={self.clearance}; expected >= 0")
         if not 0.0 < self.clearance_ramp < 0.5:
             raise InvalidArgumentError(
                 f"limits.clearance_ramp={self.clearance_ramp}; expected a fraction in (0, 0.5)"
+            )
+        if self.clearance_ramp < MIN_RAMP:
+            raise InvalidArgumentError(
+                f"limits.clearance_ramp={self.clearance_ramp}; expected at least {MIN_RAMP:g} "
+                "(a ramp shorter than 0.1 % of the step is a jump no grid resolves)"
             )
         for name in RANGE_LIMITS:
             value = getattr(self, name)
@@ -96,14 +105,7 @@ RANGE_LIMITS = ("knee", "torso")
 
 def _range(name: str, value) -> tuple[float, float]:
     """``value`` as a (lower, upper) pair of finite floats with lower < upper."""
-    try:
-        lo, hi = value
-    except (TypeError, ValueError):
-        raise InvalidArgumentError(
-            f"{name}={value!r}; expected a range (lower, upper) of two numbers"
-        ) from None
-    _finite(f"{name}[0]", lo)
-    _finite(f"{name}[1]", hi)
+    lo, hi = reals(name, value, 2, "None or a range (lower, upper) of two finite numbers")
     if not lo < hi:
         raise InvalidArgumentError(f"{name}={value!r}; expected lower < upper")
     return float(lo), float(hi)
@@ -118,6 +120,7 @@ def limits_for(robot: Biped, **overrides) -> Limits:
     from the URDF by the transcription. Other fields come from the robot spec's ``[limits]``
     (``robot.limit_defaults``), then ``overrides`` (None values are ignored).
     """
+    check_robot(robot)
     joints = [j for leg in robot.legs.values() for j in (leg.hip_joint, leg.knee_joint)]
     valid = [f.name for f in fields(Limits)]
     unknown = sorted(set(robot.limit_defaults) - set(valid))
@@ -125,13 +128,25 @@ def limits_for(robot: Biped, **overrides) -> Limits:
         raise RobotSpecError(
             robot.spec_source, f"[limits] has unknown keys {unknown}; expected some of {valid}"
         )
+    bad = sorted(set(overrides) - set(valid))
+    if bad:
+        raise TypeError(f"limits_for() got unknown limits {bad}; expected some of {valid}")
     values = {
         "torque": min(robot.joint_limits[j].effort for j in joints),
         "speed": min(robot.joint_limits[j].velocity for j in joints),
         **robot.limit_defaults,
     }
+    try:  # a bad value in the robot spec names the spec
+        Limits(**values)
+    except InvalidArgumentError as exc:
+        raise RobotSpecError(robot.spec_source, f"[limits]: {exc}") from None
     values.update({k: v for k, v in overrides.items() if v is not None})
     return Limits(**values)
+
+
+def check_robot(robot) -> None:
+    """Refuse (TypeError) what is not a :class:`Biped`."""
+    instance("robot", robot, Biped, "a rabbit_pin.Biped (rabbit_pin.load_biped('rabbit'))")
 
 
 @dataclass(frozen=True)
@@ -209,47 +224,50 @@ class ClimbProblem:
     foot_margin: float = FOOT_MARGIN
 
     def __post_init__(self) -> None:
-        _finite("duration", self.duration)
+        instance("stairs", self.stairs, Stairs, "a rabbit_pin.Stairs")
+        instance("limits", self.limits, Limits, "a rabbit_pin.Limits")
+        finite("duration", self.duration)
         if self.duration <= 0.0:
             raise InvalidArgumentError(f"duration={self.duration} s; expected T > 0")
-        if not isinstance(self.degree, int) or self.degree < 2:
-            raise InvalidArgumentError(f"degree={self.degree!r}; expected an integer >= 2")
+        if self.duration > MAX_DURATION:
+            raise InvalidArgumentError(
+                f"duration={self.duration:g} s; expected at most {MAX_DURATION:g} s (one step of "
+                "single support)"
+            )
+        integer("degree", self.degree, 2, MAX_DEGREE, "higher degrees lose digits in the basis")
         for name in ("q_start", "q_end"):
-            value = tuple(float(v) for v in getattr(self, name))
-            if len(value) != 5 or not all(math.isfinite(v) for v in value):
-                raise InvalidArgumentError(f"{name}={value}; expected 5 finite angles in rad")
+            value = reals(name, getattr(self, name), 5, "5 finite angles in rad")
             object.__setattr__(self, name, value)
         check_stance(self.stance)
-        _finite("push", self.push)
+        flag("periodic", self.periodic)
+        if not isinstance(self.zero_dynamics, str) or self.zero_dynamics not in ZERO_DYNAMICS_MODES:
+            raise InvalidArgumentError(
+                f"zero_dynamics={self.zero_dynamics!r}; expected one of {ZERO_DYNAMICS_MODES}"
+            )
+        finite("push", self.push)
         if self.push < 0.0 or (self.push > 0.0 and self.zero_dynamics != "exact"):
             raise InvalidArgumentError(
                 f"push={self.push} rad/s; expected a push margin >= 0, and > 0 only with the "
                 f"exact zero dynamics (zero_dynamics={self.zero_dynamics!r})"
             )
-        if self.zero_dynamics not in ZERO_DYNAMICS_MODES:
+        integer("samples", self.samples, 3, MAX_SAMPLES, "each sample carries every path row")
+        integer("quadrature", self.quadrature, 2, MAX_QUADRATURE)
+        integer("dense_factor", self.dense_factor, 1, MAX_DENSE_POINTS)
+        dense = (self.samples - 1) * self.dense_factor + 1
+        if dense > MAX_DENSE_POINTS:
             raise InvalidArgumentError(
-                f"zero_dynamics={self.zero_dynamics!r}; expected one of {ZERO_DYNAMICS_MODES}"
+                f"dense_factor={self.dense_factor} with samples={self.samples} makes a dense grid "
+                f"of {dense} points; expected at most {MAX_DENSE_POINTS} (each point holds every "
+                "path row of the check, about 8 kB: 80,000 points took 0.8 GB a worker)"
             )
-        for name, low in (("samples", 3), ("quadrature", 2), ("dense_factor", 1)):
-            v = getattr(self, name)
-            if not isinstance(v, int) or v < low:
-                raise InvalidArgumentError(f"{name}={v!r}; expected an integer >= {low}")
-        if self.zero_dynamics == "collocation" and not (
-            1 <= self.collocation_points < 5 * (self.degree - 1)
-        ):
-            raise InvalidArgumentError(
-                f"collocation_points={self.collocation_points}; expected 1 .. "
-                f"{5 * (self.degree - 1) - 1} (fewer than the {5 * (self.degree - 1)} free "
-                f"coefficients of degree {self.degree})"
-            )
-
+        if self.zero_dynamics == "collocation":
+            free = 5 * (self.degree - 1)
+            why = f"fewer than the {free} free coefficients of degree {self.degree}"
+            integer("collocation_points", self.collocation_points, 1, free - 1, why)
         self._check_free()
 
     def _check_free(self) -> None:
-        if not isinstance(self.free_posture, bool):
-            raise InvalidArgumentError(
-                f"free_posture={self.free_posture!r}; expected True or False"
-            )
+        flag("free_posture", self.free_posture)
         if self.free_duration is not None:
             lo, hi = _range("free_duration", self.free_duration)
             if lo <= 0.0:
@@ -259,7 +277,7 @@ class ClimbProblem:
             object.__setattr__(self, "free_duration", (lo, hi))
             if not lo <= self.duration <= hi:  # the start value inside the range
                 object.__setattr__(self, "duration", min(max(self.duration, lo), hi))
-        _finite("foot_margin", self.foot_margin)
+        finite("foot_margin", self.foot_margin)
         half = 0.5 * self.stairs.tread
         if self.free_posture and not 0.0 <= self.foot_margin <= half:
             raise InvalidArgumentError(
@@ -358,78 +376,3 @@ OPTIONAL_FIELDS = {
     "free_duration": None,
     "foot_margin": FOOT_MARGIN,
 }
-
-
-def _speed_duration(stairs: Stairs, speed: float, periodic: bool, kwargs: dict) -> float:
-    """T of a periodic step at an average speed along the stairs [s]."""
-    _finite("speed_target", speed)
-    if speed <= 0.0:
-        raise InvalidArgumentError(f"speed_target={speed} m/s; expected a speed > 0")
-    if not periodic:
-        raise InvalidArgumentError(
-            "speed_target needs a periodic step (its progress per step is one stair); a step "
-            "that does not repeat advances by what its postures make it, so give its duration"
-        )
-    for name in ("free_duration", "duration"):
-        if kwargs.get(name) is not None:
-            raise InvalidArgumentError(
-                f"speed_target fixes T (one stair per step); it cannot go with {name}"
-            )
-    return math.hypot(stairs.tread, stairs.rise) / speed
-
-
-#: The stairs of the paper's Table 2 (tread, rise) [m].
-TABLE2_STAIRS = (0.4, 0.2)
-
-
-def stair_problem(
-    robot: Biped,
-    rise: float = 0.2,
-    tread: float = 0.4,
-    torso_lean: float | None = None,
-    hip_back: float | None = None,
-    knee_bend: float | None = None,
-    periodic: bool | None = None,
-    speed_target: float | None = None,
-    **kwargs,
-) -> ClimbProblem:
-    """A problem for any stairs (descent: rise < 0) with consistent boundary configurations.
-
-    The boundary configurations come from :func:`boundary_configurations` (posture defaults:
-    torso lean 0.1745 rad, :func:`default_hip_back`, straight knee); for RABBIT on the paper's
-    20 x 40 cm stairs with no posture given they are the paper's Table 2 values, which the
-    computed ones match to 1e-4 rad, so every entry point solves the paper's climb for those
-    stairs. ``periodic`` defaults to True for the exact zero dynamics (virtual constraints are
-    designed for a repeating gait) and False otherwise. ``speed_target`` [m/s] (a periodic
-    step): the average speed along the stairs instead of a duration, T = hypot(tread, rise) /
-    speed_target (a periodic step on uniform stairs advances one stair, whatever its posture,
-    so the speed fixes T). Other keyword arguments are :class:`ClimbProblem` fields.
-
-    Raises
-    ------
-    InvalidArgumentError
-        If the legs cannot reach the treads, or a boundary posture puts a body segment inside
-        the stairs (:meth:`ClimbProblem.check_boundary`).
-    """
-    stairs = Stairs(tread=tread, rise=rise)
-    stance = kwargs.get("stance", "left")
-    if periodic is None:
-        periodic = kwargs.get("zero_dynamics") == "exact"
-    if speed_target is not None:
-        kwargs["duration"] = _speed_duration(stairs, speed_target, periodic, kwargs)
-    posture = (torso_lean, hip_back, knee_bend)
-    paper = (tread, rise) == TABLE2_STAIRS and robot.name == "rabbit" and stance == "left"
-    if paper and posture == (None, None, None):
-        q0, q1 = TABLE2_START, TABLE2_END
-    else:
-        q0, q1 = boundary_configurations(
-            robot,
-            stairs,
-            0.1745 if torso_lean is None else torso_lean,
-            hip_back,
-            0.0 if knee_bend is None else knee_bend,
-            stance,
-        )
-    problem = ClimbProblem(stairs=stairs, q_start=q0, q_end=q1, periodic=periodic, **kwargs)
-    problem.check_boundary(robot)  # stairs the robot cannot stand on are refused here
-    return problem

@@ -796,6 +796,7 @@ def model_table() -> str:
 
 #: name -> (the table's generator, its sources as the marker line names them)
 
+
 def _bench_caption(name: str) -> str:
     """The date and Python a benchmark JSON records, for a table's caption."""
     data = bench(name)
@@ -880,6 +881,7 @@ def replanning_table() -> str:
         f"reached warm in {r['same_optimum']} of {len(r['pairs'])} pairs."
     )
     return md_table(head, rows) + tail
+
 
 TABLES: dict[str, tuple[Callable[[], str], str]] = {
     "results": (results_table, "tests/golden/{climb,descend,walk}.json"),

@@ -145,7 +145,7 @@ def right_stance_step(biped: rp.Biped, stairs: rp.Stairs | None = None) -> rp.Cl
     """A right-stance climb that fits a robot whose legs differ: boundary_configurations'
     right-stance start, and as its end the next (left-stance) step's start relabeled (the
     start relabeled, the usual end, fits only legs that are alike)."""
-    from rabbit_pin.problem import boundary_configurations
+    from rabbit_pin.postures import boundary_configurations
 
     stairs = rp.Stairs() if stairs is None else stairs
     q0, _ = boundary_configurations(biped, stairs, stance="right")

@@ -28,7 +28,8 @@ from rabbit_pin.formulations import formulation_for
 from rabbit_pin.limits import path_rows
 from rabbit_pin.model import load_rabbit
 from rabbit_pin.motion import Dynamics
-from rabbit_pin.problem import TABLE2_START, ClimbProblem, stair_problem
+from rabbit_pin.postures import stair_problem
+from rabbit_pin.problem import TABLE2_START, ClimbProblem
 from rabbit_pin.solution import metrics
 from rabbit_pin.stairs import Stairs
 

@@ -19,7 +19,7 @@ from rabbit_pin.cli.commands import _load_robot, _problem
 from rabbit_pin.cli.parser import get_argument_parser
 from rabbit_pin.errors import InvalidArgumentError, SolutionFileError
 from rabbit_pin.model import load_rabbit
-from rabbit_pin.problem import boundary_configurations
+from rabbit_pin.postures import boundary_configurations
 from rabbit_pin.solution import Solution
 from rabbit_pin.stairs import Stairs
 

@@ -271,8 +271,10 @@ def test_a_torso_range_holds_on_the_dense_grid(robot):
     """With limits.torso, the solved step's torso stays within the range at every dense sample
     (its metric and the saved q)."""
     lim = rp.limits_for(robot, torso=(-0.35, 0.35))
-    p = rp.stair_problem(robot, periodic=True, hip_back=0.4, free_posture=True, limits=lim)
-    sol = rp.solve(p, robot, starts=2)
+    p = rp.stair_problem(
+        robot, periodic=True, hip_back=0.4, free_posture=True, limits=lim, degree=6
+    )
+    sol = rp.solve(p, robot, starts=4)
     assert sol.success, sol.message
     lean = sol.q @ np.array([1.0, -1.0, -1.0, 0.0, 0.0])
     assert lean.min() >= -0.35 - 1e-6 and lean.max() <= 0.35 + 1e-6

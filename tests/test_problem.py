@@ -8,7 +8,8 @@ import pytest
 
 import rabbit_pin as rp
 from rabbit_pin.formulations import TimePolynomial
-from rabbit_pin.problem import TABLE2_END, TABLE2_START, boundary_configurations
+from rabbit_pin.postures import boundary_configurations
+from rabbit_pin.problem import TABLE2_END, TABLE2_START
 
 
 def test_boundary_configurations_reproduce_table2(robot):

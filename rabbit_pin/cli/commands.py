@@ -42,7 +42,8 @@ def _info(args: argparse.Namespace) -> int:
 
 
 def _problem(args: argparse.Namespace, robot):
-    from ..problem import limits_for, stair_problem
+    from ..postures import stair_problem
+    from ..problem import limits_for
 
     limits = limits_for(
         robot,
@@ -76,6 +77,7 @@ def _problem(args: argparse.Namespace, robot):
 
 
 def _step(args: argparse.Namespace) -> int:
+    from ..feasibility import check_feasible
     from ..plots import write_figures
     from ..solver import solve
 
@@ -101,6 +103,7 @@ def _step(args: argparse.Namespace) -> int:
                 flush=True,
             )
 
+    check_feasible(problem, robot)  # refused before the run directory (solve checks it too)
     with RunDirectory(args.output, args.command) as run:
         sol = solve(
             problem,
@@ -112,7 +115,7 @@ def _step(args: argparse.Namespace) -> int:
             seed=args.seed,
             workers=args.workers,
             sqp_first=args.sqp_first,
-        ).for_robot(robot)
+        )
         for rec in sol.solver.get("starts", []):
             print(
                 f"  start {rec['start']:3d}: cost {rec['cost']:12.6g}  violation "
@@ -282,7 +285,7 @@ def _solution_robot(args: argparse.Namespace, sol) -> object:
 
 def _view(args: argparse.Namespace) -> int:
     from ..solution import Solution
-    from ..viewer import serve_replay, write_replay_html
+    from ..viewer import DEFAULT_STEPS, serve_replay, write_replay_html
 
     if args.html is not None:
         check_output_file(args.html, "--html", (".html",))
@@ -292,16 +295,17 @@ def _view(args: argparse.Namespace) -> int:
     sol = Solution.load(args.dir)
     robot = _solution_robot(args, sol)
     st, stance = sol.problem.stairs, sol.problem.stance
+    steps = DEFAULT_STEPS if args.steps is None else args.steps
     if args.html:
         with owned_output(args.html, "view --html"):
             path = write_replay_html(
-                robot, sol.t, sol.q, stance, st.rise, st.tread, args.steps, args.html,
+                robot, sol.t, sol.q, stance, st.rise, st.tread, steps, args.html,
                 foot_offset=st.foot_offset,
             )  # fmt: skip
         print(f"wrote {path}")
     else:
         serve_replay(
-            robot, sol.t, sol.q, stance, st.rise, st.tread, args.steps, port=args.port,
+            robot, sol.t, sol.q, stance, st.rise, st.tread, steps, port=args.port,
             foot_offset=st.foot_offset,
         )  # fmt: skip
     return 0
@@ -318,7 +322,7 @@ def _view_simulation(args: argparse.Namespace) -> int:
     sol = Solution.load(solution_path)
     check_simulated_solution(data, solution_path, sol, where)
     robot = _solution_robot(args, sol)
-    times, frames = simulation_frames(robot, data["samples"])
+    times, frames = simulation_frames(robot, data["samples"], args.steps)
     st = sol.problem.stairs
     with Viewer(robot, port=args.port) as v:
         v.set_scene(frames, st.rise, st.tread, st.foot_offset)
@@ -342,6 +346,7 @@ def _sweep(args: argparse.Namespace) -> int:
         AXES,
         SweepSpec,
         executor_for,
+        parse_axes,
         parse_range,
         plot_atlas,
         run_sweep,
@@ -349,13 +354,7 @@ def _sweep(args: argparse.Namespace) -> int:
     )
 
     axes = {a: parse_range(getattr(args, a), a) for a in AXES}
-    map_axes = None
-    if args.axes:
-        map_axes = tuple(args.axes.split(","))
-        if len(map_axes) != 2 or any(a not in AXES for a in map_axes):
-            raise InvalidArgumentError(
-                f"--axes {args.axes!r}: expected two of {AXES}, e.g. rise,duration"
-            )
+    map_axes = parse_axes(args.axes)
     spec = SweepSpec(
         axes=axes,
         robot=args.robot,
@@ -369,7 +368,7 @@ def _sweep(args: argparse.Namespace) -> int:
         degree=args.degree,
     )
     load_biped(args.robot)  # a bad robot fails here, in one line, not on every worker
-    check_output_dir(args.output, "the sweep")
+    check_output_dir(args.output, "the sweep", create=False)  # run_sweep creates it
     check_kind(args.output, "sweep", "the sweep")
     n = len(spec.points())
     start = time.perf_counter()

@@ -6,100 +6,26 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
-import re
-import sys
 
 from ..problem import ClimbProblem, Limits
+from ..simulate.rigid import MAX_OMEGA, MAX_PUSH, MAX_STAIRS
 from ..solver import SOLVERS
+from ..viewer.frames import DEFAULT_STEPS, MAX_STEPS
+from .values import (
+    ArgumentError,
+    Parser,
+    at_most,
+    finite,
+    nonempty,
+    nonnegative_int,
+    port,
+    positive,
+    positive_int,
+    value_range,
+    within,
+)
 
-
-class ArgumentError(Exception):
-    """A command line that argparse refuses (printed by ``main`` as one line, exit 1)."""
-
-
-#: Options whose value LO:HI may start with a minus sign, which argparse would take for an
-#: option of its own (``--torso-range -0.35:0.35``).
-RANGE_OPTIONS = ("--torso-range", "--free-duration")
-
-
-class Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are exceptions (one line from ``main``, no usage dump)."""
-
-    def parse_args(self, args=None, namespace=None):
-        args = list(sys.argv[1:] if args is None else args)
-        joined, i = [], 0
-        while i < len(args):  # "--torso-range -0.35:0.35" -> "--torso-range=-0.35:0.35"
-            if args[i] in RANGE_OPTIONS and i + 1 < len(args) and ":" in args[i + 1]:
-                joined.append(f"{args[i]}={args[i + 1]}")
-                i += 2
-            else:
-                joined.append(args[i])
-                i += 1
-        return super().parse_args(joined, namespace)
-
-    def error(self, message: str):
-        # "argument --stairs: 0: expected ..." -> "--stairs 0: expected ..."
-        message = re.sub(r"^argument (\S+): (\S+): ", r"\1 \2: ", message)
-        raise ArgumentError(f"{message} (see {self.prog} --help)")
-
-
-def finite(text: str) -> float:
-    """A finite float (NaN and infinities refused)."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"{text!r}: expected a finite number")
-    return v
-
-
-def positive(text: str) -> float:
-    """A finite float > 0."""
-    v = finite(text)
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"{v:g}: expected a finite number > 0")
-    return v
-
-
-def _integer(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-
-
-def positive_int(text: str) -> int:
-    v = _integer(text)
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"{v}: expected an integer >= 1")
-    return v
-
-
-def nonnegative_int(text: str) -> int:
-    v = _integer(text)
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"{v}: expected an integer >= 0")
-    return v
-
-
-def value_range(text: str) -> tuple[float, float]:
-    """LO:HI, two finite numbers with LO < HI."""
-    parts = text.split(":")
-    if len(parts) != 2:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected LO:HI, e.g. -0.35:0.35")
-    lo, hi = (finite(v) for v in parts)
-    if not lo < hi:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected LO < HI")
-    return lo, hi
-
-
-def port(text: str) -> int:
-    v = _integer(text)
-    if not 0 <= v <= 65535:
-        raise argparse.ArgumentTypeError(f"{v}: expected a TCP port, 0 .. 65535")
-    return v
+__all__ = ["ArgumentError", "get_argument_parser"]
 
 
 def _default(cls, name: str):
@@ -108,9 +34,19 @@ def _default(cls, name: str):
     return f.default if f.default is not dataclasses.MISSING else f.default_factory()
 
 
-def _robot_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
+def _robot_arguments(p: argparse.ArgumentParser, urdf: bool = False) -> None:
+    """--robot and --spec (and with ``urdf``, --urdf: another name for --robot, not with it)."""
+    robot = p.add_mutually_exclusive_group() if urdf else p
+    if urdf:
+        robot.add_argument(
+            "--urdf",
+            type=nonempty("a URDF path"),
+            default=None,
+            help="URDF path (default: the built-in RABBIT); or --robot",
+        )
+    robot.add_argument(
         "--robot",
+        type=nonempty("a robot name or path"),
         default=None,
         metavar="NAME_OR_URDF",
         help="'rabbit' (default), 'bolt', a URDF path or a robot spec TOML",
@@ -408,8 +344,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     info = sub.add_parser("info", help="load a biped URDF and print its model summary")
-    info.add_argument("--urdf", default=None, help="URDF path (default: the built-in RABBIT)")
-    _robot_arguments(info)
+    _robot_arguments(info, urdf=True)
     for name, rise, text in (
         ("climb", 0.2, "optimize one step up the stairs (default: the paper's)"),
         ("descend", -0.2, "optimize one step down 20 cm stairs"),
@@ -436,7 +371,12 @@ def get_argument_parser() -> argparse.ArgumentParser:
         help="write one self-contained offline HTML file instead of serving live",
     )
     view.add_argument(
-        "--steps", type=positive_int, default=5, metavar="K", help="stairs (default 5)"
+        "--steps",
+        type=at_most(MAX_STEPS, "each step adds about 40 kB to an HTML replay", integer=True),
+        default=None,
+        metavar="K",
+        help=f"stairs: the solved step chained K times (default {DEFAULT_STEPS}), or with "
+        f"--simulation its first K simulated steps (default all); at most {MAX_STEPS}",
     )
     view.add_argument(
         "--port", type=port, default=None, help="port of the live page (default: any)"
@@ -458,16 +398,24 @@ def _simulate_parser(sub) -> None:
         "saturated), impacts at touch-down, and print the Poincare return map's eigenvalues.",
     )
     sim.add_argument("dir", metavar="DIR", help="folder with solution.json")
-    sim.add_argument("--stairs", type=positive_int, default=10, help="steps to climb (default 10)")
+    sim.add_argument(
+        "--stairs",
+        type=at_most(MAX_STAIRS, "each stair takes seconds", integer=True),
+        default=10,
+        help=f"steps to climb, at most {MAX_STAIRS} (default 10)",
+    )
     sim.add_argument(
         "--perturb",
-        type=finite,
+        type=within(MAX_PUSH, "ten times the paper's speed limit"),
         default=0.0,
         metavar="DQ1",
         help="push: add DQ1 [rad/s] to the stance tibia's initial angular velocity (default 0)",
     )
     sim.add_argument(
-        "--omega", type=finite, default=20.0, help="output-dynamics bandwidth [rad/s] (default 20)"
+        "--omega",
+        type=at_most(MAX_OMEGA, "the closed loop gets as stiff as omega to integrate"),
+        default=20.0,
+        help=f"output-dynamics bandwidth [rad/s], at most {MAX_OMEGA:g} (default 20)",
     )
     sim.add_argument(
         "--torque-limit",

@@ -43,10 +43,13 @@ from collections.abc import Callable
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from ..arguments import flag, instance, integer, numbers_of
 from ..errors import InvalidArgumentError
+from ..feasibility import check_feasible
 from ..formulations import Formulation, formulation_for
 from ..model import Biped, load_rabbit
 from ..problem import ClimbProblem
+from ..processes import check_workers
 from ..solution import FEASIBILITY_TOL, Solution
 from .adapters import CERTIFIERS, SOLVERS
 from .dense import dense_check
@@ -58,13 +61,37 @@ from .warm import warm_solve
 DERIVATIVES = ("analytic", "fd")
 #: ``Solution.status`` of a feasible optimum its certificate could not confirm (then reported).
 NOT_CERTIFIED = 3
+#: The most starts a multi-start takes (each a local solve of seconds; built at once).
+MAX_STARTS = 1000
 
 
 def _check_arguments(
-    solver, derivatives, starts, seed, max_rounds, maxiter, workers, sqp_first=True
-) -> None:
-    if not isinstance(sqp_first, bool):
-        raise InvalidArgumentError(f"sqp_first={sqp_first!r}; expected True or False")
+    problem,
+    robot,
+    solver,
+    derivatives,
+    initial,
+    max_rounds,
+    maxiter,
+    progress,
+    starts,
+    seed,
+    workers,
+    sqp_first,
+    fallback,
+) -> tuple[ClimbProblem, Biped]:
+    """:func:`solve`'s arguments, before any work: the problem and robot (default the paper's
+    climb and RABBIT), if the problem is one some motion can satisfy (:func:`check_feasible`)."""
+    if problem is not None:
+        instance("problem", problem, ClimbProblem, "a rabbit_pin.ClimbProblem or None")
+    if robot is not None:
+        instance("robot", robot, Biped, "a rabbit_pin.Biped (rabbit_pin.load_biped) or None")
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress={progress!r}; expected a callable(dict) or None")
+    if initial is not None and not isinstance(initial, Solution):
+        numbers_of("initial", initial)
+    flag("sqp_first", sqp_first)
+    flag("fallback", fallback)
     if not sqp_first and starts != 1:
         raise InvalidArgumentError(
             f"sqp_first=False runs the solver's rounds from one start; got starts={starts!r} "
@@ -74,17 +101,16 @@ def _check_arguments(
         raise InvalidArgumentError(f"solver={solver!r}; expected one of {tuple(SOLVERS)}")
     if derivatives not in DERIVATIVES:
         raise InvalidArgumentError(f"derivatives={derivatives!r}; expected one of {DERIVATIVES}")
-    for name, value, low in (
-        ("starts", starts, 1),
-        ("max_rounds", max_rounds, 1),
-        ("maxiter", maxiter, 1),
-        ("seed", seed, 0),
-        ("workers", workers, 1),
-    ):
-        if value is None and name in ("starts", "workers"):
-            continue
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-            raise InvalidArgumentError(f"{name}={value!r}; expected an integer >= {low}")
+    if starts is not None:
+        integer("starts", starts, 1, MAX_STARTS, "each start is a local solve of seconds")
+    integer("max_rounds", max_rounds, 1)
+    integer("maxiter", maxiter, 1)
+    integer("seed", seed, 0)
+    check_workers(workers)
+    problem = ClimbProblem() if problem is None else problem
+    robot = load_rabbit() if robot is None else robot
+    check_feasible(problem, robot)
+    return problem, robot
 
 
 def _project(form: Formulation, x: np.ndarray) -> np.ndarray:
@@ -239,9 +265,7 @@ def solve(
     -------
     Solution (check ``success``; a failed solve is returned, not raised).
     """
-    problem = ClimbProblem() if problem is None else problem
-    robot = load_rabbit() if robot is None else robot
-    _check_arguments(solver, derivatives, starts, seed, max_rounds, maxiter, workers, sqp_first)
+    problem, robot = _check_arguments(**locals())  # before any work; defaults filled in
     if isinstance(initial, Solution):
         return _from_neighbour(problem, robot, initial, locals())
     if derivatives == "fd":  # finite differences are for comparison: one start, the rounds

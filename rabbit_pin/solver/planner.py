@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from ..errors import InvalidArgumentError
 from ..model import Biped
-from ..problem import stair_problem
+from ..postures import stair_problem
 from ..solution import Solution
 from .driver import solve
 
@@ -19,7 +19,7 @@ class Planner:
     Parameters
     ----------
     robot : Biped
-    **problem : the :func:`~rabbit_pin.problem.stair_problem` arguments of the family (rise,
+    **problem : the :func:`~rabbit_pin.postures.stair_problem` arguments of the family (rise,
         tread, duration, postures, limits, formulation ...); the first :meth:`solve` starts
         from them.
     solve_options : dict, optional

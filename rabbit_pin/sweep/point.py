@@ -67,7 +67,6 @@ def solve_point(
     if refine is not None and (refine not in REFINE_MODES or initial is None):
         raise ValueError(f"refine={refine!r} needs an initial; expected one of {REFINE_MODES}")
     only = refine is not None
-    from ..problem import limits_for, stair_problem
     from ..solver import solve
 
     start = time.perf_counter()
@@ -79,18 +78,7 @@ def solve_point(
                 raise _Timeout
 
         robot = _robot(settings["robot"])
-        problem = stair_problem(
-            robot,
-            rise=point["rise"],
-            tread=point["tread"],
-            duration=point["duration"],
-            limits=limits_for(robot, mu=point["mu"]),
-            samples=settings["samples"],
-            dense_factor=settings["dense_factor"],
-            periodic=settings.get("periodic", False),
-            free_posture=settings.get("free_posture", False),
-            degree=settings.get("degree", 4),
-        )
+        problem = point_problem(point, settings, robot)
         return solve(
             problem,
             robot,
@@ -149,6 +137,26 @@ def _initial(init):
         except RabbitPinError:
             return None
     return np.asarray(init)
+
+
+def point_problem(point: dict, settings: dict, robot):
+    """The problem of a grid point (:func:`~rabbit_pin.postures.stair_problem` of its stairs,
+    duration and friction, with the sweep's samples and dense grid)."""
+    from ..postures import stair_problem
+    from ..problem import limits_for
+
+    return stair_problem(
+        robot,
+        rise=point["rise"],
+        tread=point["tread"],
+        duration=point["duration"],
+        limits=limits_for(robot, mu=point["mu"]),
+        samples=settings["samples"],
+        dense_factor=settings["dense_factor"],
+        periodic=settings.get("periodic", False),
+        free_posture=settings.get("free_posture", False),
+        degree=settings.get("degree", 4),
+    )
 
 
 def _failed(reason: str) -> dict:

@@ -17,13 +17,36 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from ..arguments import instance, numbers_of
 from ..errors import InvalidArgumentError
 from ..model import STANCES, Biped, check_stance, other_leg
 from ..model.coordinates import as_samples
+from ..stairs import Stairs
+
+#: Steps a replay chains by default, and at most: each adds about 40 kB to an offline HTML
+#: replay (1,000 wrote 40 MB) and its frames to a live one.
+DEFAULT_STEPS = 5
+MAX_STEPS = 100
+
+
+def check_steps(steps, name: str = "steps") -> int:
+    """A number of steps to replay: an integer in 1 .. :data:`MAX_STEPS`."""
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+        raise InvalidArgumentError(f"{name}={steps!r}; expected an integer >= 1")
+    if steps > MAX_STEPS:
+        raise InvalidArgumentError(
+            f"{name}={steps}; expected at most {MAX_STEPS} (each step adds about 40 kB to an "
+            "HTML replay: 1,000 steps wrote 40 MB)"
+        )
+    return int(steps)
+
+
+def check_robot(robot) -> Biped:
+    return instance("robot", robot, Biped, "a rabbit_pin.Biped (rabbit_pin.load_biped)")
 
 
 def check_times(t: ArrayLike, n: int | None = None, strict: bool = False) -> np.ndarray:
-    times = np.asarray(t, dtype=float)
+    times = numbers_of("t", t, finite=False)
     if times.ndim != 1 or times.shape[0] < 1:
         raise InvalidArgumentError(f"t has shape {times.shape}; expected (N,) with N >= 1")
     if n is not None and times.shape[0] != n:
@@ -76,7 +99,8 @@ def trajectory_frames(
     InvalidArgumentError
         On shapes that do not match, non-finite values, decreasing times or an unknown stance.
     """
-    qs, _ = as_samples(q, "q", 5)
+    check_robot(robot)
+    qs, _ = as_samples(numbers_of("q", q, finite=False), "q", 5)
     n = qs.shape[0]
     times = check_times(t, n)
     if isinstance(stance_per_sample, str):
@@ -89,7 +113,7 @@ def trajectory_frames(
             )
         for s in set(stances.tolist()):
             check_stance(s)
-    feet = np.asarray(foot_per_sample, dtype=float)
+    feet = numbers_of("foot_per_sample", foot_per_sample, finite=False)
     if feet.shape == (2,):
         feet = np.broadcast_to(feet, (n, 2))
     if feet.shape != (n, 2):
@@ -117,7 +141,7 @@ def chain_steps(
     stance: str = "left",
     rise: float = 0.2,
     tread: float = 0.4,
-    steps: int = 5,
+    steps: int = DEFAULT_STEPS,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Repeat one solved single-support step ``steps`` times up (or down) a flight of stairs.
 
@@ -140,25 +164,22 @@ def chain_steps(
     tread : float [m]
         Stair tread w > 0: the stance foot advances by w per step.
     steps : int
-        Number of steps K >= 1.
+        Number of steps K, 1 .. :data:`MAX_STEPS`.
 
     Returns
     -------
     times : (M,) array [s], M = K (N - 1) + 1
     q_pin : (M, nq) array
     """
-    qs, _ = as_samples(q, "q", 5)
+    check_robot(robot)
+    qs, _ = as_samples(numbers_of("q", q, finite=False), "q", 5)
     n = qs.shape[0]
     times1 = check_times(t, n, strict=True)
     if n < 2:
         raise InvalidArgumentError("t has one sample; a step needs at least two")
     check_stance(stance)
-    if not (math.isfinite(tread) and tread > 0):
-        raise InvalidArgumentError(f"tread={tread!r}; expected a finite tread > 0 m")
-    if not math.isfinite(rise):
-        raise InvalidArgumentError(f"rise={rise!r}; expected a finite rise [m]")
-    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise InvalidArgumentError(f"steps={steps!r}; expected an integer >= 1")
+    Stairs(tread=tread, rise=rise)  # finite numbers, tread > 0
+    steps = check_steps(steps)
     period = times1[-1] - times1[0]
     ts, qq, stances, feet = [], [], [], []
     for k, s in enumerate(step_stances(stance, int(steps))):
@@ -196,8 +217,21 @@ def stair_range(robot: Biped, q_pin: ArrayLike, tread: float, margin: int = 1) -
     )
 
 
+#: The most keyframes a recorded animation holds (each adds about 2.7 kB to an HTML page:
+#: 100 steps of 1 s at 30 frames a second are 3,000).
+MAX_KEYFRAMES = 6000
+
+
 def resample(times: np.ndarray, frames: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]:
-    """Frames at times[0] + i / fps, plus the final instant (as a fractional frame number)."""
+    """Frames at times[0] + i / fps, plus the final instant (as a fractional frame number), at
+    most :data:`MAX_KEYFRAMES` of them."""
+    count = (times[-1] - times[0]) * fps + 2
+    if count > MAX_KEYFRAMES:
+        raise InvalidArgumentError(
+            f"{times[-1] - times[0]:g} s at fps={fps:g} is {count:.0f} keyframes; expected at "
+            f"most {MAX_KEYFRAMES} (each adds about 2.7 kB to the page): a lower fps or a "
+            "shorter motion"
+        )
     # at a repeated instant (impact) keep the later sample, so np.interp sees increasing times
     keep = np.append(np.diff(times) > 0, True)
     tk, fk = times[keep], frames[keep]
@@ -211,12 +245,27 @@ def resample(times: np.ndarray, frames: np.ndarray, fps: float) -> tuple[np.ndar
     return number, out
 
 
-def simulation_frames(robot: Biped, samples: list[dict]) -> tuple[np.ndarray, np.ndarray]:
+def simulation_frames(
+    robot: Biped, samples: list[dict], steps: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Pinocchio frames of a simulated climb: ``samples`` as a simulation.json holds them (per
     step: ``t``, ``q`` in that step's paper coordinates, its ``stance`` leg and stance ``foot``
-    position in the world)."""
+    position in the world), its first ``steps`` steps (default all, at most
+    :data:`MAX_STEPS`)."""
+    held = len(samples)
+    if steps is not None:
+        steps = check_steps(steps)
+        if steps > held:
+            raise InvalidArgumentError(
+                f"steps={steps}: the simulation holds {held} steps; expected at most {held}"
+            )
+    elif held > MAX_STEPS:
+        raise InvalidArgumentError(
+            f"the simulation holds {held} steps; a replay shows at most {MAX_STEPS}: choose the "
+            "first ones (view --steps K)"
+        )
     t, q, st, ft = [], [], [], []
-    for s in samples:
+    for s in samples[:steps]:
         n = len(s["t"])
         t += s["t"]
         q += s["q"]

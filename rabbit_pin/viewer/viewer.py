@@ -25,10 +25,11 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from ..arguments import instance, is_real
 from ..errors import InvalidArgumentError, ViewerError
 from ..model import Biped, load_rabbit
 from ..model.coordinates import as_samples
-from .frames import chain_steps, check_times, foot_paths, resample, stair_range
+from .frames import DEFAULT_STEPS, chain_steps, check_times, foot_paths, resample, stair_range
 from .scene import CAMERA_FOV, STAIR_BASE, camera_for_box, stair_boxes
 from .server import launch_server, stop_process, tail, wait_server
 
@@ -91,9 +92,9 @@ class Viewer:
         zmq_port: int | None = None,
         timeout: float = 20.0,
     ) -> None:
-        if not (math.isfinite(timeout) and timeout > 0):
+        if not (is_real(timeout) and math.isfinite(timeout) and timeout > 0):
             raise InvalidArgumentError(f"timeout={timeout!r}; expected seconds > 0")
-        self.robot = load_rabbit() if robot is None else robot
+        self.robot = load_rabbit() if robot is None else instance("robot", robot, Biped, "a Biped")
         self._closed = False
         self._animated = False
         self._proc, self._err = launch_server(port, zmq_port)
@@ -279,13 +280,8 @@ class Viewer:
         self, q_pin: ArrayLike, rise: float, tread: float, foot_offset: float = 0.0
     ) -> tuple[int, int]:
         """Draw the stairs under the whole motion (one more tread at each end), the foot paths
-        and the first posture, and frame the camera on them.
-
-        Returns
-        -------
-        (first, last) : the tread indices drawn (tread k's middle at k * (tread, rise), less
-        ``foot_offset`` in x)
-        """
+        and the first posture, and frame the camera on them. Returns (first, last), the tread
+        indices drawn (tread k's middle at k * (tread, rise), less ``foot_offset`` in x)."""
         qp, _ = as_samples(q_pin, "q_pin", self.robot.model.nq)
         first, last = stair_range(self.robot, qp, tread, margin=1)
         self.draw_stairs(rise, tread, first, last, foot_offset)
@@ -406,7 +402,7 @@ class Viewer:
         stance: str = "left",
         rise: float = 0.2,
         tread: float = 0.4,
-        steps: int = 5,
+        steps: int = DEFAULT_STEPS,
         fps: float = 30.0,
         record: bool = True,
         foot_offset: float = 0.0,
@@ -419,7 +415,9 @@ class Viewer:
             self.record(times, frames, fps=fps, loop=True)
         return times, frames
 
-    def replay_solution(self, solution, steps: int = 5, fps: float = 30.0, record: bool = True):
+    def replay_solution(
+        self, solution, steps: int = DEFAULT_STEPS, fps: float = 30.0, record: bool = True
+    ):
         """:meth:`replay` of a :class:`rabbit_pin.Solution` on its own stairs."""
         st, s = solution.problem.stairs, solution
         args = (s.t, s.q, s.problem.stance, st.rise, st.tread, steps, fps, record, st.foot_offset)
