@@ -420,48 +420,6 @@ def push_table() -> str:
     return md_table(head, rows)
 
 
-def readme_push_table() -> str:
-    """The README's push-margin table (benchmarks/robust_gait.json, docs/results/no_margin)."""
-    g = bench("robust_gait")
-    nom, rob = g["nominal"], g["robust"]
-    free = results("no_margin")["outputs"][0]["solution"]
-
-    def engines(x, push):
-        return " / ".join(
-            "clean" if _push(x, e, push)["clean"] else _push_cell(_push(x, e, push)).strip("*")
-            for e in ("rigid", "mujoco")
-        ).replace("**", "")
-
-    pz = [x["pushed_zero_dynamics"]["+0.3"] for x in (nom, rob)]
-    rows = [
-        [
-            "cost J [N²·m²·s]",
-            f"{nom['cost']:.2f}",
-            f"{rob['cost']:.2f} ({free['cost']:.2f} with the same posture and no margin)",
-        ],
-        ["max \\|u\\| [N·m]", joints(nom["max_abs_u"]), joints(rob["max_abs_u"])],
-        [
-            "min F_z, max friction (planned step)",
-            *(f"{x['min_fz']:.1f} N, {x['max_friction']:.3f}" for x in (nom, rob)),
-        ],
-        [
-            "pushed +0.3 along its zero dynamics",
-            f"F_z down to {pz[0]['min_fz']:.1f} N"
-            if pz[0]["min_fz"] < 0
-            else f"F_z ≥ {pz[0]['min_fz']:.1f} N",
-            f"F_z ≥ {pz[1]['min_fz']:.1f} N, friction ≤ {pz[1]['max_friction']:.3f}",
-        ],
-        ["return map max \\|eig\\|", *(f"{x['max_abs_eigenvalue']:.3f}" for x in (nom, rob))],
-        ["push −0.3: rigid / MuJoCo", *(engines(x, -0.3) for x in (nom, rob))],
-        ["push +0.3: rigid / MuJoCo", *(engines(x, 0.3) for x in (nom, rob))],
-    ]
-    head = ["", "nominal exact gait (T 0.5 s, degree 6)", "push-margin gait (T 0.55 s, degree 8)"]
-    return md_table(head, rows)
-
-
-# --- robots.md ---------------------------------------------------------------------------------
-
-
 def _limits_cell(p: dict) -> str:
     lim = p["limits"]
     knee = "the URDF's knee range" if lim.get("knee") is None else f"knees in {lim['knee']}"
@@ -894,10 +852,6 @@ TABLES: dict[str, tuple[Callable[[], str], str]] = {
     "formulations": (formulations_table, "tests/golden/{climb,periodic,exact}.json"),
     "robust-gait": (robust_gait_table, "benchmarks/robust_gait.json, docs/results/no_margin.json"),
     "pushes": (push_table, "benchmarks/robust_gait.json"),
-    "readme-push-margin": (
-        readme_push_table,
-        "benchmarks/robust_gait.json, docs/results/no_margin.json",
-    ),
     "robots": (robots_table, "docs/results/robots.json"),
     "atlas-costs": (atlas_cost_table, "docs/results/atlas.json"),
     "atlas-smoothness": (atlas_smoothness_table, "docs/results/atlas.json"),

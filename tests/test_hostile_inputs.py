@@ -597,6 +597,8 @@ API = [
         "list of numbers",
     ),
     ("run_sweep", lambda R, P, S: rp.run_sweep("notaspec", "x"), TypeError, "spec='notaspec'"),
+    ("Planner", lambda R, P, S: rp.Planner("rabbit"), TypeError, "robot='rabbit'"),
+    ("Planner", lambda R, P, S: rp.Planner(R, rise="0.2"), InvalidArgumentError, "rise"),
 ]
 
 #: Public names that take no arguments a user could get wrong: the errors (a message), the

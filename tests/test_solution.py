@@ -679,8 +679,8 @@ def test_a_file_of_whole_numbers_loads_as_float_arrays(paper, tmp_path):
     """JSON does not tell 1 from 1.0 (another writer may write 2.0 as 2): every array of a
     file whose numbers are all whole loads as floats, as from any other file."""
     d = json.loads(json.dumps(paper.to_dict()))  # a copy: the session's solution stays as is
-    for key in ("t", "q", "dq", "ddq", "u", "tau_v", "grf"):
-        d[key] = np.rint(np.array(d[key]) * 10.0).astype(int).tolist()
+    for key in ("t", "q", "dq", "ddq", "u", "tau_v", "grf"):  # 51 samples: T = 50 s at most
+        d[key] = np.rint(np.array(d[key][:51]) * 10.0).astype(int).tolist()
     d["t"] = list(range(len(d["t"])))
     d["problem"]["duration"] = len(d["t"]) - 1  # t runs from 0 to the duration
     for key, values in (("max_abs_u", "u"), ("max_abs_dq", "dq"), ("max_abs_tau_v", "tau_v")):
@@ -695,7 +695,7 @@ def test_a_file_of_whole_numbers_loads_as_float_arrays(paper, tmp_path):
     for name in ("t", "q", "dq", "ddq", "u", "tau_v", "grf", "coefficients"):
         arr = getattr(back, name)
         assert arr.dtype == np.float64, name
-    np.testing.assert_array_equal(back.q, np.rint(paper.q * 10.0))
+    np.testing.assert_array_equal(back.q, np.rint(paper.q[:51] * 10.0))
     back.tau_v[0] += 0.5  # float arithmetic in place (an int array would refuse)
     assert back.tau_v[0] == np.rint(paper.tau_v[0] * 10.0) + 0.5
 

@@ -76,19 +76,23 @@ def _problem(args: argparse.Namespace, robot):
     )
 
 
+def _html_target(path: str) -> Path:
+    """--html's file, checked (an .html path that a run of this package may replace)."""
+    html = check_output_file(path, "--html", (".html",))
+    check_replaceable(html, "--html")
+    return html
+
+
 def _step(args: argparse.Namespace) -> int:
     from ..feasibility import check_feasible
     from ..plots import write_figures
     from ..solver import solve
 
-    # before the model, the solve
-    check_output_dir(args.output, "the run's files", create=False)
+    check_output_dir(args.output, "the run's files", create=False)  # before the model, the solve
     check_kind(args.output, "step", args.command)
     robot = _load_robot(args)
     problem = _problem(args, robot)
-    html = None if args.html is None else check_output_file(args.html, "--html", (".html",))
-    if html is not None:
-        check_replaceable(html, "--html")
+    html = None if args.html is None else _html_target(args.html)
     print(
         f"rabbit-pin {args.command}: robot {robot.name}, rise {problem.stairs.rise} m, "
         f"tread {problem.stairs.tread} m,"

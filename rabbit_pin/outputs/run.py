@@ -47,6 +47,7 @@ class RunDirectory:
     """
 
     def __init__(self, path: str | os.PathLike, command: str = "the run") -> None:
+        self._new = not os.path.lexists(path)  # made here: an unfinished run removes it again
         self.path = check_output_dir(path, "the run's files")
         self.command = command
         check_kind(self.path, "step", command)
@@ -80,6 +81,10 @@ class RunDirectory:
             self.discard()
         finally:
             self._release()
+        if exc[0] is not None and self._new:  # a refused or interrupted run into a new folder
+            with contextlib.suppress(OSError):
+                (self.path / LOCK_NAME).unlink(missing_ok=True)
+                self.path.rmdir()  # only if nothing else is there
 
     def _release(self) -> None:
         if self._lock is not None:

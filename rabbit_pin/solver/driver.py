@@ -230,9 +230,8 @@ def solve(
     solver : "sqp" (the trust-region SQP), "trust-constr" or "SLSQP"
     derivatives : "analytic" or "fd" (scipy's finite differences; for comparison only)
     initial : Solution, x, or Bernstein coefficients (5, n+1) of a time polynomial, optional
-        A :class:`~rabbit_pin.Solution` of a neighbouring problem: a warm re-solve (the module
-        docstring). Default: :func:`~rabbit_pin.solver.starts.initial_guess` (the phase
-        formulation: the time-polynomial solution of the same step, fitted).
+        A neighbouring problem's :class:`~rabbit_pin.Solution`: a warm re-solve (the module
+        docstring). Default: :func:`~.starts.initial_guess` (or the phase's fitted seed).
     max_rounds : int
         Rounds of the dense-grid check (see the module docstring).
     maxiter : int
