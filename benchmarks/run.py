@@ -10,8 +10,9 @@ Sections (each figure the median of repeated runs, with min-max spread):
    2b. the simulator's single-sample path (``benchmarks/single_sample.py``'s rows: contact
    inverse dynamics and forward dynamics of one sample, targets <= 10 x rnea);
 3. one full evaluation of the default climb's cost, constraints and their Jacobians;
-4. whole solves as the CLI runs them: the default climb (multi-start, trust-constr's
-   certificate), SLSQP, one start, the calibration problems, the periodic and exact steps, the
+4. whole solves as the CLI runs them: the default climb (multi-start, the trust-region SQP's
+   certificate), trust-constr's, SLSQP, one start, the calibration problems, the periodic and
+   exact steps, the
    exact mode's verdict on Table 2, finite differences (wall time, iterations, cost, success);
 5. an independent baseline: the same inverse dynamics through the sympy model the tests use;
 7. the yardstick F (41 calls of ``pin.computeRNEADerivatives`` on the robot's own model) and the
@@ -190,14 +191,20 @@ def evaluation_rows(robot, repeat: int, scale: float) -> dict:
 def solve_cases(robot) -> list[tuple]:
     cal = dict(limits=rp.Limits(clearance_ramp=0.025))
     return [
-        ("climb (default: 2 starts, trust-constr certifies)", ClimbProblem(), {}),
+        ("climb (default: 2 starts, the trust-region SQP certifies)", ClimbProblem(), {}),
+        ("climb --solver trust-constr", ClimbProblem(), {"solver": "trust-constr"}),
         ("climb --solver SLSQP", ClimbProblem(), {"solver": "SLSQP"}),
-        ("climb --starts 1 (one start, trust-constr certifies)", ClimbProblem(), {"starts": 1}),
+        ("climb --starts 1 (one start, certified)", ClimbProblem(), {"starts": 1}),
         ("climb --starts 1 --solver SLSQP", ClimbProblem(), {"starts": 1, "solver": "SLSQP"}),
         (
-            "climb --starts 1 --no-sqp-first (trust-constr alone)",
+            "climb --starts 1 --no-sqp-first (the SQP's rounds alone)",
             ClimbProblem(),
             {"starts": 1, "sqp_first": False},
+        ),
+        (
+            "climb --starts 1 --no-sqp-first --solver trust-constr",
+            ClimbProblem(),
+            {"starts": 1, "sqp_first": False, "solver": "trust-constr"},
         ),
         ("walk (level step, default)", rp.stair_problem(robot, rise=0.0), {}),
         ("descend (default)", rp.stair_problem(robot, rise=-0.2), {}),
@@ -731,7 +738,7 @@ def main(argv=None) -> int:
     by = {r["case"]: r for r in solves}
     ratio = None
     fd = "climb --starts 1, finite differences"
-    one = "climb --starts 1 --no-sqp-first (trust-constr alone)"
+    one = "climb --starts 1 --no-sqp-first --solver trust-constr"
     if fd in by and one in by:
         ratio = by[fd]["wall_median_s"] / by[one]["wall_median_s"]
         print(f"finite differences / analytic (trust-constr's rounds alone): {ratio:.2f}x wall")
