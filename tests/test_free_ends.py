@@ -278,4 +278,5 @@ def test_a_torso_range_holds_on_the_dense_grid(robot):
     assert sol.success, sol.message
     lean = sol.q @ np.array([1.0, -1.0, -1.0, 0.0, 0.0])
     assert lean.min() >= -0.35 - 1e-6 and lean.max() <= 0.35 + 1e-6
-    assert sol.metrics["violations"]["torso"] == 0.0
+    # the verdict's own tolerance is 1e-6 rad; the excess is rounding (seen: 9e-15)
+    assert sol.metrics["violations"]["torso"] <= 1e-9

@@ -19,6 +19,7 @@ import pytest
 
 import rabbit_pin as rp
 from rabbit_pin.cli import main
+from rabbit_pin.model.identity import robot_record
 from rabbit_pin.report.atlas import atlas_figure, atlas_page
 from rabbit_pin.report.gait import tables
 from rabbit_pin.report.history import MIN_COST_SPAN, history_figure
@@ -48,15 +49,17 @@ def _row(trace: dict) -> int:
 
 
 def test_history_shows_every_start_then_the_certificate(tmp_path):
-    """The climb: both starts' ends (start 0 chosen at 25 iterations, start 1 at 49), then the
-    certificate's 11 iterations from iteration 26 on: the solution's 36."""
+    """The climb: both starts' ends at their own iteration counts (start 0 chosen), then the
+    certificate's iterations from the chosen start's end on, up to the solution's count."""
     sol = _golden("climb", tmp_path)
+    first, second = (s["iterations"] for s in sol.solver["starts"])
     data = _traces(history_figure(sol))
     starts = {t["name"]: t for t in data if "start" in t["name"] and _row(t) == 1}
-    assert list(starts["chosen start"]["x"]) == [25]
-    assert list(starts["starts: feasible"]["x"]) == [49]
+    assert list(starts["chosen start"]["x"]) == [first]
+    assert list(starts["starts: feasible"]["x"]) == [second]
     cert = next(t for t in data if t["name"] == "certificate 0" and _row(t) == 1)
-    assert list(cert["x"]) == list(range(26, 37)) and cert["x"][-1] == sol.iterations
+    assert list(cert["x"]) == list(range(first + 1, sol.iterations + 1))
+    assert cert["x"][-1] == sol.iterations
     assert list(cert["y"]) == [h["cost"] for h in sol.history]
 
 
@@ -64,26 +67,31 @@ def test_history_marks_an_infeasible_start_and_the_chosen_one(tmp_path):
     """The calibration: start 0 ends infeasible (an x marker), start 1 is chosen and its
     certificate follows it."""
     sol = _golden("calibration", tmp_path)
+    bad_start, good_start = sol.solver["starts"]
+    assert not bad_start["feasible"] and good_start["feasible"]
     data = _traces(history_figure(sol))
     bad = next(t for t in data if t["name"] == "starts: not feasible" and _row(t) == 1)
     chosen = next(t for t in data if t["name"] == "chosen start" and _row(t) == 1)
-    assert bad["marker"]["symbol"] == "x" and list(bad["x"]) == [44]
-    assert list(chosen["x"]) == [45]
-    assert chosen["y"][0] == pytest.approx(sol.solver["starts"][1]["cost"])
+    assert bad["marker"]["symbol"] == "x" and list(bad["x"]) == [bad_start["iterations"]]
+    assert list(chosen["x"]) == [good_start["iterations"]]
+    assert chosen["y"][0] == pytest.approx(good_start["cost"])
     cert = next(t for t in data if t["name"] == "certificate 0" and _row(t) == 1)
-    assert list(cert["x"]) == [46]
+    assert list(cert["x"]) == list(range(good_start["iterations"] + 1, sol.iterations + 1))
 
 
-def test_history_of_trust_constr_rounds_runs_on_one_axis(tmp_path):
-    """Three rounds of trust-constr (no multi-start): iterations 1-233 in a row, each round
-    ending with its dense-grid check."""
+def test_history_of_rounds_runs_on_one_axis(tmp_path):
+    """Three rounds (no multi-start): iterations 1..N in a row, each round ending with its
+    dense-grid check at the round's cumulative iteration count."""
     sol = _golden("rounds", tmp_path)
     data = _traces(history_figure(sol))
     xs = [x for t in data if _row(t) == 1 and t["name"].startswith("round") for x in t["x"]]
     assert xs == list(range(1, sol.iterations + 1))
     checks = [t for t in data if t["name"].startswith("dense-grid check")]
     ends = [int(t["x"][0]) for t in checks]
-    assert ends == [69, 144, 233]
+    counts = [r["iterations"] for r in sol.solver["rounds"]]
+    assert len(counts) == 3
+    assert ends == [sum(counts[: k + 1]) for k in range(3)]
+    assert ends[-1] == sol.iterations
 
 
 @pytest.mark.parametrize("name", ["climb", "calibration", "exact", "rounds", "periodic"])
@@ -217,10 +225,13 @@ def _custom_robot(tmp_path: Path) -> Path:
     return urdf
 
 
-def _custom_solution(folder: Path, name: str = "walk") -> Path:
+def _custom_solution(folder: Path, urdf: Path, name: str = "walk") -> Path:
+    """The golden ``name`` solution as if solved for the robot of ``urdf`` (its name and its
+    model record: the same physics under another name)."""
     folder.mkdir(parents=True)
     data = json.loads((GOLDEN / f"{name}.json").read_text())
     data["robot"] = "rabbit2"
+    data["robot_model"] = robot_record(rp.load_biped(str(urdf)))
     (folder / "solution.json").write_text(json.dumps(data))
     return folder
 
@@ -233,15 +244,23 @@ def _one_line(capsys) -> str:
 
 
 def test_report_of_a_custom_robot_run_needs_and_takes_its_robot(tmp_path, capsys):
+    """The run's robot is the one its solution records: built from that URDF while it is
+    there; once it is gone, refused in one line (not the built-in RABBIT of the same physics
+    under another name), until the user passes the URDF."""
     urdf = _custom_robot(tmp_path)
-    d = _custom_solution(tmp_path / "run")
+    d = _custom_solution(tmp_path / "run", urdf)
+    assert main(["report", str(d)]) == 0
+    assert capsys.readouterr().out.strip() == f"wrote {d / 'report.html'}"
+    (d / "report.html").unlink()
+    moved = urdf.rename(tmp_path / "elsewhere.urdf")
     assert main(["report", str(d)]) == 1
     line = _one_line(capsys)
     assert line.startswith("rabbit-pin report: error: ") and "'rabbit2'" in line
+    assert "--robot" in line
     assert not (d / "report.html").exists()
-    assert main(["report", str(d), "--urdf", str(urdf), "--robot", str(urdf)]) == 1
+    assert main(["report", str(d), "--urdf", str(moved), "--robot", str(moved)]) == 1
     assert "--urdf" in _one_line(capsys)
-    assert main(["report", str(d), "--urdf", str(urdf)]) == 0
+    assert main(["report", str(d), "--urdf", str(moved)]) == 0
     assert capsys.readouterr().out.strip() == f"wrote {d / 'report.html'}"
     page = (d / "report.html").read_text(encoding="utf-8")
     assert "<title>rabbit_pin rabbit2: rise 0 m" in page
@@ -251,11 +270,12 @@ def test_report_of_a_custom_robot_sweep_takes_its_robot(tmp_path, capsys):
     urdf = _custom_robot(tmp_path)
     d = tmp_path / "atlas"
     row = {**_row_of(0.0), "cost": 571.84}
-    _custom_solution(d / point_dir(row))
+    _custom_solution(d / point_dir(row), urdf)
     (d / "rows.jsonl").write_text(json.dumps(row) + "\n")
+    moved = urdf.rename(tmp_path / "elsewhere.urdf")
     assert main(["report", str(d)]) == 1
     assert "'rabbit2'" in _one_line(capsys)
-    assert main(["report", str(d), "--robot", str(urdf)]) == 0
+    assert main(["report", str(d), "--robot", str(moved)]) == 0
     assert (d / point_dir(row) / "report.html").exists()
     atlas = (d / "report.html").read_text(encoding="utf-8")
     assert f'href="{point_dir(row)}/report.html"' in atlas
