@@ -177,7 +177,7 @@ class Ends:
         if self.duration is not None:
             lo, hi = p.free_duration
             G += [self.unit(self.duration) / hi, -self.unit(self.duration) / hi]
-            h += [1.0, lo / hi]
+            h += [1.0, -lo / hi]  # T / hi <= 1 and -T / hi <= -lo / hi
         return (np.array(G), np.array(h)) if G else None
 
     def rows(self, x: np.ndarray, e: Samples, jac: bool = True):
