@@ -332,7 +332,7 @@ def _sqp(s: RoundSetup, f: _Functions):
     T, evaluate = formulation_model(s.form, s.x, s.mask, s.G, s.h, margin=s.margin)
 
     def record(y, model):
-        s.record(T @ y, model.worst(), model.f * max(s.form.cost(s.x), 1.0))
+        s.record(T @ y, model.worst(), model.f * max(s.form.cost(s.x), 1e-9))
 
     with np.errstate(all="ignore"):
         result = trust_region_sqp(

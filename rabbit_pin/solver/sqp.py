@@ -34,6 +34,10 @@ RADIUS, MIN_RADIUS, MAX_RADIUS = 1.0, 1e-10, 1e3
 ACCEPT, GOOD, POOR = 1e-4, 0.75, 0.25
 #: The QP's Hessian keeps its eigenvalues above this fraction of its largest.
 EIGEN_FLOOR = 1e-8
+#: DAQP's primal feasibility tolerance (its default, 1e-6, lets the step leave a trust region
+#: smaller than that: at a tiny robot's optimum, Bolt's J ~ 0.07, the loop then proposed the
+#: same rejected step for ever).
+QP_PRIMAL_TOL = 1e-9
 
 
 @dataclass
@@ -132,8 +136,8 @@ def trust_region_sqp(
                     p, trial, ratio = p + d, evaluate(y + p + d, True), r2
                     nfev += 1
         boundary = float(np.abs(p).max()) >= 0.99 * radius
-        if ratio < POOR:
-            radius = 0.25 * float(np.abs(p).max())
+        if ratio < POOR:  # (a step beyond the radius, within the QP's tolerance, shrinks it too)
+            radius = 0.25 * min(radius, float(np.abs(p).max()))
         elif ratio > GOOD and boundary:
             radius = min(2.0 * radius, MAX_RADIUS)
         if ratio > ACCEPT:
@@ -199,7 +203,7 @@ def _step(daqp, m: Model, B: np.ndarray, radius: float, lam, n: int):
         if soft:  # the rows may give, at a price (DAQP's soft constraints): the trust region not
             s[n : n + len(m.c)] = SOFT
             s[n + len(m.c) :] = EQUALITY | SOFT
-        p, _, flag, info = daqp.solve(H, m.g, A, upper, lower, s)
+        p, _, flag, info = daqp.solve(H, m.g, A, upper, lower, s, primal_tol=QP_PRIMAL_TOL)
         if flag >= 1:
             return np.asarray(p), np.asarray(info["lam"])[n:], soft
     return None, lam, False
@@ -235,7 +239,9 @@ def formulation_model(form, x0: np.ndarray, mask, G, h, margin=None, T=None):
     the cost (divided by its value at x0), the path rows ``mask`` (enforced ``margin`` inside
     their limits), the linear path rows G x <= h, and the formulation's step rows (linear and
     nonlinear equalities and inequalities)."""
-    scale = max(form.cost(x0), 1.0)
+    # the cost relative to its start's (of order 1, as the normalized rows are: the merit adds
+    # them; a robot of another size, e.g. Bolt's J ~ 0.07, keeps that balance)
+    scale = max(form.cost(x0), 1e-9)
     T = scaling(form, x0, scale) if T is None else T
     lin_eq = form.linear_equalities()
     lin_in = form.linear_inequalities()
