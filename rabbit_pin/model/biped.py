@@ -28,6 +28,7 @@ from .dynamics import (
 from .impact import Impact, impact
 from .kinematics import perp
 from .maps import StanceMap
+from .motors import Motors
 from .urdf import JointLimits, lock_joints, read_urdf
 
 
@@ -80,6 +81,8 @@ class Biped:
         Where those came from (spec file, "built-in" or the URDF), for error messages.
     knee_direction : float
         +1 if the knees bend forward (human-like, q2, q5 >= 0), -1 backward.
+    motors : Motors or None
+        The robot spec's motor model (:mod:`rabbit_pin.model.motors`); None: no motor data.
     fingerprint : str
         A hash of the robot's physics (:mod:`rabbit_pin.model.identity`): equal for two
         robots with the same model, limits, locks and legs, whatever their file or name.
@@ -95,6 +98,7 @@ class Biped:
         limit_defaults: Mapping | None = None,
         knee_direction: float = 1.0,
         spec_source: str | None = None,
+        motors: Motors | None = None,
     ) -> None:
         tree = read_urdf(urdf_path)
         self.urdf_path = tree.path
@@ -117,6 +121,11 @@ class Biped:
         self.head_frame = built.head_frame
         self.planar_points = built.planar_points
         self._maps = built.maps
+        if motors is not None:
+            motors.check_joints(
+                tuple(j for g in self.legs.values() for j in (g.hip_joint, g.knee_joint))
+            )
+        self.motors = motors
         self.torso_mass = float(self.model.inertias[self.model.getJointId("base_pitch")].mass)
         p = self.planar_points.positions(np.zeros((1, self.model.nv - 2)))[0]
         self.torso_length = float(

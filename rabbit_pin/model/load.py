@@ -57,6 +57,7 @@ def load_biped(
         limit_defaults=rs.limits,
         knee_direction=KNEE_DIRECTIONS[rs.knee or "forward"],
         spec_source=rs.source,
+        motors=rs.motors,
     )
 
 

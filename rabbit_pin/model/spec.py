@@ -24,6 +24,10 @@ A spec is a small TOML file (or the same as keyword arguments of :func:`rabbit_p
     normal_force = 0.3
     tau_v = 0.01
 
+    [motors.FL_KFE]                 # optional: the motor model (:mod:`rabbit_pin.model.motors`)
+    gear_ratio = 9.0                # one table per hip and knee joint
+    ...
+
 Built-in robots: ``"rabbit"`` (the package's ``models/rabbit.urdf``) and ``"bolt"`` (ODRI's
 Bolt from the installed example-robot-data distribution, its hip abduction joints locked).
 """
@@ -38,10 +42,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import RobotSpecError
+from .motors import Motors, motors_from_table
 
 BUILTIN_ROBOTS = ("rabbit", "bolt")
 LEG_KEYS = ("hip", "knee", "foot")
-SPEC_KEYS = ("urdf", "head_frame", "knee", "legs", "lock", "limits")
+SPEC_KEYS = ("urdf", "head_frame", "knee", "legs", "lock", "limits", "motors")
 KNEE_DIRECTIONS = {"forward": 1.0, "backward": -1.0}
 #: Path of Bolt's URDF inside the example-robot-data distribution (6.0.0 ships no Python module).
 BOLT_URDF = "share/example-robot-data/robots/bolt_description/robots/bolt.urdf"
@@ -65,6 +70,8 @@ class RobotSpec:
     lock : dict joint -> angle [rad]
     limits : dict
         Defaults for :class:`~rabbit_pin.problem.Limits` fields.
+    motors : Motors or None
+        The motor model (the spec's ``[motors]``); None: no motor data.
     source : str
         Where the spec came from (file path or "built-in").
     """
@@ -77,6 +84,7 @@ class RobotSpec:
     lock: dict[str, float] = field(default_factory=dict)
     limits: dict = field(default_factory=dict)
     source: str = "arguments"
+    motors: Motors | None = None
 
 
 def rabbit_urdf_path() -> Path:
@@ -228,6 +236,7 @@ def spec_from_dict(d: Mapping, source: str, base_dir: Path | None = None) -> Rob
         lock=lock,
         limits=limits,
         source=source,
+        motors=None if d.get("motors") is None else motors_from_table(d["motors"], source),
     )
 
 
@@ -269,4 +278,5 @@ def resolve_spec(source: str | Path, spec: str | Path | Mapping | RobotSpec | No
         lock={**base.lock, **extra.lock},
         limits={**base.limits, **extra.limits},
         source=extra.source,
+        motors=extra.motors if extra.motors is not None else base.motors,
     )
