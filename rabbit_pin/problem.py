@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
 
+from .energy import COST_SMOOTHING, check_cost
 from .errors import InvalidArgumentError, RobotSpecError
 from .model import Biped, check_stance
 from .postures import boundary_configurations
@@ -188,6 +189,14 @@ class ClimbProblem:
         With ``free_posture``: how far each foot stays from its tread's nosing and from the
         riser behind it (a point foot on the edge would need the whole tread's friction at
         the edge). ``tread / 2`` keeps the feet in the middle of their treads.
+    cost : str
+        What is minimized (:data:`~rabbit_pin.energy.COSTS`): "torque" (the paper's J = int sum
+        u^2 dt), "work" (the motors' absolute mechanical work), "electrical" (the motor model's
+        electrical energy; needs the robot spec's ``[motors]``) or "cot" (absolute work / (m g
+        d), d the hip's advance); :mod:`rabbit_pin.energy`. Saved only when not "torque".
+    cost_smoothing : float
+        The energy costs' smoothing of their kinks at the end of the continuation, a fraction
+        of the robot's power unit (:mod:`rabbit_pin.energy`). Saved only when not the default.
     """
 
     stairs: Stairs = field(default_factory=Stairs)
@@ -207,6 +216,8 @@ class ClimbProblem:
     free_posture: bool = False
     free_duration: tuple[float, float] | None = None
     foot_margin: float = FOOT_MARGIN
+    cost: str = "torque"
+    cost_smoothing: float = COST_SMOOTHING
 
     def __post_init__(self) -> None:
         _finite("duration", self.duration)
@@ -244,6 +255,7 @@ class ClimbProblem:
             )
 
         self._check_free()
+        check_cost(self.cost, self.cost_smoothing)
 
     def _check_free(self) -> None:
         if not isinstance(self.free_posture, bool):
@@ -357,6 +369,8 @@ OPTIONAL_FIELDS = {
     "free_posture": False,
     "free_duration": None,
     "foot_margin": FOOT_MARGIN,
+    "cost": "torque",
+    "cost_smoothing": COST_SMOOTHING,
 }
 
 

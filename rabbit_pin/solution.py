@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .body import body_scale, least_body_clearance
+from .energy import cost_row, energy_metrics, energy_rows
 from .errors import RabbitPinError
 from .limits import TORSO_ROW, joint_ranges, required_clearance
 from .model import Biped
@@ -56,11 +57,11 @@ def metrics(
     applies), ``min_clearance_slack`` [m] (clearance minus the ramped requirement, over the whole
     swing), the body's (:func:`_body_metrics`), ``joint_range_slack`` [rad],
     ``torso_lean_range`` (the least and the largest phi3 = q1 - q2 - q3 [rad]), ``boundary_error``
-    [rad], ``cost_trapezoid``, ``violations`` (per limit, physical units, 0 when met),
-    ``normalized_violations`` (each divided by its limit's scale) and ``max_violation`` (the
-    largest of these). ``extra`` (a formulation's own equality
-    errors, e.g. ``duration_error`` [s]) is added to the metrics and its absolute value to the
-    violations. ``idd``: the inverse dynamics at these samples, if the caller has it.
+    [rad], ``cost_trapezoid``, the energy metrics (:func:`~rabbit_pin.energy.energy_metrics`),
+    ``violations`` (per limit, physical units, 0 when met), ``normalized_violations`` (each
+    divided by its limit's scale) and ``max_violation`` (the largest of these). ``extra`` (a
+    formulation's own equality errors, e.g. ``duration_error`` [s]) is added to the metrics and
+    its absolute value to the violations. ``idd``: the inverse dynamics here, if known.
     """
     lim, T = problem.limits, problem.duration
     idd = robot.inverse_dynamics(q, dq, ddq, problem.stance) if idd is None else idd
@@ -116,6 +117,7 @@ def metrics(
         "torso_lean_range": [float(lean.min()), float(lean.max())],
         "boundary_error": boundary,
         "cost_trapezoid": float(np.trapezoid(np.sum(u**2, axis=1), t)),
+        **energy_metrics(robot, problem.stance, t, q, dq, idd.tau),
         **imp,
         **(extra or {}),
         "violations": violations,
@@ -351,13 +353,9 @@ class Solution:
         m = self.metrics
         if "min_body_clearance" not in m:  # a solution.json from before the body metric
             return []
-        return [
-            (
-                "min body clearance [m] (segment)",
-                f"{m['min_body_clearance']:.4f} ({m['min_body_clearance_segment']})",
-                ">= 0 (no segment inside the stairs)",
-            )
-        ]
+        return [("min body clearance [m] (segment)",
+                 f"{m['min_body_clearance']:.4f} ({m['min_body_clearance_segment']})",
+                 ">= 0 (no segment inside the stairs)")]  # fmt: skip
 
     def _free_rows(self) -> list[tuple[str, str, str]]:
         """The free ends' values (a free posture or duration), and the torso's lean when it is
@@ -387,7 +385,7 @@ class Solution:
         """The rows of :meth:`table`: (metric, this solution's value, the limit), as text."""
         m, lim = self.metrics, self.problem.limits
         return [
-            ("cost J [N^2 m^2 s]", f"{self.cost:.6g}", "-"),
+            cost_row(self.problem.cost, self.cost),
             (
                 "max |u| per joint [N m]",
                 " ".join(f"{v:.1f}" for v in m["max_abs_u"]),
@@ -408,6 +406,7 @@ class Solution:
             ("boundary error [rad]", f"{m['boundary_error']:.2e}", "0"),
             *self._free_rows(),
             *self._impact_rows(),
+            *energy_rows(m),
             ("max violation (normalized)", f"{m['max_violation']:.2e}", "0"),
             ("iterations / wall time", f"{self.iterations} / {self.wall_time:.2f} s", "-"),
         ]
