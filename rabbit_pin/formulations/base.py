@@ -3,10 +3,11 @@ transcription of a :class:`~rabbit_pin.problem.ClimbProblem`.
 
 A formulation maps a decision vector x to the step's motion (:class:`~rabbit_pin.motion.
 Samples` at any grid points, with d/dx), and from there, in this base class and shared by every
-formulation, to the cost J = int sum u^2 dt with its gradient and Gauss-Newton Hessian and to
-the path rows of the limit table (:mod:`rabbit_pin.limits`). A formulation adds its own step
-rows (linear or nonlinear equalities and inequalities, e.g. periodicity) and says which path
-kinds are affine in x (the driver then passes them as linear constraints).
+formulation, to the cost J = int sum u^2 dt (or an energy cost, :mod:`.energy_cost`) with its
+gradient and Gauss-Newton Hessian and to the path rows of the limit table
+(:mod:`rabbit_pin.limits`). A formulation adds its own step rows (linear or nonlinear
+equalities and inequalities, e.g. periodicity) and says which path kinds are affine in x (the
+driver then passes them as linear constraints).
 
 Build one (cheap) to inspect a problem at any x without running the optimizer.
 """
@@ -21,6 +22,7 @@ from ..limits import Rows, affine_rows, empty_rows, joint_ranges, path_rows
 from ..model import Biped
 from ..motion import Dynamics, Samples, chain
 from ..problem import ClimbProblem
+from .energy_cost import EnergyCost
 
 #: Path-row kinds with their Jacobian from the dynamics (the rest are affine in q, dq).
 DYNAMIC_KINDS = ("torque", "friction", "normal", "tau_v", "clearance")
@@ -90,6 +92,8 @@ class Formulation(ABC):
         self._cost_cache: tuple | None = None  # x, u, du/dx, w, dw/dx
         self._value_cache: tuple | None = None  # x, J
         self._linear_rows: tuple | None = None  # grid, (G, h, info) at that grid
+        #: the energy cost, if ``problem.cost`` is one (:mod:`.energy_cost`)
+        self.energy = None if problem.cost == "torque" else EnergyCost(self)
 
     # ---------------------------------------------------------------- what a formulation is
     @abstractmethod
@@ -177,7 +181,10 @@ class Formulation(ABC):
 
     # ---------------------------------------------------------------- shared: cost
     def cost(self, x: np.ndarray, gradient: bool = False):
-        """J = int sum u^2 dt [N^2 m^2 s], and dJ/dx if ``gradient``."""
+        """J = int sum u^2 dt [N^2 m^2 s], and dJ/dx if ``gradient``; or the problem's energy
+        cost (:mod:`.energy_cost`)."""
+        if self.energy is not None:
+            return self.energy.cost(x, gradient)
         hit = self._cost_cache
         if gradient or (hit is not None and np.array_equal(hit[0], x)):
             u, du, w, dw = self._cost_terms(x)
@@ -196,7 +203,10 @@ class Formulation(ABC):
         return J, g
 
     def cost_gauss_newton(self, x: np.ndarray) -> np.ndarray:
-        """Gauss-Newton Hessian of the cost, 2 sum_j w_j (du_j/dx)^T (du_j/dx) (PSD)."""
+        """Gauss-Newton Hessian of the cost, 2 sum_j w_j (du_j/dx)^T (du_j/dx) (PSD); for an
+        energy cost its approximation (:mod:`.energy_cost`)."""
+        if self.energy is not None:
+            return self.energy.gauss_newton(x)
         _, du, w, _ = self._cost_terms(x)
         return 2.0 * np.einsum("j,jiz,jiy->zy", w, du, du)
 
@@ -204,6 +214,8 @@ class Formulation(ABC):
         """Forget the cached cost derivatives (for timing the real work)."""
         self._cost_cache = None
         self._value_cache = None
+        if self.energy is not None:
+            self.energy.clear()
 
     def _cost_terms(self, x: np.ndarray):
         """u, du/dx, w, dw/dx at the cost nodes; the last x is cached (the optimizer asks for

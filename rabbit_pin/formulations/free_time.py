@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..energy import cost_nodes
 from ..model import Biped
 from ..motion import Dynamics, Samples
 from ..postures import boundary_configurations
@@ -57,7 +58,7 @@ class FreeTimePolynomial(Formulation):
         g = np.zeros((5, n + 1))
         g[:, 0], g[:, n] = self.ends.e0, self.ends.eT
         self.G, self.g = G, g
-        xg, wg = np.polynomial.legendre.leggauss(problem.quadrature)
+        xg, wg = np.polynomial.legendre.leggauss(cost_nodes(problem))
         self.quad_s, self.quad_ws = 0.5 * (xg + 1.0), 0.5 * wg
         self.quad_weights = problem.duration * self.quad_ws  # at the start's T (the guess)
         bound = ("tau_v",) if problem.zero_dynamics == "bound" else ()
@@ -245,6 +246,6 @@ class FreeTimePolynomial(Formulation):
 
     def info(self, x: np.ndarray) -> dict:
         return {
-            "quadrature": f"Gauss-Legendre, {self.problem.quadrature} nodes",
+            "quadrature": f"Gauss-Legendre, {cost_nodes(self.problem)} nodes",
             "free": free_info(self.solved_problem(x), self.ends, x),
         }

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..energy import cost_nodes
 from ..model import Biped, ImpactMap
 from ..motion import Dynamics, Samples
 from ..problem import ClimbProblem
@@ -38,7 +39,7 @@ class TimePolynomial(Formulation):
         self.size = self.param.size
         T = problem.duration
         self.end = T
-        x, w = np.polynomial.legendre.leggauss(problem.quadrature)
+        x, w = np.polynomial.legendre.leggauss(cost_nodes(problem))
         self.quad_basis = basis(problem.degree, T, 0.5 * T * (x + 1.0))
         self.quad_weights = 0.5 * T * w
         self._quad_jac = self._sensitivity(self.quad_basis)
@@ -118,7 +119,7 @@ class TimePolynomial(Formulation):
         return self.param.decision(coefficients)
 
     def info(self, x: np.ndarray) -> dict:
-        return {"quadrature": f"Gauss-Legendre, {self.problem.quadrature} nodes"}
+        return {"quadrature": f"Gauss-Legendre, {cost_nodes(self.problem)} nodes"}
 
     basis_description = TIME_BASIS
 
