@@ -72,10 +72,12 @@ def _problem(args: argparse.Namespace, robot):
         free_duration=args.free_duration,
         foot_margin=args.foot_margin,
         speed_target=args.speed_target,
+        cost=args.cost,
     )
 
 
 def _step(args: argparse.Namespace) -> int:
+    from ..energy import require_motors
     from ..plots import write_figures
     from ..solver import solve
 
@@ -84,6 +86,7 @@ def _step(args: argparse.Namespace) -> int:
     check_kind(args.output, "step", args.command)
     robot = _load_robot(args)
     problem = _problem(args, robot)
+    require_motors(robot, problem.cost)  # an electrical cost without motor data: before any work
     html = None if args.html is None else check_output_file(args.html, "--html", (".html",))
     if html is not None:
         check_replaceable(html, "--html")

@@ -10,6 +10,7 @@ import math
 import re
 import sys
 
+from ..energy import COSTS
 from ..problem import ClimbProblem, Limits
 from ..solver import SOLVERS
 
@@ -201,6 +202,13 @@ def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
         "rate at lift-off, as `simulate --perturb` gives (default 0: none)",
     )
     _free_arguments(p)
+    p.add_argument(
+        "--cost",
+        choices=COSTS,
+        default=_default(ClimbProblem, "cost"),
+        help="minimize: torque (the paper's J, default), work, electrical (needs [motors] in "
+        "the robot spec) or cot (work / (m g d)); docs/energy.md",
+    )
     _solve_arguments(p)
     _start_arguments(p)
     _output_arguments(p)

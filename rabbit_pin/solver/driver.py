@@ -49,6 +49,7 @@ from ..model import Biped, load_rabbit
 from ..problem import ClimbProblem
 from ..solution import FEASIBILITY_TOL, Solution
 from .adapters import CERTIFIERS, SOLVERS
+from .continuation import continue_cost
 from .dense import dense_check
 from .outcome import dense_report, make_solution
 from .rounds import Rounds
@@ -244,6 +245,11 @@ def solve(
     _check_arguments(solver, derivatives, starts, seed, max_rounds, maxiter, workers, sqp_first)
     if isinstance(initial, Solution):
         return _from_neighbour(problem, robot, initial, locals())
+    if problem.cost != "torque":  # an energy cost: from the torque optimum (.continuation)
+        args = (derivatives, initial, max_rounds, maxiter, progress, starts, seed, workers)
+        torque = lambda p: solve(p, robot, solver, *args, sqp_first, fallback)  # noqa: E731
+        return continue_cost(problem, robot, torque, solver, derivatives, maxiter, max_rounds,
+                             progress)  # fmt: skip
     if derivatives == "fd":  # finite differences are for comparison: one start, the rounds
         starts, sqp_first = 1, False
     start = time.perf_counter()
