@@ -202,13 +202,9 @@ def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
         "rate at lift-off, as `simulate --perturb` gives (default 0: none)",
     )
     _free_arguments(p)
-    p.add_argument(
-        "--cost",
-        choices=COSTS,
-        default=_default(ClimbProblem, "cost"),
-        help="minimize: torque (the paper's J, default), work, electrical (needs [motors] in "
-        "the robot spec) or cot (work / (m g d)); docs/energy.md",
-    )
+    p.add_argument("--cost", choices=COSTS, default=_default(ClimbProblem, "cost"),
+                   help="minimize: torque (the paper's J, default), work, electrical (needs "
+                   "[motors] in the robot spec) or cot (work / (m g d))")  # fmt: skip
     _solve_arguments(p)
     _start_arguments(p)
     _output_arguments(p)

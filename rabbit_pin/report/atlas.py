@@ -21,6 +21,10 @@ CLICK_SCRIPT = (
 )
 
 
+#: What the map can be coloured by (its dropdown): (row key, the colour bar's title).
+COLOURS = (("cost", "cost"), ("cot_mechanical", "COT"), ("cot_electrical", "electrical COT"))
+
+
 def sweep_rows(directory: Path) -> list[dict]:
     """The sweep's rows, from ``rows.jsonl`` or else ``atlas.csv`` (numbers and verdicts read)."""
     if (directory / "rows.jsonl").exists():
@@ -28,7 +32,7 @@ def sweep_rows(directory: Path) -> list[dict]:
     rows = []
     for r in read_table(directory / "atlas.csv"):
         row = dict(r)
-        for k in (*AXES, "cost"):
+        for k in (*AXES, "cost", *(key for key, _ in COLOURS)):
             with contextlib.suppress(TypeError, ValueError):
                 row[k] = float(row[k])
         row["success"] = str(row.get("success")).lower() == "true"
@@ -86,7 +90,7 @@ def atlas_figure(rows: list[dict], links: dict[int, str]):
     one = len(axes) == 1
     low = min((_cost_or(r, math.inf) for r in rows), default=0.0)
     low = low if math.isfinite(low) else 0.0
-    fig = go.Figure()
+    fig, menu = go.Figure(), None
     for ok in (True, False):
         idx = [i for i in grid_order(rows) if bool(rows[i].get("success")) == ok]
         if not idx:
@@ -101,6 +105,8 @@ def atlas_figure(rows: list[dict], links: dict[int, str]):
             )
         else:
             marker.update(color="#888")
+        if ok:
+            menu = colour_menu(rows, idx)
         y = [_cost_or(rows[i], low) for i in idx] if one else [rows[i].get(axes[1]) for i in idx]
         fig.add_trace(
             go.Scatter(
@@ -123,13 +129,48 @@ def atlas_figure(rows: list[dict], links: dict[int, str]):
         height=560,
         hovermode="closest",
         legend=dict(orientation="h", y=-0.15),
+        updatemenus=menu,
     )
     return fig
 
 
+def colour_menu(rows: list[dict], idx: list[int]) -> list[dict] | None:
+    """The map's dropdown: colour the feasible points (the first trace, rows ``idx``) by each
+    of :data:`COLOURS` that some of them have (None if only the cost)."""
+    options = [
+        (key, title)
+        for key, title in COLOURS
+        if any(math.isfinite(_number(rows[i].get(key))) for i in idx)
+    ]
+    if len(options) < 2:
+        return None
+    buttons = [
+        dict(
+            label=f"colour: {title}",
+            method="restyle",
+            args=[
+                {
+                    "marker.color": [[rows[i].get(key) for i in idx]],
+                    "marker.colorbar.title.text": title,
+                },
+                [0],
+            ],
+        )
+        for key, title in options
+    ]
+    return [dict(buttons=buttons, direction="down", x=1.0, xanchor="right", y=1.15)]
+
+
+def _figure(value, missing: str | None = None) -> str:
+    """A number of the points table (6 digits), or the cell's text as it is (``missing`` for
+    none)."""
+    ok = isinstance(value, float) and math.isfinite(value)
+    return f"{value:.6g}" if ok else esc(missing if value is None and missing else value)
+
+
 def point_rows(rows: list[dict], links: dict[int, str], notes: dict[int, str]) -> str:
     """The ``<tr>``s of the points table in grid order (:func:`grid_order`): axes, verdict,
-    cost, message, link (or note)."""
+    cost, mechanical COT, message, link (or note)."""
     trs = []
     for i in grid_order(rows):
         r = rows[i]
@@ -139,10 +180,10 @@ def point_rows(rows: list[dict], links: dict[int, str], notes: dict[int, str]) -
         page = (
             f'<a href="{esc(link)}">gait</a>' if link else esc(notes.get(i, "(no solution saved)"))
         )
-        cost = r.get("cost")
-        cost_s = f"{cost:.6g}" if isinstance(cost, float) and math.isfinite(cost) else esc(cost)
+        cost_s, cot_s = _figure(r.get("cost")), _figure(r.get("cot_mechanical"), "-")
         trs.append(
             f"<tr>{cells}<td>{verdict}</td><td class='num'>{cost_s}</td>"
+            f"<td class='num'>{cot_s}</td>"
             f"<td>{esc(r.get('message', ''))}</td><td>{page}</td></tr>"
         )
     return "".join(trs)
@@ -169,7 +210,8 @@ def atlas_page(
 <p>{sum(bool(r.get("success")) for r in rows)} of {len(rows)} points feasible.</p>
 <div class="fig" data-figure="atlas">{div}</div>
 <h2>Points</h2>
-<table id="points"><thead><tr>{heads}<th>verdict</th><th>cost</th><th>message</th><th>page</th>
+<table id="points"><thead><tr>{heads}<th>verdict</th><th>cost</th><th>COT</th><th>message</th>
+<th>page</th>
 </tr></thead><tbody>{point_rows(rows, links, notes or {})}</tbody></table>
 </body></html>
 """

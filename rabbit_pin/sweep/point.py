@@ -24,6 +24,13 @@ METRIC_COLUMNS = (
     "joint_range_slack",
     "boundary_error",
     "cost_trapezoid",
+    "work_positive",
+    "work_absolute",
+    "work_net",
+    "distance",
+    "cot_mechanical",
+    "electrical_energy",
+    "cot_electrical",
     "periodicity_residual",
     "impact_friction",
     "liftoff_speed",
@@ -121,7 +128,8 @@ def solve_point(
             iterations=int(sol.iterations),
             start=used,
         )
-        row.update({k: float(sol.metrics[k]) for k in METRIC_COLUMNS})
+        # the electrical ones are NaN for a robot without motor data
+        row.update({k: float(sol.metrics.get(k, np.nan)) for k in METRIC_COLUMNS})
         row.update(zip(U_COLUMNS, map(float, sol.metrics["max_abs_u"]), strict=True))
         row["coefficients"] = np.asarray(sol.coefficients).tolist()
         # saved by the driver under DIR/points/<key>/, with the robot's fingerprint
