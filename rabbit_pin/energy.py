@@ -54,9 +54,11 @@ COST_SMOOTHING = 1e-3
 #: periodic and exact climbs with fewer iterations.
 CONTINUATION = (10.0, 1.0)
 GRAVITY = 9.81
-#: Gauss-Legendre nodes of an energy cost at least (its integrand has kinks: 16 nodes put the
-#: absolute work of the periodic step 0.8 % below its dense-grid value, 32 nodes 0.05 %).
-ENERGY_NODES = 32
+#: Gauss-Legendre nodes of an energy cost at least (its integrand has kinks): at the periodic
+#: step's torque optimum 16 nodes put |W| 0.73 % below its dense-grid value, 32 nodes 0.08 %
+#: above, 64 nodes 0.02 %; at its work optimum (found with 32 nodes) 32 nodes were 0.33 % off,
+#: 64 nodes 0.01 %.
+ENERGY_NODES = 64
 #: The physical joints in the order of u (and of ``max_abs_u``).
 JOINT_ROLES = ("stance knee", "stance hip", "swing hip", "swing knee")
 
@@ -74,10 +76,11 @@ def check_cost(cost: object, smoothing: object) -> None:
         )
 
 
-def cost_nodes(problem) -> int:
-    """Gauss-Legendre nodes of ``problem``'s cost: ``problem.quadrature``, and at least
-    :data:`ENERGY_NODES` for an energy cost."""
-    return problem.quadrature if problem.cost == "torque" else max(problem.quadrature, ENERGY_NODES)
+def cost_nodes(problem, nodes: int | None = None) -> int:
+    """Gauss-Legendre nodes of ``problem``'s cost: ``nodes`` (default ``problem.quadrature``)
+    for the torque cost, and at least :data:`ENERGY_NODES` for an energy cost."""
+    nodes = problem.quadrature if nodes is None else nodes
+    return nodes if problem.cost == "torque" else max(nodes, ENERGY_NODES)
 
 
 def require_motors(robot: Biped, cost: str) -> None:

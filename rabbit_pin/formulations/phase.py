@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..energy import cost_nodes
 from ..errors import InvalidArgumentError
 from ..limits import Rows
 from ..model import Biped, ImpactMap
@@ -115,7 +116,7 @@ class PhaseFormulation(PushMargin, PhaseStepRows, Formulation):
         self.impact = (
             ImpactMap.at(robot, q1, problem.stance) if problem.periodic and not moving else None
         )
-        x, w = np.polynomial.legendre.leggauss(COST_NODES)
+        x, w = np.polynomial.legendre.leggauss(cost_nodes(problem, COST_NODES))
         self.cost_s, self.cost_w = 0.5 * (x + 1.0), 0.5 * w
         self.nodes = cheb_nodes()
         self._integrals: dict[bytes, np.ndarray] = {}
@@ -365,7 +366,7 @@ class PhaseFormulation(PushMargin, PhaseStepRows, Formulation):
                 "theta_minus": theta_plus + span if self._moving() else self.theta_minus,
                 "theta_dot_plus": float(x[self.rate]),
             },
-            "quadrature": f"Gauss-Legendre in theta, {COST_NODES} nodes; Chebyshev degree "
+            "quadrature": f"Gauss-Legendre in theta, {len(self.cost_s)} nodes; Chebyshev degree "
             f"{CHEBYSHEV_DEGREE} for the zero dynamics",
         }
         if self.ends is not None:
