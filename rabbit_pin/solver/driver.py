@@ -26,6 +26,9 @@ least-squares guess :func:`~.starts.initial_guess`) or the certificate fails. ``
 runs the rounds from one start instead. A formulation with a ``seed_problem`` (the phase
 formulation) starts from the solution of that problem, fitted.
 
+Energy costs (``problem.cost`` "work", "electrical", "cot"): the torque optimum of the same
+problem by this strategy, then a continuation in their smoothing from it (:mod:`.continuation`).
+
 Warm start. ``initial`` may be a :class:`~rabbit_pin.Solution` of a neighbouring problem (other
 stairs, duration or limits; the same formulation and degree): the re-solve starts from its
 optimum on its grid (the dense-grid points that joined it, scaled to the new duration), with no
