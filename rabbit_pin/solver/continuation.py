@@ -5,7 +5,7 @@ of an energy cost is: the torque optimum of the same problem first (the paper's 
 driver's usual strategy: multi-start, certificate), then the energy cost re-solved from it by
 SLSQP's rounds with dense-grid exchange (:class:`~.rounds.Rounds`) at each smoothing of
 :data:`~rabbit_pin.energy.CONTINUATION` in turn, largest first, each from the last stage's
-optimum (the last that succeeded) and on its grid, the last at the problem's own
+end (the last one feasible on the dense grid) and on its grid, the last at the problem's own
 ``cost_smoothing`` and certified by the solver (the trust-region SQP by default; SLSQP took
 40-80 iterations per stage of the default climb where the trust-region SQP's own rounds took
 350-1600, and on the exact step they diverged). The verdict is the last stage's; every stage
@@ -78,7 +78,8 @@ def continue_cost(
         sol = _stage(stage, robot, start_from, solver, derivatives, maxiter, max_rounds,
                      progress, last)  # fmt: skip
         stages.append(_record(sol, stage, power))
-        start_from = sol if sol.success else start_from  # a failed stage is not a start
+        if sol.metrics["max_violation"] <= FEASIBILITY_TOL:  # an infeasible end is no start
+            start_from = sol
     feasible = "" if torque.success else ", itself not a feasible optimum"
     message = (
         f"cost {problem.cost!r} by continuation from the torque optimum (J = {torque.cost:.6g}"
@@ -95,8 +96,9 @@ def continue_cost(
 
 def _stage(problem, robot, previous, solver, derivatives, maxiter, max_rounds, progress, last):
     """``problem`` re-solved from ``previous`` (its optimum and grid) by SLSQP's rounds; the
-    ``last`` stage's optimum then certified by ``solver`` if it is a certifier (its attempts
-    only: if they fail, SLSQP's optimum is kept and the message says so)."""
+    ``last`` stage's optimum, or any feasible point SLSQP did not converge at, then certified
+    by ``solver`` if it is a certifier (its attempts only: if they fail, SLSQP's point and
+    verdict are kept and the message says so)."""
     start = time.perf_counter()
     form = formulation_for(robot, problem)
     x = form.warm_start(previous)
@@ -104,9 +106,11 @@ def _stage(problem, robot, previous, solver, derivatives, maxiter, max_rounds, p
     form.set_grid(np.concatenate((fine, neighbour_grid(form, previous))))
     run = Rounds(form, STAGE_SOLVER, derivatives, maxiter, progress)
     x = run.rounds(x, max_rounds)
-    feasible = run.converged and dense_check(form, x, FEASIBILITY_TOL).worst <= FEASIBILITY_TOL
+    feasible = dense_check(form, x, FEASIBILITY_TOL).worst <= FEASIBILITY_TOL
     method = "SLSQP"
-    if last and feasible and solver in CERTIFIERS:
+    # certified: the last stage's optimum, and a feasible point where SLSQP stopped short (its
+    # line search failed: the default climb's first stage with regeneration, on 64 nodes)
+    if feasible and (last or not run.converged) and solver in CERTIFIERS:
         grid, cert = form.grid, Rounds(form, solver, derivatives, maxiter, progress)
         cert.adopt(run)
         certified, tried = cert.certificate(x)
@@ -114,7 +118,8 @@ def _stage(problem, robot, previous, solver, derivatives, maxiter, max_rounds, p
             x, run, method = certified, cert, solver
         else:
             form.set_grid(grid)
-            run.message += f" (SLSQP's rounds; not certified: {'; '.join(tried)})"
+            what = "not certified" if run.converged else "and no certificate"
+            run.message += f" (SLSQP's rounds; {what}: {'; '.join(tried)})"
     wall = time.perf_counter() - start
     return make_solution(form, x, robot, method, derivatives, run, wall, 0.0, [], {}, None)
 
