@@ -240,6 +240,7 @@ def test_the_torque_cost_keeps_its_quadrature_and_the_energy_costs_have_more(rob
 def _problems(robot):
     return {
         "time polynomial": rp.stair_problem(robot, degree=5),
+        "collocation": rp.stair_problem(robot, degree=5, zero_dynamics="collocation"),
         "periodic": rp.stair_problem(robot, degree=5, periodic=True, hip_back=0.4),
         "exact": rp.stair_problem(robot, degree=5, zero_dynamics="exact", hip_back=0.4),
         "free posture": rp.stair_problem(robot, degree=5, free_posture=True),
@@ -254,13 +255,15 @@ def motor_robot(tmp_path_factory):
 
 @pytest.mark.parametrize("cost", ["work", "electrical", "cot"])
 @pytest.mark.parametrize(
-    "name", ["time polynomial", "periodic", "exact", "free posture", "free duration"]
+    "name",
+    ["time polynomial", "collocation", "periodic", "exact", "free posture", "free duration"],
 )
 def test_energy_cost_gradients_against_finite_differences(motor_robot, name, cost):
-    """The analytic gradient of each cost in every formulation against central differences
-    at a perturbed straight line, at the default smoothing (1.1 W: the integrand is smooth on
-    the differences' scale, away from the kinks of the exact values); the Hessian
-    approximation is symmetric positive semi-definite; "cot" is the work over m g d."""
+    """The analytic gradient of each cost in every formulation (and zero-dynamics mode)
+    against central differences at a perturbed straight line, at the default smoothing
+    (1.1 W: the integrand is smooth on the differences' scale, away from the kinks of the
+    exact values); the Hessian approximation is symmetric positive semi-definite; "cot" is the
+    work over m g d."""
     p = _problems(motor_robot)[name].with_(cost=cost)
     form = formulation_for(motor_robot, p)
     x = form.straight_line() + 0.02 * np.random.default_rng(11).normal(size=form.size)
@@ -390,3 +393,39 @@ def test_the_atlas_page_can_colour_by_the_cot():
     assert "<th>COT</th>" in page and "<td class='num'>0.41</td>" in page
     old = [{k: v for k, v in r.items() if k != "cot_mechanical"} for r in rows]
     assert "updatemenus" not in atlas_figure(old, {}).to_plotly_json()["layout"]
+
+
+# ---------------------------------------------------------------------- the issue's targets
+PERIODIC = ["--periodic", "--hip-back", "0.4", "--degree", "6"]
+
+
+def _climb(tmp_path: Path, name: str, *argv: str) -> rp.Solution:
+    out = tmp_path / name
+    assert main(["climb", *argv, "-o", str(out), "-q", "--no-figures"]) == 0
+    return rp.Solution.load(out)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("gait", [[], PERIODIC], ids=["default climb", "periodic"])
+def test_the_issues_targets_on_the_default_and_the_periodic_climb(tmp_path, ref, gait):
+    """``climb --cost work`` has less absolute work than ``climb`` (the torque optimum), which
+    has the lower J, both on the dense grid; the reported work is the trapezoid of sum |torque
+    x rate| over the saved samples (torques from the sympy model) within 0.5 %; with the
+    example motors, ``--cost electrical`` draws less electrical energy than the torque
+    optimum of the same robot."""
+    torque = _climb(tmp_path, "torque", *gait)
+    work = _climb(tmp_path, "work", *gait, "--cost", "work")
+    assert work.metrics["work_absolute"] < torque.metrics["work_absolute"]
+    assert torque.metrics["cost_trapezoid"] < work.metrics["cost_trapezoid"]
+    for sol in (torque, work):
+        tau, _ = ref.inverse_dynamics_batch(sol.q, sol.dq, sol.ddq)
+        power = [np.abs(np.prod(hand_joints(a, b), axis=0)).sum() for a, b in zip(tau, sol.dq,
+                 strict=True)]  # fmt: skip
+        assert sol.metrics["work_absolute"] == pytest.approx(np.trapezoid(power, sol.t), rel=5e-3)
+    motors = ["--robot", str(EXAMPLE_SPEC)]
+    plain = _climb(tmp_path, "motors_torque", *gait, *motors)
+    electrical = _climb(tmp_path, "electrical", *gait, *motors, "--cost", "electrical")
+    assert electrical.metrics["electrical_energy"] < plain.metrics["electrical_energy"]
+    assert electrical.solver["continuation"][0]["electrical"] == pytest.approx(
+        plain.metrics["electrical_energy"], rel=1e-9
+    )
