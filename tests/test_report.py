@@ -79,11 +79,11 @@ def test_metrics_rows_are_the_cli_table_row_for_row(walk_dir):
     them, are that table's rows: also for a solution.json from before the impact metrics."""
     sol = rp.Solution.load(walk_dir)
     assert _aligned(metrics_rows(sol)) == sol.table().splitlines()[2:]
-    assert len(metrics_rows(sol)) == 14  # with the three impact rows and the body's
+    assert len(metrics_rows(sol)) == 17  # with the three impact rows, the body's, three of energy
     for key in ("periodicity_residual", "impact_impulse", "impact_friction", "liftoff_speed"):
         sol.metrics.pop(key)
     assert _aligned(metrics_rows(sol)) == sol.table().splitlines()[2:]
-    assert len(metrics_rows(sol)) == 11
+    assert len(metrics_rows(sol)) == 14
     sol.metrics.pop("min_body_clearance")  # a solution.json from before the body metric
     assert _aligned(metrics_rows(sol)) == sol.table().splitlines()[2:]
 
