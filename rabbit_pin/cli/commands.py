@@ -73,6 +73,7 @@ def _problem(args: argparse.Namespace, robot):
         free_duration=args.free_duration,
         foot_margin=args.foot_margin,
         speed_target=args.speed_target,
+        cost=args.cost,
     )
 
 
@@ -84,6 +85,7 @@ def _html_target(path: str) -> Path:
 
 
 def _step(args: argparse.Namespace) -> int:
+    from ..energy import require_motors
     from ..feasibility import check_feasible
     from ..plots import write_figures
     from ..solver import solve
@@ -93,6 +95,7 @@ def _step(args: argparse.Namespace) -> int:
     robot = _load_robot(args)
     problem = _problem(args, robot)
     html = None if args.html is None else _html_target(args.html)
+    require_motors(robot, problem.cost)  # an electrical cost without motor data: before any work
     print(
         f"rabbit-pin {args.command}: robot {robot.name}, rise {problem.stairs.rise} m, "
         f"tread {problem.stairs.tread} m,"

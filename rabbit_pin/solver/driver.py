@@ -26,6 +26,9 @@ least-squares guess :func:`~.starts.initial_guess`) or the certificate fails. ``
 runs the rounds from one start instead. A formulation with a ``seed_problem`` (the phase
 formulation) starts from the solution of that problem, fitted.
 
+Energy costs (``problem.cost`` "work", "electrical", "cot"): the torque optimum of the same
+problem by this strategy, then a continuation in their smoothing from it (:mod:`.continuation`).
+
 Warm start. ``initial`` may be a :class:`~rabbit_pin.Solution` of a neighbouring problem (other
 stairs, duration or limits; the same formulation and degree): the re-solve starts from its
 optimum on its grid (the dense-grid points that joined it, scaled to the new duration), with no
@@ -52,6 +55,7 @@ from ..problem import ClimbProblem
 from ..processes import check_workers
 from ..solution import FEASIBILITY_TOL, Solution
 from .adapters import CERTIFIERS, SOLVERS
+from .continuation import continue_cost
 from .dense import dense_check
 from .outcome import dense_report, make_solution
 from .rounds import Rounds
@@ -267,6 +271,11 @@ def solve(
     problem, robot = _check_arguments(**locals())  # before any work; defaults filled in
     if isinstance(initial, Solution):
         return _from_neighbour(problem, robot, initial, locals())
+    if problem.cost != "torque":  # an energy cost: from the torque optimum (.continuation)
+        args = (derivatives, initial, max_rounds, maxiter, progress, starts, seed, workers)
+        torque = lambda p: solve(p, robot, solver, *args, sqp_first, fallback)  # noqa: E731
+        return continue_cost(problem, robot, torque, solver, derivatives, maxiter, max_rounds,
+                             progress)  # fmt: skip
     if derivatives == "fd":  # finite differences are for comparison: one start, the rounds
         starts, sqp_first = 1, False
     start = time.perf_counter()
