@@ -57,11 +57,12 @@ def test_every_atlas_column_is_its_definition(sweep):
             "cost": sol.cost,
             "status": sol.status,
             "iterations": sol.iterations,
-            **{k: sol.metrics[k] for k in METRIC_COLUMNS},
+            # a metric the robot cannot have (the electrical ones, without motors) is NaN
+            **{k: sol.metrics.get(k, math.nan) for k in METRIC_COLUMNS},
             **{f"max_abs_u_{j}": float(np.abs(sol.u[:, i]).max()) for j, i in U_JOINTS.items()},
         }
         for key, value in want.items():
-            assert float(row[key]) == pytest.approx(value, rel=1e-12, abs=1e-15), key
+            assert float(row[key]) == pytest.approx(value, rel=1e-12, abs=1e-15, nan_ok=True), key
         assert row["success"] == str(sol.success) and row["message"] == sol.message
         assert sol.success and row["start"] in ("default", "warm")
         # rows.jsonl holds the same row, with numbers as numbers
@@ -69,7 +70,7 @@ def test_every_atlas_column_is_its_definition(sweep):
         for key in table_columns():
             if key in RUN_COLUMNS or key in ("message", "start", "success"):
                 continue
-            assert float(row[key]) == pytest.approx(float(jrow[key]), rel=1e-15), key
+            assert float(row[key]) == pytest.approx(float(jrow[key]), rel=1e-15, nan_ok=True), key
 
 
 # ---------------------------------------------------------------------- printed tables

@@ -176,8 +176,8 @@ def test_the_metrics_do_not_depend_on_the_order_of_the_inner_samples(
     robot, ref, formulation, noise, rnd
 ):
     """Shuffling the samples between the two ends (each with its time) changes no metric but
-    the trapezoid of the cost, whose order is its definition; and every metric of the motion
-    is its independent recomputation."""
+    the trapezoids in time (the cost's, the work's and the COT made of it), whose order is
+    their definition; and every metric of the motion is its independent recomputation."""
     tr = formulation
     x = tr.param.straight_line() + noise[: tr.size]
     s = tr.motion(x, np.linspace(0.0, tr.problem.duration, 41))
@@ -188,5 +188,7 @@ def test_the_metrics_do_not_depend_on_the_order_of_the_inner_samples(
     a = metrics(robot, tr.problem, t, q, dq, ddq)
     b = metrics(robot, tr.problem, t[perm], q[perm], dq[perm], ddq[perm])
     assert_metrics_match(a, recompute(ref, tr.problem, t, q, dq, ddq), "in order")
-    for key in set(a) - {"cost_trapezoid"}:
+    integrals = {"cost_trapezoid", "cot_mechanical"} | {k for k in a if k.startswith("work_")}
+    assert {"work_positive", "work_absolute", "work_net"} <= integrals
+    for key in set(a) - integrals:
         assert a[key] == b[key], key

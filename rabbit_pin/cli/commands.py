@@ -42,6 +42,7 @@ def _info(args: argparse.Namespace) -> int:
 
 
 def _problem(args: argparse.Namespace, robot):
+    from ..energy import require_motors
     from ..postures import stair_problem
     from ..problem import limits_for
 
@@ -54,7 +55,7 @@ def _problem(args: argparse.Namespace, robot):
         clearance_ramp=args.clearance_ramp,
         torso=args.torso_range,
     )
-    return stair_problem(
+    problem = stair_problem(
         robot,
         rise=args.rise,
         tread=args.tread,
@@ -75,6 +76,8 @@ def _problem(args: argparse.Namespace, robot):
         speed_target=args.speed_target,
         cost=args.cost,
     )
+    require_motors(robot, problem.cost)  # an electrical cost without motor data: before any work
+    return problem
 
 
 def _html_target(path: str) -> Path:
@@ -85,7 +88,6 @@ def _html_target(path: str) -> Path:
 
 
 def _step(args: argparse.Namespace) -> int:
-    from ..energy import require_motors
     from ..feasibility import check_feasible
     from ..plots import write_figures
     from ..solver import solve
@@ -95,7 +97,6 @@ def _step(args: argparse.Namespace) -> int:
     robot = _load_robot(args)
     problem = _problem(args, robot)
     html = None if args.html is None else _html_target(args.html)
-    require_motors(robot, problem.cost)  # an electrical cost without motor data: before any work
     print(
         f"rabbit-pin {args.command}: robot {robot.name}, rise {problem.stairs.rise} m, "
         f"tread {problem.stairs.tread} m,"

@@ -119,14 +119,9 @@ def _step_arguments(p: argparse.ArgumentParser, rise: float) -> None:
         "degree; periodic unless --no-periodic)",
     )
     per = p.add_mutually_exclusive_group()
-    per.add_argument(
-        "--periodic",
-        action="store_const",
-        const=True,
-        default=None,
-        help="the step repeats through the impact: dq(0) = impact(q(T), dq(T)).dq (default "
-        "for --exact)",
-    )
+    per.add_argument("--periodic", action="store_const", const=True, default=None,
+                     help="the step repeats through the impact: dq(0) = impact(q(T), dq(T)).dq "
+                     "(default for --exact)")  # fmt: skip
     per.add_argument("--no-periodic", action="store_const", const=False, dest="periodic")
     p.add_argument(
         "--push-margin",

@@ -234,8 +234,7 @@ def solve(
     solver : "sqp" (the trust-region SQP), "trust-constr" or "SLSQP"
     derivatives : "analytic" or "fd" (scipy's finite differences; for comparison only)
     initial : Solution, x, or Bernstein coefficients (5, n+1) of a time polynomial, optional
-        A neighbouring problem's :class:`~rabbit_pin.Solution`: a warm re-solve (the module
-        docstring). Default: :func:`~.starts.initial_guess` (or the phase's fitted seed).
+        A neighbour's :class:`~rabbit_pin.Solution`: a warm re-solve (the module docstring).
     max_rounds : int
         Rounds of the dense-grid check (see the module docstring).
     maxiter : int
@@ -254,11 +253,9 @@ def solve(
         Processes for the starts (default: one per start, at most the machine's cores). The
         result does not depend on it.
     sqp_first : bool
-        True (default): each start is solved by the multi-start's local solve (SLSQP with
-        row and dense-grid exchange), and trust-constr certifies the best from there (its
-        rounds run only if no start converges). False (``starts=1`` only): the solver's own
-        rounds from the single start, e.g. trust-constr's interior point from the
-        least-squares guess (slower; the path before the multi-start).
+        True (default): each start is solved by the multi-start's local solve (SLSQP with row
+        and dense-grid exchange) and ``solver`` certifies the best (its rounds run only if no
+        start converges). False (``starts=1`` only): ``solver``'s own rounds from the start.
     fallback : bool
         True (default): if no start converges, the least-squares guess is one more start, and
         the solver's rounds run from it if it fails too. False: the solve ends there, failed
@@ -272,10 +269,7 @@ def solve(
     if isinstance(initial, Solution):
         return _from_neighbour(problem, robot, initial, locals())
     if problem.cost != "torque":  # an energy cost: from the torque optimum (.continuation)
-        args = (derivatives, initial, max_rounds, maxiter, progress, starts, seed, workers)
-        torque = lambda p: solve(p, robot, solver, *args, sqp_first, fallback)  # noqa: E731
-        return continue_cost(problem, robot, torque, solver, derivatives, maxiter, max_rounds,
-                             progress)  # fmt: skip
+        return _energy_cost(problem, robot, locals())
     if derivatives == "fd":  # finite differences are for comparison: one start, the rounds
         starts, sqp_first = 1, False
     start = time.perf_counter()
@@ -295,6 +289,18 @@ def solve(
     return make_solution(
         form, x, robot, solver, derivatives, run, wall, guess_time, records, seed_info, early
     )
+
+
+def _energy_cost(problem, robot, args: dict) -> Solution:
+    """:func:`~.continuation.continue_cost` from the torque optimum that :func:`solve` finds
+    with the same arguments ``args``."""
+    keys = ("solver", "derivatives", "initial", "max_rounds", "maxiter", "progress", "starts",
+            "seed", "workers", "sqp_first", "fallback")  # fmt: skip
+    same = {k: args[k] for k in keys}
+    return continue_cost(
+        problem, robot, lambda p: solve(p, robot, **same), args["solver"], args["derivatives"],
+        args["maxiter"], args["max_rounds"], args["progress"],
+    )  # fmt: skip
 
 
 def _from_neighbour(problem, robot, neighbour: Solution, args: dict) -> Solution:
