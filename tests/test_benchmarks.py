@@ -40,6 +40,7 @@ def test_benchmark_quick_run(tmp_path):
     assert "7. Rows of the default climb in F" in proc.stdout
 
 
+@pytest.mark.slow
 def test_rows_section_alone_merges_into_the_json_and_times_another_revision(tmp_path):
     """``--rows`` writes F and the rows under the JSON's "rows" key (``--timer thread``:
     "rows_thread") and keeps the file's other contents; ``--against REV`` times that

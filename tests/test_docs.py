@@ -302,25 +302,33 @@ def _scripts() -> list[str]:
     return sorted({s for line in lines for s in SCRIPT.findall(line)})
 
 
-@pytest.mark.parametrize("script", _scripts())
-def test_documented_scripts_exist_and_import(script):
+def test_documented_scripts_exist_and_import():
     """Every script a docs shell block runs is in the repository and its imports resolve
-    (run as a module, not as __main__: nothing is solved)."""
-    path = ROOT / script
-    assert path.exists(), f"{script}: no such file"
+    (each run as a module, not as __main__: nothing is solved), all in one process."""
+    scripts = _scripts()
+    assert len(scripts) >= 10, scripts
+    missing = [s for s in scripts if not (ROOT / s).exists()]
+    assert not missing, f"no such file: {missing}"
     code = (
-        "import runpy, sys; sys.path.insert(0, sys.argv[1]); "
-        "runpy.run_path(sys.argv[2], run_name='docs_check')"
+        "import runpy, sys, traceback\n"
+        "for path in sys.argv[1:]:\n"
+        "    sys.path.insert(0, path.rsplit('/', 1)[0])\n"
+        "    try:\n"
+        "        runpy.run_path(path, run_name='docs_check')\n"
+        "    except BaseException as exc:\n"
+        "        print(f'{path}: {type(exc).__name__}: {exc}')\n"
     )
     proc = subprocess.run(
-        [sys.executable, "-c", code, str(path.parent), str(path)],
+        [sys.executable, "-c", code, *(str(ROOT / s) for s in scripts)],
         cwd=ROOT,
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=300,
         env={**os.environ, "PYTHONPATH": str(ROOT)},
     )
-    assert proc.returncode == 0, f"{script}: {proc.stderr.strip().splitlines()[-1:]}"
+    assert proc.returncode == 0, proc.stderr.strip().splitlines()[-1:]
+    failed = [ln for ln in proc.stdout.splitlines() if ln.startswith(str(ROOT))]
+    assert not failed, failed
 
 
 #: Options of documented commands that name a file or folder they write.

@@ -61,6 +61,7 @@ def test_analytic_gradients_at_the_optimum(default_climb):
     assert np.abs(num - g).max() < 1e-6 * np.abs(g).max()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("degree", "duration"), [(6, 0.6), (5, 0.35)])
 def test_cost_of_other_steps_against_a_fine_trapezoid(robot, ref, degree, duration):
     """Gauss-Legendre J of another degree and duration, at a perturbed step, against a

@@ -63,6 +63,24 @@ def refused_by_the_command(folder: Path, argv: list[str], *words: str) -> str:
     return lines[0]
 
 
+#: How a refusal test runs the command: in this process (the fast suite), or as the real
+#: ``rabbit-pin`` in a subprocess (the slow suite runs both).
+HOW = ["in-process", pytest.param("real", marks=pytest.mark.slow)]
+
+
+def refused_either_way(how, folder: Path, argv: list[str], capsys, monkeypatch, *words) -> str:
+    """:func:`refused_by_the_command` (``how`` = "real") or the same checks on ``main(argv)``
+    run in ``folder``: exit 1, one 'error:' line naming ``words``, no solve started, the
+    folder as it was."""
+    if how == "real":
+        return refused_by_the_command(folder, argv, *words)
+    before = files(folder)
+    monkeypatch.chdir(folder)
+    line = refused(capsys, argv, *words)
+    assert files(folder) == before
+    return line
+
+
 def refused(capsys, argv: list[str], *words: str) -> str:
     """``main(argv)`` exits 1 with one 'error:' line naming ``words``."""
     assert main(argv) == EXIT_BAD_INPUT
@@ -111,10 +129,12 @@ def simulated(solved, tmp_path_factory):
         (["--duration", "0.01"], ("every point of the grid is refused", "mean speed")),
     ],
 )
-def test_sweep_refuses_what_climb_refuses(tmp_path, argv, words):
+@pytest.mark.parametrize("how", HOW)
+def test_sweep_refuses_what_climb_refuses(tmp_path, argv, words, how, capsys, monkeypatch):
     """sweep --mu 0, --tread -1, --duration 0 exited 0 with '0 of 1 feasible'; --axes
     rise,rise was accepted; a grid no point of which can be solved is refused too."""
-    refused_by_the_command(tmp_path, ["sweep", *argv, "-o", "atlas", "--quiet"], *words)
+    argv = ["sweep", *argv, "-o", "atlas", "--quiet"]
+    refused_either_way(how, tmp_path, argv, capsys, monkeypatch, *words)
 
 
 @pytest.mark.parametrize(
@@ -227,10 +247,12 @@ def test_a_bool_is_not_a_number(name):
         (["--dense-factor", "2000"], ("80001 points", "at most 10001")),
     ],
 )
-def test_impossible_climbs_are_refused_before_any_solve(tmp_path, argv, words):
+@pytest.mark.parametrize("how", HOW)
+def test_impossible_climbs_are_refused_before_any_solve(tmp_path, argv, words, how, capsys,
+                                                        monkeypatch):  # fmt: skip
     """--torso-lean 10, --duration 0.01 and a clearance or a normal force no step can reach
     were solved for minutes; --dense-factor 2000 took 0.8 GB a worker."""
-    refused_by_the_command(tmp_path, ["climb", *argv, "-o", "out"], *words)
+    refused_either_way(how, tmp_path, ["climb", *argv, "-o", "out"], capsys, monkeypatch, *words)
 
 
 def test_solve_refuses_an_impossible_problem_before_building_it(robot, monkeypatch):
@@ -316,6 +338,7 @@ def _zero_tibia(folder: Path) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_a_zero_length_tibia_is_refused_when_the_urdf_is_read(tmp_path):
     """info accepted it; climb ended in ZeroDivisionError."""
     urdf = _zero_tibia(tmp_path)
@@ -445,6 +468,7 @@ def test_atlas_smoothness_runs(robot, tmp_path):
     assert "1 points above 1.3x" in r.stdout
 
 
+@pytest.mark.slow
 def test_mujoco_still_works_from_any_folder(tmp_path):
     """tools/mujoco_still.py wrote its default --png relative to the current folder (a
     FileNotFoundError from anywhere but the repository root): it is this checkout's docs/."""

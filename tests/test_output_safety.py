@@ -116,6 +116,7 @@ def test_a_file_edited_after_the_run_is_kept(work, capsys):
     assert (work / "run" / "solution.json").read_bytes() == edited
 
 
+@pytest.mark.slow
 def test_an_unchanged_run_is_replaced_and_its_follow_ups_count_as_its_own(work, capsys):
     """simulate, report and view --html record their files: the next run replaces or removes
     them without a word; the user's notes stay."""

@@ -129,6 +129,7 @@ def _playwright():
     return sync_playwright
 
 
+@pytest.mark.slow
 def test_page_renders_offline_in_headless_chromium(walk_dir):
     sync_playwright = _playwright()
     from PIL import Image

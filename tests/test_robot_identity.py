@@ -186,6 +186,7 @@ def test_an_older_file_without_a_fingerprint_loads_with_a_warning_line(walk, tmp
     assert (tmp_path / "v.html").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_report_of_an_older_file_warns_in_one_line(walk, tmp_path):
     d = json.loads((walk / "solution.json").read_text())
     del d["robot_model"]

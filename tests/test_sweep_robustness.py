@@ -258,6 +258,7 @@ def _wait_for(condition, what: str, proc: subprocess.Popen, seconds: float = 120
         time.sleep(0.05)
 
 
+@pytest.mark.slow
 def test_two_sweep_processes_into_one_directory(tmp_path):
     """The second of two real sweeps into the same directory is refused while the first runs;
     the first, let go afterwards, finishes its grid. Synchronized on events (the first's lock
