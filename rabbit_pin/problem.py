@@ -295,11 +295,21 @@ class ClimbProblem:
             raise InvalidArgumentError(
                 f"foot_margin={self.foot_margin} m; expected 0 <= margin <= tread / 2 = {half:g}"
             )
-        if self.free and abs(self.stairs.foot_offset) > half - self.foot_margin + 1e-12:
+        # on its tread; foot_margin is the optimizer's bound, which an iterate (the problem as
+        # solved by a failed run) may leave: the verdict's "foot_offset" row reports that
+        if self.free and abs(self.stairs.foot_offset) > half + 1e-9:
             raise InvalidArgumentError(
-                f"stairs.foot_offset={self.stairs.foot_offset} m is outside the tread's "
-                f"+-{half - self.foot_margin:g} m (tread / 2 - foot_margin)"
+                f"stairs.foot_offset={self.stairs.foot_offset} m puts the feet off their treads; "
+                f"expected |offset| <= tread / 2 = {half:g} m"
             )
+
+    def end_violations(self) -> dict[str, float]:
+        """The free ends' bounds as the verdict's rows [m]: the foot offset beyond
+        ``tread / 2 - foot_margin`` (a free posture only)."""
+        if not self.free_posture:
+            return {}
+        half = 0.5 * self.stairs.tread - self.foot_margin
+        return {"foot_offset": max(0.0, abs(self.stairs.foot_offset) - half)}
 
     @property
     def free(self) -> bool:

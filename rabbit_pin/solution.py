@@ -95,6 +95,7 @@ def metrics(
         violations["periodicity"] = imp["periodicity_residual"]
         violations["impact"] = max(0.0, MIN_IMPULSE - F[1], abs(F[0]) - lim.mu * F[1])
         violations["liftoff"] = max(0.0, MIN_LIFTOFF_SPEED - imp["liftoff_speed"])
+    violations.update(problem.end_violations())
     for key, value in (extra or {}).items():
         violations[key] = abs(value)
     scales = violation_scales(robot, problem)

@@ -24,6 +24,7 @@ ROW_LIMITS = {
     "periodicity": "periodicity",
     "impact impulse": "impact",
     "old stance foot lift-off": "liftoff",
+    "foot offset on its tread": "foot_offset",
 }
 
 

@@ -103,12 +103,20 @@ class Rounds:
         found = self._found(x)
         tried = []
         start_grid = self.form.grid
-        attempts, name = CERTIFIERS[self.solver]
-        for options in attempts:
+        own = self.solver
+        # the trust-region SQP's certificate, then trust-constr's (stalled SQP certificates of
+        # free-posture atlas points, e.g. rise 0.25 m at T = 0.8 s, are certified by it)
+        chain = [own] + (["trust-constr"] if own == "sqp" else [])
+        for solver, options in ((s, o) for s in chain for o in CERTIFIERS[s][0]):
+            name = CERTIFIERS[solver][1]
             x_try = x
             self.form.set_grid(start_grid)
             for _ in range(CERTIFY_EXCHANGES):  # converged but violated between samples
-                result, converged, check = self._certify_once(x_try, options)
+                self.solver = solver
+                try:
+                    result, converged, check = self._certify_once(x_try, options)
+                finally:
+                    self.solver = own
                 if converged and check.worst <= FEASIBILITY_TOL:
                     self.status, self.converged = int(result.status), True
                     J0, J = self.form.cost(x), self.form.cost(result.x)

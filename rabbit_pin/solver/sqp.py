@@ -38,6 +38,8 @@ EIGEN_FLOOR = 1e-8
 #: smaller than that: at a tiny robot's optimum, Bolt's J ~ 0.07, the loop then proposed the
 #: same rejected step for ever).
 QP_PRIMAL_TOL = 1e-9
+#: A linear row within this of its bound holds (it stays hard in the soft QP).
+LINEAR_TOL = 1e-9
 
 
 @dataclass
@@ -70,6 +72,10 @@ class Model:
     C: np.ndarray
     e: np.ndarray
     E: np.ndarray
+    #: the linear rows among c and e: they stay hard in the soft QP while they hold (the
+    #: iterates never leave a bound that the start met, e.g. the feet's places on their treads)
+    linear_c: np.ndarray | None = None
+    linear_e: np.ndarray | None = None
 
     def violation(self) -> float:
         return float(np.maximum(self.c, 0.0).sum() + np.abs(self.e).sum())
@@ -200,13 +206,21 @@ def _step(daqp, m: Model, B: np.ndarray, radius: float, lam, n: int):
         H = H + (EIGEN_FLOOR * w[-1] - w[0]) * np.eye(n)
     for soft in (False, True):
         s = sense.copy()
-        if soft:  # the rows may give, at a price (DAQP's soft constraints): the trust region not
-            s[n : n + len(m.c)] = SOFT
-            s[n + len(m.c) :] = EQUALITY | SOFT
+        if soft:  # the rows may give, at a price (DAQP's soft constraints): the trust region and
+            # the linear rows that hold now do not (p = 0 meets them: the QP stays feasible)
+            keep_c = _holding(m.linear_c, m.c <= LINEAR_TOL)
+            keep_e = _holding(m.linear_e, np.abs(m.e) <= LINEAR_TOL)
+            s[n : n + len(m.c)][~keep_c] = SOFT
+            s[n + len(m.c) :][~keep_e] = EQUALITY | SOFT
         p, _, flag, info = daqp.solve(H, m.g, A, upper, lower, s, primal_tol=QP_PRIMAL_TOL)
         if flag >= 1:
             return np.asarray(p), np.asarray(info["lam"])[n:], soft
     return None, lam, False
+
+
+def _holding(linear: np.ndarray | None, holds: np.ndarray) -> np.ndarray:
+    """The rows kept hard in the soft QP: linear ones that hold."""
+    return holds & linear if linear is not None else np.zeros(len(holds), dtype=bool)
 
 
 def _predicted(m: Model, B: np.ndarray, p: np.ndarray, nu: float) -> float:
@@ -274,6 +288,10 @@ def formulation_model(form, x0: np.ndarray, mask, G, h, margin=None, T=None):
             None, None, np.concatenate(c), None,
             np.concatenate(e) if e else np.zeros(0), None,
         )  # fmt: skip
+        model.linear_c = np.zeros(len(model.c), dtype=bool)
+        model.linear_c[len(rows.values) : len(rows.values) + len(hs)] = True
+        model.linear_e = np.zeros(len(model.e), dtype=bool)
+        model.linear_e[: 0 if lin_eq is None else len(lin_eq[1])] = True
         if jac:
             J, g = form.cost(x, gradient=True)
             model.f = J / scale
