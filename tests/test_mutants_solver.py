@@ -1,0 +1,204 @@
+"""The trust-region SQP's contract on small hand-made NLPs with known optima and multipliers, the
+KKT measures on constructed points, and what a caller of the warm re-solve, the Planner and
+the Solution's verdict sees (issue #30's hand-planted mutation pass; each test names the
+behaviour it pins down, the comments the mutant it was written against)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import rabbit_pin as rp
+from rabbit_pin.formulations import formulation_for
+from rabbit_pin.solver import sqp
+from rabbit_pin.solver.sqp import RADIUS, Model, formulation_model, kkt_residual, trust_region_sqp
+
+
+def _model(f, g, H, c, C, e, E, jac):
+    m = Model(float(f), None, None, np.asarray(c, float), None, np.asarray(e, float), None)
+    if jac:
+        n = len(g)
+        m.g, m.H = np.asarray(g, float), np.asarray(H, float)
+        m.C = np.asarray(C, float).reshape(len(m.c), n)
+        m.E = np.asarray(E, float).reshape(len(m.e), n)
+    return m
+
+
+def _circle(target):
+    """min |y - target|^2 s.t. |y|^2 = 1 and y0 + 2 y1 <= 1.5."""
+    t = np.asarray(target, float)
+
+    def evaluate(y, jac):
+        c, e = [y[0] + 2.0 * y[1] - 1.5], [y @ y - 1.0]
+        return _model((y - t) @ (y - t), 2 * (y - t), 2 * np.eye(2), c, [[1, 2]], e, [2 * y], jac)
+
+    return evaluate
+
+
+def _maratos(y, jac):
+    """Powell's example of the Maratos effect: min 2 (|y|^2 - 1) - y0 s.t. |y|^2 = 1; the
+    optimum (1, 0), the multiplier -3/2 (4 y - e0 + 2 lambda y = 0)."""
+    f = 2.0 * (y @ y - 1.0) - y[0]
+    g = [4 * y[0] - 1, 4 * y[1]]
+    return _model(f, g, 4 * np.eye(2), [], np.zeros((0, 2)), [y @ y - 1.0], [2 * y], jac)
+
+
+def test_l1_violation_counts_an_equality_row_below_zero_as_violated():
+    """The merit's violation is sum max(c, 0) + sum |e|: e = -0.5 violates as much as 0.5,
+    and a satisfied inequality (c < 0) does not make up for it."""
+    m = Model(0.0, None, None, np.array([-2.0, 0.25]), None, np.array([-0.5, 0.5]), None)
+    assert m.violation() == pytest.approx(1.25)
+    assert m.worst() == pytest.approx(0.5)
+    # S1 (abs of the equality rows dropped)
+
+
+def test_sqp_from_a_start_whose_linearization_is_infeasible_reaches_the_circle():
+    """From (0.1, 0) the linearized |y|^2 = 1 needs a step of 4.95 > the radius 1: the first QPs
+    are soft (their rows violated at a price); the SQP still lands on the circle's point
+    nearest to (-2, -2), -(1, 1)/sqrt(2), with the equality's multiplier 2 sqrt(2) - 1 and
+    none on the inactive y0 + 2 y1 <= 1.5."""
+    res = trust_region_sqp(_circle((-2.0, -2.0)), np.array([0.1, 0.0]), maxiter=60)
+    assert res.success, res.message
+    np.testing.assert_allclose(res.x, -np.ones(2) / np.sqrt(2.0), atol=1e-6)
+    np.testing.assert_allclose(res.multipliers, [0.0, 2.0 * np.sqrt(2.0) - 1.0], atol=1e-5)
+    # S1 (|e| in the merit), S9 (|e + E p| in the predicted reduction of a soft step)
+
+
+def test_sqp_soft_steps_on_an_equality_still_converge():
+    """min y1^2 + 0.1 y0 s.t. y0^2 = 1 from y0 = 0.05 within a radius 0.1: the linearized
+    equality is out of reach for several steps (soft QPs), which must still count as progress
+    on |e|; the optimum is (1, 0) (the local one the steps head for), in a few iterations."""
+
+    def evaluate(y, jac):
+        H = np.diag([0.0, 2.0])
+        g = [0.1, 2 * y[1]]
+        e, E = [y[0] ** 2 - 1.0], [[2 * y[0], 0.0]]
+        return _model(y[1] ** 2 + 0.1 * y[0], g, H, [], np.zeros((0, 2)), e, E, jac)
+
+    res = trust_region_sqp(evaluate, np.array([0.05, 0.3]), maxiter=40, radius=0.1)
+    assert res.success, res.message
+    np.testing.assert_allclose(res.x, [1.0, 0.0], atol=1e-5)
+    assert res.nit <= 20
+    # S9
+
+
+def test_an_infeasible_linearization_is_never_reported_as_converged():
+    """y0 <= 0 and y0 >= 1e-7 have no common point, yet at y0 = 5e-8 both rows are within
+    tol (1e-6) and the cost y1^2 is at its minimum: the QP has no solution (only its soft
+    version), so no KKT point was found and the SQP must not say it converged."""
+
+    def evaluate(y, jac):
+        c, C = [y[0], 1e-7 - y[0]], [[1.0, 0.0], [-1.0, 0.0]]
+        return _model(y[1] ** 2, [0.0, 2 * y[1]], 2 * np.eye(2), c, C, [], np.zeros((0, 2)), jac)
+
+    res = trust_region_sqp(evaluate, np.array([5e-8, 0.0]), maxiter=10)
+    assert not res.success and res.status != 0
+    assert "converged" not in res.message
+    # S2 (the convergence test accepting a soft step)
+
+
+@pytest.mark.parametrize("angle", [0.1, 0.3, 0.5, 1.0])
+def test_second_order_correction_beats_the_maratos_effect(angle):
+    """On Powell's Maratos example, from points of the circle, the full SQP step raises the
+    violation and the merit; the second-order correction makes it acceptable, so the SQP
+    converges to (1, 0) with the multiplier -3/2 in a handful of iterations (without it, the
+    radius collapses and 100 iterations do not get there)."""
+    y0 = np.array([np.cos(angle), np.sin(angle)])
+    res = trust_region_sqp(_maratos, y0, maxiter=30)
+    assert res.success, res.message
+    assert res.nit <= 15
+    np.testing.assert_allclose(res.x, [1.0, 0.0], atol=1e-4)
+    assert res.multipliers[0] == pytest.approx(-1.5, rel=1e-4)
+    # S3 (the correction tried only when the violation fell)
+
+
+def test_trust_radius_does_not_grow_after_a_step_inside_it():
+    """min |y - (0.3, 0.2)|^2 inside the unit disk from 0: the exact Newton step (0.3, 0.2)
+    lies inside the radius 1; the radius grows only after good steps that reach its boundary,
+    so it stays 1 (and the SQP is done in two iterations)."""
+    t = np.array([0.3, 0.2])
+
+    def evaluate(y, jac):
+        return _model((y - t) @ (y - t), 2 * (y - t), 2 * np.eye(2), [y @ y - 1], [2 * y], [], [],
+                      jac)  # fmt: skip
+
+    res = trust_region_sqp(evaluate, np.zeros(2), maxiter=10)
+    assert res.success, res.message
+    np.testing.assert_allclose(res.x, t, atol=1e-9)
+    assert res.nit == 2
+    assert res.radius == RADIUS
+    assert [h["radius"] for h in res.history] == [RADIUS, RADIUS]
+    # S4 (the boundary test dropped)
+
+
+def test_trust_radius_grows_after_a_good_step_to_its_boundary():
+    """The same problem with the target (3, 0) outside the disk, from 0 with radius 0.25: the
+    first step goes to the boundary of the trust region and is good, so the radius doubles."""
+    t = np.array([3.0, 0.0])
+
+    def evaluate(y, jac):
+        return _model((y - t) @ (y - t), 2 * (y - t), 2 * np.eye(2), [y @ y - 1], [2 * y], [], [],
+                      jac)  # fmt: skip
+
+    res = trust_region_sqp(evaluate, np.zeros(2), maxiter=40, radius=0.25)
+    assert res.success, res.message
+    np.testing.assert_allclose(res.x, [1.0, 0.0], atol=1e-6)
+    assert res.history[0]["radius"] == pytest.approx(0.5)
+
+
+def test_kkt_complementarity_is_lambda_times_the_rows_distance_from_its_bound():
+    """A row 1e-3 inside its bound (c = -1e-3) carrying the multiplier 2 that cancels the
+    gradient: the residual is 0 and the complementarity |lambda c| = 2e-3 (not 0: c <= 0 and
+    lambda >= 0 make lambda c <= 0, its size is what measures the slack)."""
+    g = np.array([-2.0, 0.0])
+    J = np.array([[1.0, 0.0], [0.0, 1.0]])
+    resid, comp, lam = kkt_residual(g, J, np.array([-1e-3, -0.5]))
+    assert resid < 1e-12
+    np.testing.assert_allclose(lam, [2.0, 0.0], atol=1e-12)
+    assert comp == pytest.approx(2e-3)
+    # S10 (abs dropped: max(lambda c, 0) is 0)
+
+
+def test_kkt_check_counts_as_active_only_rows_with_a_positive_multiplier(robot, monkeypatch):
+    """At the straight line of the default climb, hundreds of dense-grid rows are within
+    ACTIVE_TOL of their limits (the candidates) but only a few carry a multiplier > 0: kkt_check's
+    ``active`` is the number of those (plus the equalities), ``rows`` the candidates'."""
+    form = formulation_for(robot, rp.stair_problem(robot))
+    x = form.straight_line()
+    seen = {}
+    real = sqp.kkt_residual
+
+    def spy(g, J, values, equalities=0):
+        out = real(g, J, values, equalities)
+        seen.update(values=values, equalities=equalities, lam=out[2])
+        return out
+
+    monkeypatch.setattr(sqp, "kkt_residual", spy)
+    out = sqp.kkt_check(form, x)
+    n_in = len(seen["values"]) - seen["equalities"]
+    positive = int(np.count_nonzero(seen["lam"][:n_in] > 0.0))
+    assert out["rows"] == len(seen["values"])
+    assert out["active"] == positive + seen["equalities"]
+    assert out["active"] < out["rows"]
+    # S12 (rows with a zero multiplier counted)
+
+
+def test_formulation_model_gradient_is_the_gradient_of_its_scaled_cost(robot):
+    """formulation_model's Model has f = J / J(x0) (1 at the start) and g its gradient in the
+    scaled variables y (x = T y): g against central differences of f."""
+    form = formulation_for(robot, rp.stair_problem(robot, samples=7, dense_factor=2))
+    x0 = form.straight_line()
+    mask = np.zeros(len(form.path_rows(x0, jac=False).values), bool)
+    n = len(x0)
+    T, evaluate = formulation_model(form, x0, mask, np.zeros((0, n)), np.zeros(0))
+    y0 = np.linalg.solve(T, x0)
+    m = evaluate(y0, True)
+    assert m.f == pytest.approx(1.0)
+    assert evaluate(y0, False).f == pytest.approx(1.0)
+    y = y0 + 0.01 * np.random.default_rng(1).standard_normal(n)
+    m = evaluate(y, True)
+    h = 1e-6
+    fd = np.array([(evaluate(y + h * e, False).f - evaluate(y - h * e, False).f) / (2 * h)
+                   for e in np.eye(n)])  # fmt: skip
+    np.testing.assert_allclose(m.g, fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max())
+    # S13 (the gradient not divided by the cost's scale)
