@@ -5,13 +5,20 @@ behaviour it pins down, the comments the mutant it was written against)."""
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 import rabbit_pin as rp
 from rabbit_pin.formulations import formulation_for
+from rabbit_pin.solution import FEASIBILITY_TOL
+from rabbit_pin.solver import planner as planner_module
 from rabbit_pin.solver import sqp
+from rabbit_pin.solver.outcome import dense_report, make_solution
+from rabbit_pin.solver.rounds import Rounds
 from rabbit_pin.solver.sqp import RADIUS, Model, formulation_model, kkt_residual, trust_region_sqp
+from rabbit_pin.solver.warm import neighbour_grid, warm_solve
 
 
 def _model(f, g, H, c, C, e, E, jac):
@@ -202,3 +209,140 @@ def test_formulation_model_gradient_is_the_gradient_of_its_scaled_cost(robot):
                    for e in np.eye(n)])  # fmt: skip
     np.testing.assert_allclose(m.g, fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max())
     # S13 (the gradient not divided by the cost's scale)
+
+
+# ------------------------------------------------------------- warm re-solves and the Planner
+@pytest.fixture(scope="module")
+def neighbour(robot):
+    """The default climb solved from its first start alone (a fraction of a second): the
+    neighbour the warm re-solves start from."""
+    sol = rp.solve(rp.stair_problem(robot), robot, starts=1, workers=1)
+    assert sol.success, sol.message
+    return sol
+
+
+def test_neighbour_grid_is_scaled_to_the_new_duration(robot):
+    """A neighbour's optimizer grid (times in [0, its grid_end]) is carried to a problem of
+    another duration in that problem's times: 0.5 s -> 0.6 s scales every point by 1.2."""
+    form = formulation_for(robot, rp.stair_problem(robot, duration=0.6))
+    sol = SimpleNamespace(solver={"grid": [0.0, 0.1, 0.25, 0.5], "grid_end": 0.5})
+    np.testing.assert_allclose(neighbour_grid(form, sol), [0.0, 0.12, 0.3, 0.6])
+    # W1 (the grid not scaled)
+
+
+def test_warm_re_solve_honours_the_callers_max_rounds(robot, neighbour):
+    """The 42 cm tread from the 40 cm optimum takes two rounds (the first one's optimum
+    violates a limit between samples); with max_rounds=1 the warm re-solve stops after one."""
+    problem = rp.stair_problem(robot, tread=0.42)
+    free = warm_solve(problem, robot, neighbour, "analytic", 2000, 6, None)
+    assert len(free.solver["rounds"]) >= 2
+    one = warm_solve(problem, robot, neighbour, "analytic", 2000, 1, None)
+    assert len(one.solver["rounds"]) == 1
+    # W3 (max_rounds ignored)
+
+
+def test_warm_re_solve_honours_the_callers_maxiter(robot, neighbour):
+    """With maxiter=3 no round of the warm re-solve takes more than 3 SQP iterations (it needs
+    about 7 from the neighbour), and the message says the limit stopped it."""
+    problem = rp.stair_problem(robot, tread=0.42)
+    sol = warm_solve(problem, robot, neighbour, "analytic", 3, 6, None)
+    assert all(r["iterations"] <= 3 for r in sol.solver["rounds"])
+    assert sol.iterations <= 3 * len(sol.solver["rounds"])
+    assert "iteration limit (3)" in sol.message and not sol.success
+    # W2 (maxiter ignored: WARM_MAXITER)
+
+
+class _FakeSolve:
+    """Stands for rabbit_pin.solve in the Planner: records each call's problem and initial,
+    returns a stub solution with the next success flag."""
+
+    def __init__(self, outcomes):
+        self.outcomes, self.calls = list(outcomes), []
+
+    def __call__(self, problem, robot, initial=None, **options):
+        self.calls.append(SimpleNamespace(problem=problem, initial=initial))
+        return SimpleNamespace(success=self.outcomes.pop(0), problem=problem)
+
+
+def test_planner_keeps_its_last_optimum_when_a_solve_fails(robot, monkeypatch):
+    """A failed solve is returned but is not the Planner's last optimum: the next solve still
+    starts warm from the last successful one."""
+    fake = _FakeSolve([True, False, True])
+    monkeypatch.setattr(planner_module, "solve", fake)
+    planner = rp.Planner(robot)
+    first = planner.solve()
+    failed = planner.solve(rise=0.3)
+    assert not failed.success and planner.last is first
+    planner.solve(rise=0.21)
+    assert [c.initial for c in fake.calls] == [None, first, first]
+    # P1 (a failed solve kept as the last optimum)
+
+
+def test_planner_changes_stay_for_the_next_call(robot, monkeypatch):
+    """Planner.solve(rise=0.11) changes the family: the next solve() without arguments is of
+    the 11 cm rise too, and a later change of the tread keeps that rise."""
+    fake = _FakeSolve([True, True, True])
+    monkeypatch.setattr(planner_module, "solve", fake)
+    planner = rp.Planner(robot, rise=0.1)
+    planner.solve(rise=0.11)
+    planner.solve()
+    planner.solve(tread=0.42)
+    rises = [c.problem.stairs.rise for c in fake.calls]
+    treads = [c.problem.stairs.tread for c in fake.calls]
+    assert rises == pytest.approx([0.11, 0.11, 0.11])
+    assert treads[-1] == pytest.approx(0.42)
+    # P2 (the changes not kept)
+
+
+# ------------------------------------------------------------- the Solution a solve records
+def _free_form(robot, **kw):
+    form = formulation_for(robot, rp.stair_problem(robot, samples=7, dense_factor=2, **kw))
+    x = form.straight_line()
+    return form, x + 0.02 * np.random.default_rng(0).standard_normal(x.shape)
+
+
+def test_dense_report_measures_the_problem_as_solved(robot):
+    """With a free boundary posture, x's posture is not the problem's nominal one; the dense
+    report's metrics are those of the problem as solved, so the motion starts and ends at
+    its own boundary postures (boundary_error 0), not 1e-2 rad off the nominal ones."""
+    form, x = _free_form(robot, free_posture=True)
+    solved = form.solved_problem(x)
+    assert np.abs(np.subtract(solved.q_start, form.problem.q_start)).max() > 1e-3
+    _, _, met = dense_report(form, x)
+    assert met["boundary_error"] < 1e-9
+    # O1 (the metrics of the problem as given)
+
+
+def _run(form, converged):
+    run = Rounds(form, "sqp", "analytic", 10, None)
+    run.converged, run.status = converged, 0 if converged else 1
+    run.message = "converged" if converged else "iteration limit (10)"
+    return run
+
+
+def test_free_duration_grid_is_recorded_in_its_own_units(robot):
+    """A free duration's grid is in s in [0, 1] (form.end 1): the Solution records grid_end 1,
+    every grid point within [0, grid_end], and a warm re-solve of the same problem reads the
+    grid back unchanged."""
+    form, x = _free_form(robot, free_duration=(0.4, 0.6))
+    assert form.solved_problem(x).duration != pytest.approx(1.0)
+    sol = make_solution(form, x, robot, "sqp", "analytic", _run(form, False), 0.0, 0.0, [], {})
+    assert sol.solver["grid_end"] == pytest.approx(1.0)
+    assert max(sol.solver["grid"]) <= sol.solver["grid_end"]
+    again = formulation_for(robot, sol.problem)
+    np.testing.assert_allclose(neighbour_grid(again, sol), form.grid)
+    # O2 (grid_end recorded as the duration)
+
+
+def test_a_feasible_point_is_a_success_only_if_the_optimizer_converged(robot, neighbour):
+    """The neighbour's optimum is feasible on the dense grid; recorded after a run that did
+    not converge, the Solution is not a success (and its message says why); after a
+    converged run it is."""
+    form = formulation_for(robot, neighbour.problem)
+    x = form.decision(neighbour.coefficients)
+    stopped = make_solution(form, x, robot, "sqp", "analytic", _run(form, False), 0, 0, [], {})
+    assert stopped.metrics["max_violation"] <= FEASIBILITY_TOL
+    assert not stopped.success
+    done = make_solution(form, x, robot, "sqp", "analytic", _run(form, True), 0, 0, [], {})
+    assert done.success
+    # O3 (success without the optimizer's convergence)
