@@ -15,6 +15,7 @@ from rabbit_pin.formulations import formulation_for
 from rabbit_pin.solution import FEASIBILITY_TOL
 from rabbit_pin.solver import planner as planner_module
 from rabbit_pin.solver import sqp
+from rabbit_pin.solver.driver import NOT_CERTIFIED
 from rabbit_pin.solver.outcome import dense_report, make_solution
 from rabbit_pin.solver.rounds import Rounds
 from rabbit_pin.solver.sqp import RADIUS, Model, formulation_model, kkt_residual, trust_region_sqp
@@ -346,3 +347,54 @@ def test_a_feasible_point_is_a_success_only_if_the_optimizer_converged(robot, ne
     done = make_solution(form, x, robot, "sqp", "analytic", _run(form, True), 0, 0, [], {})
     assert done.success
     # O3 (success without the optimizer's convergence)
+
+
+# ------------------------------------------------------------- the driver
+def test_multistart_honours_the_callers_maxiter(robot):
+    """With maxiter=2 no start of the multi-start takes more than 2 iterations (the first
+    start alone needs about 25), and the solve says it hit the limit."""
+    sol = rp.solve(rp.stair_problem(robot), robot, maxiter=2, starts=1, workers=1)
+    assert sol.solver["starts"] and all(r["iterations"] <= 2 for r in sol.solver["starts"])
+    assert not sol.success and "iteration limit (2)" in sol.message
+    # D3 (the starts' cap START_MAXITER whatever maxiter)
+
+
+def test_cold_fallback_of_a_warm_re_solve_keeps_maxiter_and_max_rounds(robot, neighbour):
+    """A warm re-solve stopped by maxiter=3 falls back to the cold solve with the same
+    maxiter=3 and max_rounds=1: its starts take at most 3 iterations, its one round stops at
+    the limit of 3 iterations, and the message says the warm re-solve failed."""
+    problem = rp.stair_problem(robot, tread=0.42)
+    sol = rp.solve(problem, robot, initial=neighbour, maxiter=3, max_rounds=1, starts=1, workers=1)
+    assert sol.message.startswith("the warm re-solve failed")
+    cold = sol.message.split("solved cold:")[1]
+    assert "iteration limit (3)" in cold
+    assert max(r["iterations"] for r in sol.solver["starts"]) == 3
+    assert len(sol.solver["rounds"]) <= 1
+    # D4 (max_rounds and maxiter swapped)
+
+
+def test_a_certificate_ending_infeasible_reports_the_slsqp_optimum_on_its_grid(robot, monkeypatch):
+    """If the certificate says it converged but its point violates a limit on the dense grid,
+    the solve reports the feasible SLSQP optimum it started from (not certified, status 3),
+    with that optimum's grid (not the one the certificate grew)."""
+    seen = {}
+
+    def no_early(self, x):
+        return None, ["stubbed"]
+
+    def bad_certify(self, x, max_rounds=6):
+        seen["x"], seen["grid"] = np.array(x), np.array(self.form.grid)
+        self.form.set_grid(np.concatenate((self.form.grid, [0.0123, 0.4567])))
+        self.converged, self.status, self.message = True, 0, "stub: converged"
+        return x + 0.05 * np.random.default_rng(3).standard_normal(len(x))
+
+    monkeypatch.setattr(Rounds, "certificate", no_early)
+    monkeypatch.setattr(Rounds, "certify", bad_certify)
+    sol = rp.solve(rp.stair_problem(robot), robot, starts=1, workers=1)
+    assert "x" in seen
+    form = formulation_for(robot, sol.problem)
+    np.testing.assert_allclose(form.decision(sol.coefficients), seen["x"], atol=1e-9)
+    assert sol.status == NOT_CERTIFIED and "not certified" in sol.message
+    assert sol.metrics["max_violation"] <= FEASIBILITY_TOL
+    np.testing.assert_allclose(sol.solver["grid"], seen["grid"])
+    # D1 (convergence trusted without the dense check), D2 (the grid not restored)
