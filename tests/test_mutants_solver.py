@@ -15,10 +15,20 @@ from rabbit_pin.formulations import formulation_for
 from rabbit_pin.solution import FEASIBILITY_TOL
 from rabbit_pin.solver import planner as planner_module
 from rabbit_pin.solver import sqp
+from rabbit_pin.solver import starts as starts_module
 from rabbit_pin.solver.driver import NOT_CERTIFIED
 from rabbit_pin.solver.outcome import dense_report, make_solution
 from rabbit_pin.solver.rounds import Rounds
 from rabbit_pin.solver.sqp import RADIUS, Model, formulation_model, kkt_residual, trust_region_sqp
+from rabbit_pin.solver.starts import (
+    BENT_STARTS,
+    DEFAULT_STARTS,
+    DESCENT_STARTS,
+    bent_line,
+    bent_starts,
+    default_starts,
+    start_points,
+)
 from rabbit_pin.solver.warm import neighbour_grid, warm_solve
 
 
@@ -398,3 +408,113 @@ def test_a_certificate_ending_infeasible_reports_the_slsqp_optimum_on_its_grid(r
     assert sol.metrics["max_violation"] <= FEASIBILITY_TOL
     np.testing.assert_allclose(sol.solver["grid"], seen["grid"])
     # D1 (convergence trusted without the dense check), D2 (the grid not restored)
+
+
+def test_start_count_in_the_message_counts_a_retried_start_once(robot):
+    """On a 7-sample grid the first start fails after its dense-grid exchange and is solved
+    again on the grid it grew: that is still one start ("start 0 of 1"), not two."""
+    sol = rp.solve(rp.stair_problem(robot, samples=7, dense_factor=2), robot, starts=1, workers=1)
+    assert any(r["retry"] for r in sol.solver["starts"])
+    assert "start 0 of 1, solved again on the grid it grew" in sol.message
+    # D6 (the retries counted as starts)
+
+
+def test_the_sqp_certificate_reports_costs_in_the_problems_units(robot):
+    """The certificate's progress entries (and the Solution's history) give J itself (N^2 m^2
+    s, hundreds for the default climb), not J relative to its start (about 1)."""
+    entries = []
+    sol = rp.solve(rp.stair_problem(robot), robot, starts=1, workers=1, progress=entries.append)
+    assert sol.success and entries
+    for e in entries + list(sol.history):
+        assert e["cost"] == pytest.approx(sol.cost, rel=1e-3)
+    # A3 (the scaled cost recorded)
+
+
+def test_the_sqp_certificate_honours_the_solves_maxiter(robot, neighbour):
+    """A certificate started away from the optimum is cut at the solve's maxiter (2 here), not
+    run to its own limit of 100 iterations."""
+    form = formulation_for(robot, neighbour.problem)
+    form.set_grid(np.asarray(neighbour.solver["grid"]))
+    x = form.decision(neighbour.coefficients)
+    x = x + 1e-2 * np.random.default_rng(5).standard_normal(len(x))
+    run = Rounds(form, "sqp", "analytic", 2, None)
+    run.message = "stub"
+    run.certificate(x)
+    assert run.records and all(r["iterations"] <= 2 for r in run.records)
+    # A2 (the round's maxiter ignored by the SQP adapter)
+
+
+# ------------------------------------------------------------- the multi-start's starts
+def test_start_points_with_a_first_start_add_it_to_the_starts_asked(robot):
+    """starts=3 with a given first start: that start, then 3 others (the bent lines, the
+    first start not counted among them)."""
+    form = formulation_for(robot, rp.stair_problem(robot))
+    first = form.straight_line() + 0.01
+    for n in (1, 3, 6):
+        points = start_points(form, n, 0, first)
+        assert len(points) == n + 1
+        np.testing.assert_array_equal(points[0], first)
+    assert len(start_points(form, 6, 0)) == 6
+    # T5 (one start fewer with a first start)
+
+
+def test_start_points_take_each_bend_for_every_posture_first(robot):
+    """With a free posture, the deterministic starts are the first bend of every starting
+    posture, then the second bend of every posture, ..."""
+    form = formulation_for(robot, rp.stair_problem(robot, free_posture=True))
+    lines = form.posture_starts()
+    assert len(lines) > 1
+    bends = bent_starts(form)
+    points = start_points(form, 2 * len(lines), 0)
+    expected = [bent_line(form, *d, line=line) for d in bends[:2] for line in lines]
+    for got, want in zip(points, expected, strict=True):
+        np.testing.assert_allclose(got, want)
+    # T1 (posture-major order)
+
+
+def test_default_starts_are_per_starting_posture(robot):
+    """Without starts asked, a free posture's multi-start takes DEFAULT_STARTS for each of its
+    starting postures; a fixed posture DEFAULT_STARTS."""
+    free = formulation_for(robot, rp.stair_problem(robot, free_posture=True))
+    assert default_starts(free) == len(free.posture_starts()) * DEFAULT_STARTS
+    fixed = formulation_for(robot, rp.stair_problem(robot))
+    assert default_starts(fixed) == DEFAULT_STARTS
+    # T2
+
+
+def test_level_ground_takes_the_climbs_bends_not_the_descents(robot):
+    """The descent's bends are for a negative rise only: level ground (rise 0) and a climb
+    take BENT_STARTS."""
+    assert bent_starts(formulation_for(robot, rp.stair_problem(robot, rise=0.0))) == BENT_STARTS
+    assert bent_starts(formulation_for(robot, rp.stair_problem(robot, rise=0.2))) == BENT_STARTS
+    down = formulation_for(robot, rp.stair_problem(robot, rise=-0.15))
+    assert bent_starts(down) == DESCENT_STARTS
+    # T3 (rise <= 0 taken as a descent)
+
+
+def test_multistart_retries_only_starts_whose_grid_grew(robot, monkeypatch):
+    """No start feasible: a start whose re-solve failed after the dense-grid exchange is
+    solved again on the grid it grew; one whose exchange added no point would only repeat
+    the same solve, and is not."""
+    form = formulation_for(robot, rp.stair_problem(robot))
+    grid = np.asarray(form.grid)
+    grown = np.sort(np.concatenate((grid, [0.0123])))
+    calls = []
+
+    def fake_jobs(jobs, workers, early=None):
+        calls.append(jobs)
+        out = []
+        for _, _, k, z, g, _ in jobs:
+            rec = {"start": k, "cost": 1.0, "violation": 1.0, "feasible": False, "iterations": 1,
+                   "time": 0.0, "retry": g is not None, "z": z, "z0": z,
+                   "grid": grown if k == 0 else grid, "outcome": "re-solve failed"}  # fmt: skip
+            out.append(rec)
+        return out
+
+    monkeypatch.setattr(starts_module, "_run_jobs", fake_jobs)
+    points = [form.straight_line(), form.straight_line() + 0.01]
+    best, records = starts_module.multistart(form, points, 1)
+    assert best is None
+    assert [job[2] for job in calls[1]] == [0]
+    assert [(r["start"], r["retry"]) for r in records] == [(0, False), (1, False), (0, True)]
+    # T4 (a retry also where the grid did not grow)
