@@ -1,14 +1,22 @@
 """The output layer's small contracts that the end-to-end output tests pass by: the atomic
-replacement of a file (its mode, no temporary left behind), ... (issue #30's hand-planted
+replacement of a file (its mode, no temporary left behind), the manifest's ownership checks,
+the commit of a run folder (issue #30's hand-planted
 mutation pass; the comments name the mutant each test was written against)."""
 
 from __future__ import annotations
 
+import json
 import os
 import stat
+from pathlib import Path
 
 import pytest
 
+from rabbit_pin.errors import OutputError
+from rabbit_pin.outputs import MANIFEST_NAME, RunDirectory, is_ours, read_manifest, record_files
+from rabbit_pin.outputs import run as run_module
+from rabbit_pin.outputs.lock import STAGE_PREFIX
+from rabbit_pin.outputs.manifest import FAILED_NAME, check_replaceable, write_manifest
 from rabbit_pin.outputs.paths import replace_with
 
 
@@ -39,3 +47,125 @@ def test_replace_with_that_fails_leaves_the_old_file_and_no_temporary(tmp_path):
     assert target.read_text() == "old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["solution.json"]
     # U12 (the temporary file left on failure)
+
+
+def _run(folder, files, success=True):
+    """A step run into ``folder`` writing ``files`` (name -> text), committed."""
+    with RunDirectory(folder, "climb") as run:
+        for name, text in files.items():
+            run.file(name).write_text(text)
+        return run.commit(success)
+
+
+def _solution(success=True):
+    return json.dumps({"format": "rabbit_pin.solution/1", "success": success})
+
+
+def test_a_listed_file_changed_to_the_same_size_is_not_the_packages(tmp_path):
+    """The manifest lists a file with its size and hash: a file edited since to other bytes of
+    the same size is not the package's any more (the run refuses to replace it)."""
+    _run(tmp_path, {"solution.json": _solution(), "torques.png": "AAAA"})
+    assert is_ours(tmp_path / "torques.png", read_manifest(tmp_path))
+    (tmp_path / "torques.png").write_text("BBBB")
+    assert not is_ours(tmp_path / "torques.png", read_manifest(tmp_path))
+    with pytest.raises(OutputError, match="torques.png"):
+        _run(tmp_path, {"solution.json": _solution()})
+    # U1 (the size trusted, the hash not checked)
+
+
+def test_a_manifest_write_that_fails_leaves_the_previous_manifest(tmp_path, monkeypatch):
+    """Writing the manifest goes through a temporary file and a rename: a write that fails
+    half-way (a full disk) leaves the previous manifest whole and readable."""
+    _run(tmp_path, {"solution.json": _solution(), "torques.png": "AAAA"})
+    before = read_manifest(tmp_path)
+    real = Path.write_text
+
+    def half(self, text, *args, **kwargs):
+        if Path(MANIFEST_NAME).stem in self.name:  # the manifest or its temporary file
+            real(self, text[: len(text) // 2], *args, **kwargs)
+            raise OSError(28, "No space left on device")
+        return real(self, text, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "write_text", half)
+    with pytest.raises(OSError):
+        write_manifest(tmp_path, {}, None)
+    monkeypatch.undo()
+    assert read_manifest(tmp_path) == before
+    # U2 (the manifest written in place)
+
+
+def test_a_run_file_name_is_guarded_in_any_folder(tmp_path):
+    """A follow-up writing a run file (report.html) into a folder that is not a step run's
+    must not replace a file of that name the package did not write; any other file of a step
+    run's folder is guarded as well."""
+    (tmp_path / "report.html").write_text("the user's own report")
+    with pytest.raises(OutputError, match="report.html"):
+        check_replaceable(tmp_path / "report.html", "report")
+    step = tmp_path / "run"
+    _run(step, {"solution.json": _solution()})
+    (step / "notes.txt").write_text("the user's notes")
+    with pytest.raises(OutputError, match="notes.txt"):
+        check_replaceable(step / "notes.txt", "replay")
+    check_replaceable(tmp_path / "other.html", "report")  # nothing there: fine
+    # U3 (run file name and step folder both needed)
+
+
+def test_record_files_drops_the_entries_of_files_that_are_gone(tmp_path):
+    """Recording a follow-up's file rewrites the manifest without the entries of listed files
+    that no longer exist (a figure the user deleted)."""
+    _run(tmp_path, {"solution.json": _solution(), "torques.png": "AAAA"})
+    (tmp_path / "torques.png").unlink()
+    (tmp_path / "report.html").write_text("<title>rabbit_pin</title>")
+    record_files(tmp_path, [tmp_path / "report.html"], "report")
+    files = read_manifest(tmp_path)["files"]
+    assert set(files) == {"solution.json", "report.html"}
+    # U4 (entries of deleted files kept)
+
+
+def test_a_failed_run_into_an_empty_folder_writes_its_solution_as_solution_json(tmp_path):
+    """Only a failed run beside an earlier success keeps its solution as solution.failed.json;
+    into an empty folder it is solution.json, with the run's other files."""
+    out = _run(tmp_path / "new", {"solution.json": _solution(False), "torques.png": "A"}, False)
+    assert sorted(p.name for p in out) == ["solution.json", "torques.png"]
+    assert not (tmp_path / "new" / FAILED_NAME).exists()
+    # U8
+
+
+def test_the_commit_moves_solution_json_in_last(tmp_path, monkeypatch):
+    """A reader that sees the new solution.json sees the run's other files too: the commit
+    moves solution.json into the folder after every other file."""
+    moved = []
+    real = os.replace
+
+    def spy(src, dst):
+        if STAGE_PREFIX in str(src):
+            moved.append(Path(dst).name)
+        return real(src, dst)
+
+    monkeypatch.setattr(run_module.os, "replace", spy)
+    names = ["angles.png", "solution.json", "stick.png", "torques.png", "zz.txt"]
+    _run(tmp_path, {n: "x" if n != "solution.json" else _solution() for n in names})
+    assert sorted(moved) == sorted(names) and moved[-1] == "solution.json"
+    # U9 (solution.json not moved last)
+
+
+def test_a_commit_interrupted_half_way_leaves_the_folder_usable(tmp_path, monkeypatch):
+    """A commit that stops after moving some files in (the folder made read-only, the process
+    killed) must not make those files foreign: the manifest lists the run's files as pending
+    before any move, so the next run into the folder proceeds."""
+    _run(tmp_path, {"solution.json": _solution(), "torques.png": "AAAA"})
+    real = os.replace
+
+    def fail_on_solution(src, dst):
+        if STAGE_PREFIX in str(src) and Path(dst).name == "solution.json":
+            raise OSError(30, "Read-only file system")
+        return real(src, dst)
+
+    monkeypatch.setattr(run_module.os, "replace", fail_on_solution)
+    with pytest.raises(OutputError, match="cannot move"):
+        _run(tmp_path, {"solution.json": _solution(), "torques.png": "BBBBBB"})
+    monkeypatch.undo()
+    assert (tmp_path / "torques.png").read_text() == "BBBBBB"  # moved in before the failure
+    _run(tmp_path, {"solution.json": _solution(), "torques.png": "CC"})  # not refused
+    assert (tmp_path / "torques.png").read_text() == "CC"
+    # U10 (the pending entries not written before the moves)
