@@ -5,6 +5,7 @@ mutation pass; the comments name the mutant each test was written against)."""
 
 from __future__ import annotations
 
+import copy
 import json
 import os
 import stat
@@ -12,7 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from rabbit_pin.errors import OutputError
+import rabbit_pin as rp
+from rabbit_pin.errors import OutputError, SolutionFileError
 from rabbit_pin.outputs import MANIFEST_NAME, RunDirectory, is_ours, read_manifest, record_files
 from rabbit_pin.outputs import run as run_module
 from rabbit_pin.outputs.lock import STAGE_PREFIX
@@ -169,3 +171,60 @@ def test_a_commit_interrupted_half_way_leaves_the_folder_usable(tmp_path, monkey
     _run(tmp_path, {"solution.json": _solution(), "torques.png": "CC"})  # not refused
     assert (tmp_path / "torques.png").read_text() == "CC"
     # U10 (the pending entries not written before the moves)
+
+
+# ------------------------------------------------------------- solution.json on load
+@pytest.fixture(scope="module")
+def solved(robot):
+    """solution.json's content of the default climb solved from its first start alone."""
+    sol = rp.solve(rp.stair_problem(robot), robot, starts=1, workers=1)
+    assert sol.success, sol.message
+    return sol.to_dict()
+
+
+def _load(tmp_path, d):
+    path = tmp_path / "solution.json"
+    path.write_text(json.dumps(d))
+    return rp.Solution.load(path)
+
+
+def test_a_success_with_an_unknown_max_violation_is_refused(solved, tmp_path):
+    """success true needs max_violation <= the tolerance: a NaN max_violation (no verdict) is
+    refused like a large one."""
+    d = copy.deepcopy(solved)
+    d["metrics"]["max_violation"] = float("nan")
+    with pytest.raises(SolutionFileError, match="max_violation"):
+        _load(tmp_path, d)
+    # U13 (v > tol lets NaN through)
+
+
+def test_the_times_of_a_failed_solve_in_time_must_be_in_order(solved, tmp_path):
+    """Only a failed solve in the phase may have times that run back; a failed solve in time
+    with two times swapped is refused."""
+    d = copy.deepcopy(solved)
+    d["success"] = False
+    d["t"][1], d["t"][2] = d["t"][2], d["t"][1]
+    with pytest.raises(SolutionFileError, match="decreases somewhere"):
+        _load(tmp_path, d)
+    # U14 (the order checked only for successes in time)
+
+
+def test_a_wall_time_of_zero_is_accepted(solved, tmp_path):
+    """wall_time must be >= 0: 0 (a clock too coarse to see the solve) loads, -1 does not."""
+    d = copy.deepcopy(solved)
+    d["wall_time"] = 0.0
+    assert _load(tmp_path, d).wall_time == 0.0
+    d["wall_time"] = -1.0
+    with pytest.raises(SolutionFileError, match="wall_time"):
+        _load(tmp_path, d)
+    # U15 (the lower bound made strict)
+
+
+def test_max_abs_u_must_be_the_saved_torques_extremes(solved, tmp_path):
+    """metrics.max_abs_u (per joint) is checked against the saved u: a hand-edited value is
+    refused, naming the field."""
+    d = copy.deepcopy(solved)
+    d["metrics"]["max_abs_u"] = [v * 0.5 for v in d["metrics"]["max_abs_u"]]
+    with pytest.raises(SolutionFileError, match="max_abs_u"):
+        _load(tmp_path, d)
+    # U16 (max_abs_u not compared with the samples)
