@@ -8,18 +8,27 @@ from __future__ import annotations
 import copy
 import json
 import os
+import shutil
 import stat
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
 import rabbit_pin as rp
 from rabbit_pin.errors import OutputError, SolutionFileError
+from rabbit_pin.model import STANCES
 from rabbit_pin.outputs import MANIFEST_NAME, RunDirectory, is_ours, read_manifest, record_files
 from rabbit_pin.outputs import run as run_module
 from rabbit_pin.outputs.lock import STAGE_PREFIX
 from rabbit_pin.outputs.manifest import FAILED_NAME, check_replaceable, write_manifest
 from rabbit_pin.outputs.paths import replace_with
+from rabbit_pin.simulate.files import (
+    SIMULATION_FORMAT,
+    check_simulated_solution,
+    read_simulation,
+    write_simulation,
+)
 
 
 def test_replace_with_leaves_an_ordinary_readable_file(tmp_path):
@@ -228,3 +237,59 @@ def test_max_abs_u_must_be_the_saved_torques_extremes(solved, tmp_path):
     with pytest.raises(SolutionFileError, match="max_abs_u"):
         _load(tmp_path, d)
     # U16 (max_abs_u not compared with the samples)
+
+
+# ------------------------------------------------------------- simulation.json
+def _steps(*times):
+    return [
+        {"t": list(t), "q": [[0.0] * 5] * len(t), "stance": STANCES[0], "foot": [0.0, 0.0]}
+        for t in times
+    ]
+
+
+def _simulation(tmp_path, samples, **extra):
+    path = tmp_path / "simulation.json"
+    path.write_text(json.dumps({"format": SIMULATION_FORMAT, "samples": samples,
+                                "solution": "solution.json", **extra}))  # fmt: skip
+    return path
+
+
+def test_a_step_may_start_where_the_last_one_ended(tmp_path):
+    """The steps' times go on: step 1 starting at the instant step 0 ended (the impact) is
+    read; starting before it is refused."""
+    data, _ = read_simulation(_simulation(tmp_path, _steps([0.0, 0.5], [0.5, 1.0])))
+    assert len(data["samples"]) == 2
+    with pytest.raises(SolutionFileError, match="before step 0 ends"):
+        read_simulation(_simulation(tmp_path, _steps([0.0, 0.5], [0.4, 1.0])))
+    # U17 (< made <=)
+
+
+def test_a_simulation_of_a_solution_folder_notices_the_solution_changed(tmp_path):
+    """A simulation recorded with the folder of its solution (as ``rabbit-pin simulate DIR``
+    does) still checks the hash of that folder's solution.json: changed since, it is refused."""
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "solution.json").write_text("the simulated version")
+    sim = write_simulation(tmp_path / "sim", "rabbit", [], _steps([0.0, 0.5]), {"solution": run})
+    data, target = read_simulation(sim)
+    sol = SimpleNamespace(robot_model=None, robot="rabbit")
+    check_simulated_solution(data, target, sol, sim)  # unchanged: fine
+    (run / "solution.json").write_text("a later version")
+    with pytest.raises(SolutionFileError, match="changed since"):
+        check_simulated_solution(data, target, sol, sim)
+    # U18 (the hash checked on the folder's path, so never)
+
+
+def test_a_simulation_finds_its_solution_after_both_are_moved_together(tmp_path):
+    """The solution's path is stored relative to the simulation's folder: a tree holding both,
+    moved elsewhere, still points at its own solution."""
+    tree = tmp_path / "a"
+    (tree / "run").mkdir(parents=True)
+    (tree / "run" / "solution.json").write_text("{}")
+    write_simulation(tree / "sim", "rabbit", [], _steps([0.0, 0.5]), {"solution": tree / "run"})
+    moved = tmp_path / "b"
+    shutil.move(tree, moved)
+    data, target = read_simulation(moved / "sim")
+    assert not Path(data["solution"]).is_absolute()
+    assert target == (moved / "run").resolve()
+    # U19 (the path stored absolute)
