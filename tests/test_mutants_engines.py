@@ -14,6 +14,7 @@ import rabbit_pin as rp
 from rabbit_pin.formulations import formulation_for
 from rabbit_pin.formulations.free_time import POSTURE_RULES
 from rabbit_pin.formulations.phase_steps import MIN_SPAN
+from rabbit_pin.simulate.rigid import MAX_PUSH, Simulator
 
 SMALL = {"samples": 7, "dense_factor": 2}
 
@@ -115,3 +116,75 @@ def test_the_phase_range_row_holds_a_range_above_min_span(robot):
     assert v[-1] == pytest.approx(MIN_SPAN - span)
     np.testing.assert_allclose(J[-1], -dspan)
     # PS1 (the row the wrong way round: a fine range violated it)
+
+
+# ------------------------------------------------------------- the simulators' arguments
+@pytest.fixture(scope="module")
+def climb(robot):
+    """The default climb solved from its first start alone (a fraction of a second)."""
+    sol = rp.solve(rp.stair_problem(robot), robot, starts=1, workers=1)
+    assert sol.success, sol.message
+    return sol
+
+
+@pytest.mark.parametrize("mu", [0.0, -0.5, float("nan")])
+def test_the_rigid_simulator_refuses_a_friction_that_holds_nothing(robot, climb, mu):
+    """mu must be > 0 (inf: no friction limit); 0 would make every step slip at once."""
+    with pytest.raises(rp.InvalidArgumentError, match="friction coefficient > 0"):
+        Simulator(robot, climb, mu=mu)
+    assert Simulator(robot, climb, mu=float("inf")).mu == float("inf")
+    # R6 (mu = 0 accepted)
+
+
+def test_the_rigid_simulator_takes_a_push_of_exactly_its_bound(robot, climb):
+    """dq_push may be as large as MAX_PUSH on a rate (refused only beyond it)."""
+    sim = Simulator(robot, climb)
+    with pytest.raises(rp.InvalidArgumentError, match="dq_push"):
+        sim.run(stairs=1, dq_push=[MAX_PUSH * 1.001, 0.0, 0.0, 0.0, 0.0])
+    try:
+        sim.run(stairs=1, dq_push=[MAX_PUSH, 0.0, 0.0, 0.0, 0.0])
+    except rp.InvalidArgumentError as exc:  # pragma: no cover - the failure's message
+        pytest.fail(f"a push of exactly MAX_PUSH refused: {exc}")
+    except rp.RabbitPinError:  # the simulation may fail; the argument was taken
+        pass
+    # R3 (the bound made strict)
+
+
+def test_mujoco_model_has_the_friction_asked_for(robot, climb):
+    """MujocoSimulator(mu=0.3) builds its MuJoCo model with friction 0.3 (not the solution's
+    mu); inf is refused (MuJoCo needs a finite coefficient)."""
+    pytest.importorskip("mujoco")
+    from rabbit_pin.mujoco.run import MujocoSimulator
+
+    assert climb.problem.limits.mu != pytest.approx(0.3)
+    sim = MujocoSimulator(robot, climb, stairs=1, mu=0.3)
+    frictions = np.unique(sim.mj.m.geom_friction[:, 0])
+    assert 0.3 in frictions and climb.problem.limits.mu not in frictions
+    for bad in (float("inf"), 0.0, -1.0):
+        with pytest.raises(rp.InvalidArgumentError, match="finite friction coefficient"):
+            MujocoSimulator(robot, climb, stairs=1, mu=bad)
+    # M1 (the solution's mu in the model), M7 (inf accepted)
+
+
+def test_mujoco_cli_passes_mu_on(robot, climb, monkeypatch, capsys, tmp_path):
+    """``simulate --engine mujoco --mu 0.3`` simulates with friction 0.3 and says so."""
+    pytest.importorskip("mujoco")
+    from rabbit_pin.mujoco import cli as mujoco_cli
+
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def fake(robot, sol, **kwargs):
+        seen.update(kwargs)
+        raise Stop
+
+    monkeypatch.setattr(mujoco_cli, "simulate_mujoco", fake)
+    args = SimpleNamespace(dir=str(tmp_path), stairs=1, perturb=0.0, omega=20.0,
+                           torque_limit=None, mu=0.3, output=None)  # fmt: skip
+    with pytest.raises(Stop):
+        mujoco_cli.run_cli(args, robot, climb)
+    assert seen["mu"] == 0.3
+    assert "friction 0.3" in capsys.readouterr().out
+    # M6 (--mu ignored)
