@@ -10,6 +10,7 @@ import json
 import os
 import shutil
 import stat
+import time
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -20,7 +21,13 @@ from rabbit_pin.errors import OutputError, SolutionFileError
 from rabbit_pin.model import STANCES
 from rabbit_pin.outputs import MANIFEST_NAME, RunDirectory, is_ours, read_manifest, record_files
 from rabbit_pin.outputs import run as run_module
-from rabbit_pin.outputs.lock import STAGE_PREFIX
+from rabbit_pin.outputs.lock import (
+    LEGACY_STAGE_AGE,
+    STAGE_PREFIX,
+    process_alive,
+    remove_stale_stages,
+    start_token,
+)
 from rabbit_pin.outputs.manifest import FAILED_NAME, check_replaceable, write_manifest
 from rabbit_pin.outputs.paths import replace_with
 from rabbit_pin.simulate.files import (
@@ -293,3 +300,34 @@ def test_a_simulation_finds_its_solution_after_both_are_moved_together(tmp_path)
     assert not Path(data["solution"]).is_absolute()
     assert target == (moved / "run").resolve()
     # U19 (the path stored absolute)
+
+
+# ------------------------------------------------------------- staging folders
+def test_a_reused_pid_with_another_start_token_is_not_alive():
+    """process_alive(pid, token): this process with its own start token is alive; with another
+    token it is a later process that reused the pid, so the owner is gone."""
+    me, token = os.getpid(), start_token(os.getpid())
+    if token == "x":
+        pytest.skip("no start token on this system (/proc)")
+    assert process_alive(me, token) and process_alive(me)
+    assert not process_alive(me, token + "1")
+    # U7 (any token alive)
+
+
+def test_stale_staging_folders_are_told_by_their_owner_and_age(tmp_path):
+    """A staging folder whose pid runs with another start token is stale (removed), its own
+    process's is kept; an older version's (no owner in its name) is kept while young and
+    removed once older than LEGACY_STAGE_AGE."""
+    me, token = os.getpid(), start_token(os.getpid())
+    if token == "x":
+        pytest.skip("no start token on this system (/proc)")
+    live = tmp_path / f"{STAGE_PREFIX}{me}-{token}-abc"
+    reused = tmp_path / f"{STAGE_PREFIX}{me}-{token}1-abc"
+    young, old = tmp_path / f"{STAGE_PREFIX}young", tmp_path / f"{STAGE_PREFIX}old"
+    for p in (live, reused, young, old):
+        p.mkdir()
+    past = time.time() - 2 * LEGACY_STAGE_AGE
+    os.utime(old, (past, past))
+    assert sorted(remove_stale_stages(tmp_path)) == sorted([reused, old])
+    assert live.is_dir() and young.is_dir()
+    # U5 (the start token ignored), U6 (young legacy folders removed)
