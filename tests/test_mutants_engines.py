@@ -14,6 +14,7 @@ import rabbit_pin as rp
 from rabbit_pin.formulations import formulation_for
 from rabbit_pin.formulations.free_time import POSTURE_RULES
 from rabbit_pin.formulations.phase_steps import MIN_SPAN
+from rabbit_pin.mujoco.steps import FLIGHT_TIME, FORCE_WINDOW, IMPACT_WINDOW
 from rabbit_pin.simulate.rigid import MAX_PUSH, Simulator
 
 SMALL = {"samples": 7, "dense_factor": 2}
@@ -188,3 +189,59 @@ def test_mujoco_cli_passes_mu_on(robot, climb, monkeypatch, capsys, tmp_path):
     assert seen["mu"] == 0.3
     assert "friction 0.3" in capsys.readouterr().out
     # M6 (--mu ignored)
+
+
+# ------------------------------------------------------------- MuJoCo's step monitor
+DT = 2e-4  # MuJoCo's physics step here: FORCE_WINDOW = 25 steps = 5 ms
+
+
+def _monitor(forces, slide=0.0):
+    """A StepMonitor fed ``forces`` (one per physics step) on a stance foot at the origin that
+    slides ``slide`` m at the impact (and stays there); returns it and its finished report."""
+    from rabbit_pin.mujoco.steps import MujocoStepReport, StepMonitor
+
+    mon = StepMonitor(MujocoStepReport(0, "left"), np.zeros(2), DT, 0.02, 0.5)
+    for k, F in enumerate(forces):
+        mon.control(0.0, np.zeros(5), 0.0, np.zeros(4), np.zeros(4), 100.0)
+        foot = np.array([slide if k > 0 else 0.0, 0.0])
+        mon.stance_contact(np.zeros(5), foot, np.array(F), True)
+        mon.advance()
+    rep, _ = mon.finish(0.0, (np.zeros(7), np.zeros(7)), np.zeros(5), np.zeros(2), np.zeros(2))
+    return mon, rep
+
+
+def _steps_for(seconds):
+    return int(round(seconds / DT)) + 1
+
+
+def test_mujoco_friction_needed_counts_a_backward_force(robot):
+    """The friction needed is |F_x| / F_z: a stance force pushing backwards, (-30, 100) N, needs
+    0.3, as forwards would; the impact's impulse of that direction gives an impact friction of
+    0.3 too."""
+    n = _steps_for(IMPACT_WINDOW) + 3 * FORCE_WINDOW
+    _, rep = _monitor([(-30.0, 100.0)] * n)
+    assert rep.max_friction == pytest.approx(0.3)
+    assert rep.impact_friction == pytest.approx(0.3)
+    assert rep.ending is None  # nothing ended the step
+    # M2 (the monitor's friction without abs), M3 (the impact's without abs)
+
+
+def test_mujoco_step_slips_when_the_foot_slides_during_the_impact(robot):
+    """A stance foot that slides 1 cm (> SLIP_DISTANCE) while landing has slipped: the step ends
+    in "slip" even though it does not slide after the impact window."""
+    n = _steps_for(IMPACT_WINDOW) + FORCE_WINDOW
+    mon, rep = _monitor([(0.0, 100.0)] * n, slide=0.01)
+    assert rep.impact_slide == pytest.approx(0.01)
+    assert rep.stance_slide == 0.0
+    assert rep.ending == "slip"
+    # M4 (the impact window's slide ignored)
+
+
+def test_mujoco_contact_with_no_force_is_lost(robot):
+    """After the impact window a stance force of exactly 0 (no contact) for FLIGHT_TIME ends the
+    step in flight."""
+    n_imp = _steps_for(IMPACT_WINDOW)
+    forces = [(0.0, 100.0)] * n_imp + [(0.0, 0.0)] * (_steps_for(FLIGHT_TIME) + 5)
+    _, rep = _monitor(forces)
+    assert rep.ending == "flight"
+    # M5 (only a pulling force counted as lost contact)
