@@ -5,6 +5,7 @@ mutant each test was written against)."""
 
 from __future__ import annotations
 
+import dataclasses
 from types import SimpleNamespace
 
 import numpy as np
@@ -245,3 +246,54 @@ def test_mujoco_contact_with_no_force_is_lost(robot):
     _, rep = _monitor(forces)
     assert rep.ending == "flight"
     # M5 (only a pulling force counted as lost contact)
+
+
+# ------------------------------------------------------------- the rigid simulator's verdicts
+def _one_step(robot, sol, monkeypatch, impulse=None, rise=None, mu=None):
+    """The rigid simulator's first step of ``sol``, its impact's impulse (as a function of the
+    real one) and lift-off speed replaced if given."""
+    if impulse is not None or rise is not None:
+        real = robot.impact
+
+        def impact(q, dq, stance="left"):
+            imp = real(q, dq, stance)
+            F = imp.impulse if impulse is None else np.asarray(impulse(imp.impulse), float)
+            v = imp.liftoff_velocity if rise is None else np.array([0.0, rise])
+            return dataclasses.replace(imp, impulse=F, liftoff_velocity=v)
+
+        monkeypatch.setattr(robot, "impact", impact)
+    reports = Simulator(robot, sol, mu=mu).run(stairs=1)[0]
+    return reports[0]
+
+
+def test_an_impulse_on_the_cones_edge_is_admissible(robot, climb, monkeypatch):
+    """An impact whose impulse lies on the friction cone's edge to the last digits (|F_x| =
+    mu F_z (1 + 1e-9), within the events' 1e-6 relative tolerance) and whose old stance foot
+    rises is admissible; one 1 % outside the cone is not."""
+    mu = climb.problem.limits.mu
+    edge = _one_step(robot, climb, monkeypatch, lambda F: (mu * 5.0 * (1 + 1e-9), 5.0), rise=0.1)
+    assert edge.touchdown and edge.valid_impact and edge.ending == "touchdown"
+    out = _one_step(robot, climb, monkeypatch, lambda F: (mu * 5.0 * 1.01, 5.0), rise=0.1)
+    assert not out.valid_impact and out.ending == "bad-impact"
+    # R1 (no tolerance at the cone's edge)
+
+
+def test_an_impact_whose_old_stance_foot_does_not_rise_is_inadmissible(robot, climb, monkeypatch):
+    """An impulse well inside the cone, but the old stance foot pushed into the ground (its
+    lift-off speed -0.1 m/s): no single support after the impact, the impact is refused."""
+    rep = _one_step(robot, climb, monkeypatch, lambda F: (0.0, 5.0), rise=-0.1)
+    assert rep.touchdown and not rep.valid_impact and rep.ending == "bad-impact"
+    ok = _one_step(robot, climb, monkeypatch, lambda F: (0.0, 5.0), rise=0.1)
+    assert ok.valid_impact
+    # R2 (the lift-off check dropped)
+
+
+def test_a_step_starting_outside_the_cone_backwards_slips_at_once(robot, climb):
+    """The climb's first ground force points backwards (F_x < 0); with a friction coefficient
+    below |F_x| / F_z the contact fails at t = 0: the step ends in a slip at once."""
+    sim = Simulator(robot, climb)
+    g0 = sim.grf(0.0, np.concatenate((climb.q[0], climb.dq[0])), climb.problem.stance)
+    assert g0[0] < 0.0 < g0[1]
+    rep = Simulator(robot, climb, mu=0.5 * abs(g0[0]) / g0[1]).run(stairs=1)[0][0]
+    assert rep.ending == "slip" and rep.end_time == 0.0 and rep.slipped
+    # R5 (abs of F_x dropped in the initial contact check)
