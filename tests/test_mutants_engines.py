@@ -215,7 +215,7 @@ def _steps_for(seconds):
     return int(round(seconds / DT)) + 1
 
 
-def test_mujoco_friction_needed_counts_a_backward_force(robot):
+def test_mujoco_friction_needed_counts_a_backward_force():
     """The friction needed is |F_x| / F_z: a stance force pushing backwards, (-30, 100) N, needs
     0.3, as forwards would; the impact's impulse of that direction gives an impact friction of
     0.3 too."""
@@ -227,7 +227,7 @@ def test_mujoco_friction_needed_counts_a_backward_force(robot):
     # M2 (the monitor's friction without abs), M3 (the impact's without abs)
 
 
-def test_mujoco_step_slips_when_the_foot_slides_during_the_impact(robot):
+def test_mujoco_step_slips_when_the_foot_slides_during_the_impact():
     """A stance foot that slides 1 cm (> SLIP_DISTANCE) while landing has slipped: the step ends
     in "slip" even though it does not slide after the impact window."""
     n = _steps_for(IMPACT_WINDOW) + FORCE_WINDOW
@@ -238,7 +238,7 @@ def test_mujoco_step_slips_when_the_foot_slides_during_the_impact(robot):
     # M4 (the impact window's slide ignored)
 
 
-def test_mujoco_contact_with_no_force_is_lost(robot):
+def test_mujoco_contact_with_no_force_is_lost():
     """After the impact window a stance force of exactly 0 (no contact) for FLIGHT_TIME ends the
     step in flight."""
     n_imp = _steps_for(IMPACT_WINDOW)
