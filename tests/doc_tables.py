@@ -766,7 +766,7 @@ def free_postures_table() -> str:
     rows = []
     for name, g in bench("free_posture")["gaits"].items():
         if "cost" not in g:
-            rows.append([name, f"`{g['command']}`", f"exit {g['exit']}", "", "", "", "", "", ""])
+            rows.append([name, f"`{g['command']}`", f"exit {g['exit']}", *[""] * 7])
             continue
         bound = f" ({g['duration_on_bound']} bound)" if g.get("duration_on_bound") else ""
         lean = g["torso_lean_range"]
@@ -781,10 +781,12 @@ def free_postures_table() -> str:
                 f"{lean[0]:.3f} .. {lean[1]:.3f}",
                 f"{g['max_abs_u_all']:.1f}",
                 f"{g['impact_friction']:.3f}",
+                f"{g['wall_time']:.1f}",
             ]
         )
     head = ["gait", "command", "J [N²·m²·s]", "T [s]", "q(0) [rad]", "foot offset [m]",
-            "torso lean [rad]", "max \\|u\\| [N·m]", "impact \\|F_x\\|/F_z"]  # fmt: skip
+            "torso lean [rad]", "max \\|u\\| [N·m]", "impact \\|F_x\\|/F_z",
+            "wall time [s], 2 cores"]  # fmt: skip
     return md_table(head, rows) + _bench_caption("free_posture")
 
 
@@ -832,7 +834,8 @@ def replanning_table() -> str:
                 "yes" if pair["same_optimum"] else "**no**",
             ]
         )
-    head = ["pair", "cold", "warm", "warm iterations", "J cold", "J warm", "same optimum"]
+    head = ["pair", "cold", "warm", "warm iterations", "J cold", "J warm",
+            "the warm re-solve reached it (no cold fallback)"]  # fmt: skip
     tail = caption(
         f"F = {r['F_s'] * 1e3:.3f} ms. Warm: median {r['warm_median_F']:.0f} F, worst "
         f"{r['warm_worst_F']:.0f} F; cold median {r['cold_median_F']:.0f} F; the cold optimum "
