@@ -603,7 +603,7 @@ def single_sample_table() -> str:
             target += "met" if r["ratio_to_rnea"] <= r["target"] else "**missed**"
         spread = f"{_time(r['median_s'])} ({_time(r['min_s'])}–{_time(r['max_s'])})"
         rows.append([f"`{name}`", spread, f"{r['ratio_to_rnea']:.1f}", target])
-    sims = ", ".join(f"{k} {v['wall_s']:.2f} s" for k, v in d.get("simulation", {}).items())
+    sims = ", ".join(f"{k} {v['wall_s']:.2f} s" for k, v in (d.get("simulation") or {}).items())
     note = f"`--simulate`: {sims}." if sims else ""
     head = ["call", "median (min–max)", "× rnea", "target"]
     return md_table(head, rows) + (caption(note) if note else "")
