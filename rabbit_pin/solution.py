@@ -59,10 +59,9 @@ def metrics(
     ``torso_lean_range`` (the least and the largest phi3 = q1 - q2 - q3 [rad]), ``boundary_error``
     [rad], ``cost_trapezoid``, the energy metrics (:func:`~rabbit_pin.energy.energy_metrics`),
     ``violations`` (per limit, physical units, 0 when met), ``normalized_violations`` (each
-    divided by its limit's scale) and ``max_violation`` (the largest of these). ``extra`` (a
-    formulation's own equality errors, e.g. ``duration_error`` [s]) is added to the metrics and
-    its absolute value to the violations. ``idd``: the inverse dynamics here, if known.
-    """
+    over its limit's scale, as the optimizer's rows are) and ``max_violation`` (the largest).
+    ``extra`` (a formulation's equality errors, e.g. ``duration_error`` [s]) joins the metrics
+    and its absolute value the violations. ``idd``: the inverse dynamics here, if known."""
     lim, T = problem.limits, problem.duration
     idd = robot.inverse_dynamics(q, dq, ddq, problem.stance) if idd is None else idd
     u, tau_v, fx, fz = idd.u, idd.tau_v, idd.grf[:, 0], idd.grf[:, 1]
@@ -73,7 +72,7 @@ def metrics(
     interior = (t > 0.0) & (t < T)
     full = (t >= ramp) & (t <= T - ramp)
     body = _body_metrics(least)
-    range_slack, range_violation = _joint_range_margins(robot, problem, q)
+    range_slack, range_violation, range_normalized = _joint_range_margins(robot, problem, q)
     lean = q @ TORSO_ROW
     violations = {
         "torque": max(0.0, float(np.abs(u).max() - lim.torque)),
@@ -100,6 +99,7 @@ def metrics(
         violations[key] = abs(value)
     scales = violation_scales(robot, problem)
     normalized = {k: float(violations[k] / scales.get(k, 1.0)) for k in violations}
+    normalized["joint_range"] = max(0.0, range_normalized)  # each range over its width
     boundary = max(
         float(np.abs(q[0] - np.array(problem.q_start)).max()),
         float(np.abs(q[-1] - np.array(problem.q_end)).max()),
@@ -128,9 +128,8 @@ def metrics(
 
 
 def violation_scales(robot: Biped, problem: ClimbProblem) -> dict:
-    """What each limit's violation is divided by in ``normalized_violations`` (the limit, or
-    the robot's weight for forces; 1 for a limit not listed: tau_v, periodicity, lift-off
-    and a formulation's own equality errors)."""
+    """What each limit's violation is divided by in ``normalized_violations``: the limit, the
+    robot's weight for forces, 1 for the others (tau_v, periodicity, lift-off, equalities)."""
     lim = problem.limits
     return {
         "torque": lim.torque,
@@ -138,31 +137,32 @@ def violation_scales(robot: Biped, problem: ClimbProblem) -> dict:
         "friction": robot.total_mass * 9.81,
         "normal": robot.total_mass * 9.81,
         "clearance": max(lim.clearance, 1e-3),
-        "joint_range": 1.0,
-        "torso": 1.0,
+        "joint_range": 1.0,  # normalized range by range, over each one's width
+        "torso": 1.0 if lim.torso is None else lim.torso[1] - lim.torso[0],
         "body": body_scale(problem),
         "impact": robot.total_mass,
     }
 
 
-def _joint_range_margins(robot: Biped, problem: ClimbProblem, q) -> tuple[float, float]:
-    """The least slack [rad] of every joint range and the largest violation (0 when met)."""
-    range_slack, range_violation = np.inf, 0.0
+def _joint_range_margins(robot: Biped, problem: ClimbProblem, q) -> tuple[float, float, float]:
+    """The least slack [rad] of every joint range, the largest violation (0 when met) and the
+    largest violation over its range's width (as the optimizer's rows are normalized)."""
+    range_slack, range_violation, normalized = np.inf, 0.0, 0.0
     for row, off, lo, hi, name in joint_ranges(robot, problem):
         if name == "torso":  # its own metric
             continue
         val = q @ row + off
         range_slack = min(range_slack, float(np.min(np.minimum(val - lo, hi - val))))
-        range_violation = max(range_violation, float(np.max(np.maximum(lo - val, val - hi))))
-    return range_slack, range_violation
+        excess = float(np.max(np.maximum(lo - val, val - hi)))
+        range_violation = max(range_violation, excess)
+        normalized = max(normalized, excess / (hi - lo))
+    return range_slack, range_violation, normalized
 
 
 def _body_metrics(least: dict) -> dict:
-    """``min_body_clearance`` [m]: the least exact signed distance of the body segments to the
-    whole flight of stairs (``least``, each segment's, from
-    :func:`~rabbit_pin.body.least_body_clearance`; negative = a segment inside the stairs, 0
-    when fine: the stance foot stands on its tread), the segment where it is least
-    (``min_body_clearance_segment``) and each segment's least (``body_clearance``)."""
+    """``min_body_clearance`` [m], the least signed distance of the body segments to the stairs
+    (``least``: each segment's, :func:`~rabbit_pin.body.least_body_clearance`; < 0 inside, 0
+    at the stance foot), its segment (``min_body_clearance_segment``), ``body_clearance``."""
     worst = min(least, key=least.get)
     return {
         "min_body_clearance": least[worst],

@@ -163,6 +163,9 @@ def recompute(
         values += [(q[:, 1], *lim.knee), (q[:, 4], *lim.knee)]
     slack = min(float(np.min(np.minimum(a - lo, hi - a))) for a, lo, hi in values)
     beyond = max(float(np.max(np.maximum(lo - a, a - hi))) for a, lo, hi in values)
+    # normalized range by range, over its width (as the optimizer's rows are)
+    beyond_normalized = max(float(np.max(np.maximum(lo - a, a - hi))) / (hi - lo)
+                            for a, lo, hi in values)  # fmt: skip
     # the strike at the end: the sympy model's impulse and post-impact velocity, relabeled
     dq7, impulse = ref.impact(q[-1], dq[-1])
     d = dq7[2:]
@@ -197,6 +200,7 @@ def recompute(
         "impact": weight,
     }
     normalized = {k: v / scales.get(k, 1.0) for k, v in violations.items()}
+    normalized["joint_range"] = max(0.0, beyond_normalized)
     return {
         "max_abs_u": np.abs(u).max(axis=0).tolist(),
         "max_abs_u_all": float(np.abs(u).max()),

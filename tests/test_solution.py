@@ -376,7 +376,7 @@ def test_tau_v_periodic_and_extra_violations_and_their_scales(robot, ref, paper)
         ({"mu": 0.05}, "friction", 40.0 * 9.81),
         ({"normal_force": 2000.0}, "normal", 40.0 * 9.81),
         ({"clearance": 0.3}, "clearance", 0.3),
-        ({"knee": (0.8, 1.0)}, "joint_range", 1.0),
+        ({"knee": (0.8, 1.0)}, "joint_range", 0.2),  # the knee range's width
         ({"tau_v": 0.01}, "tau_v", 1.0),
         ({"torque": 20.0}, "torque", 20.0),
         ({"speed": 2.0}, "speed", 2.0),
@@ -385,7 +385,7 @@ def test_tau_v_periodic_and_extra_violations_and_their_scales(robot, ref, paper)
 def test_max_violation_normalizes_each_limit(robot, paper, limits, key, scale):
     """One limit of the paper's step made violated at a time: max_violation is its violation
     over its scale (torque and speed by their limit, forces by the weight, clearance by the
-    margin, tau_v by 1 N m, joint ranges by 1 rad)."""
+    margin, tau_v by 1 N m, a joint range by its width, as the optimizer's rows are)."""
     p = paper.problem.with_(limits=rp.Limits(**limits))
     m = metrics(robot, p, paper.t, paper.q, paper.dq, paper.ddq)
     v = m["violations"]
