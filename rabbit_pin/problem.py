@@ -198,8 +198,8 @@ class ClimbProblem:
         (``stairs.foot_offset``) is free as well, within ``foot_margin``. The solved problem
         (``Solution.problem``) holds the optimum's postures and offset.
     free_duration : (float, float) or None [s]
-        T is a decision variable within these bounds (``duration`` is its start value; the
-        solved problem holds the optimum's T).
+        T is a decision variable within these bounds (``duration``, clipped into them, is its
+        start value; the solved problem holds the optimum's T).
     foot_margin : float [m]
         With ``free_posture``: how far each foot stays from its tread's nosing and from the
         riser behind it (a point foot on the edge would need the whole tread's friction at
@@ -286,9 +286,9 @@ class ClimbProblem:
                 raise InvalidArgumentError(
                     f"free_duration={self.free_duration!r} s; expected 0 < lower < upper"
                 )
+            # duration stays as given: the optimizer starts from it clipped into the range, and
+            # a solved problem records its T even outside (its verdict's "duration" row)
             object.__setattr__(self, "free_duration", (lo, hi))
-            if not lo <= self.duration <= hi:  # the start value inside the range
-                object.__setattr__(self, "duration", min(max(self.duration, lo), hi))
         finite("foot_margin", self.foot_margin)
         half = 0.5 * self.stairs.tread
         if self.free_posture and not 0.0 <= self.foot_margin <= half:
@@ -304,12 +304,16 @@ class ClimbProblem:
             )
 
     def end_violations(self) -> dict[str, float]:
-        """The free ends' bounds as the verdict's rows [m]: the foot offset beyond
-        ``tread / 2 - foot_margin`` (a free posture only)."""
-        if not self.free_posture:
-            return {}
-        half = 0.5 * self.stairs.tread - self.foot_margin
-        return {"foot_offset": max(0.0, abs(self.stairs.foot_offset) - half)}
+        """The free ends' bounds as the verdict's rows: the foot offset beyond
+        ``tread / 2 - foot_margin`` [m] (a free posture), T outside ``free_duration`` [s]."""
+        out = {}
+        if self.free_posture:
+            half = 0.5 * self.stairs.tread - self.foot_margin
+            out["foot_offset"] = max(0.0, abs(self.stairs.foot_offset) - half)
+        if self.free_duration is not None:
+            lo, hi = self.free_duration
+            out["duration"] = max(0.0, lo - self.duration, self.duration - hi)
+        return out
 
     @property
     def free(self) -> bool:

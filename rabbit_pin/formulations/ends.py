@@ -117,8 +117,8 @@ class Ends:
         if self.posture is not None:
             out += list(p.q_start) + ([] if p.periodic else list(p.q_end))
             out.append(p.stairs.foot_offset)
-        if self.duration is not None:
-            out.append(p.duration)
+        if self.duration is not None:  # the start inside the range
+            out.append(min(max(p.duration, p.free_duration[0]), p.free_duration[1]))
         return np.array(out, dtype=float)
 
     def with_posture(self, x: np.ndarray, q0: np.ndarray, qT: np.ndarray) -> np.ndarray:
