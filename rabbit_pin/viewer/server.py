@@ -109,6 +109,10 @@ def tail(err: IO[bytes], lines: int = 1) -> str:
     return " | ".join(text[-lines:]) if text else "(no error output)"
 
 
+#: How long :func:`stop_process` waits for a killed server to be reaped [s].
+KILL_WAIT = 60.0
+
+
 def stop_process(proc: subprocess.Popen, err: IO[bytes] | None = None) -> None:
     """Terminate the server process (then kill it) and reap it; safe to call twice."""
     if proc.poll() is None:
@@ -119,7 +123,11 @@ def stop_process(proc: subprocess.Popen, err: IO[bytes] | None = None) -> None:
         except subprocess.TimeoutExpired:
             with contextlib.suppress(OSError):
                 proc.kill()
-            proc.wait(timeout=5.0)
+            try:  # a killed process is reaped at once on an idle machine; seen > 5 s at load 5
+                proc.wait(timeout=KILL_WAIT)
+            except subprocess.TimeoutExpired:  # not a traceback out of close(): say it, go on
+                print(f"rabbit-pin: the Meshcat server (pid {proc.pid}) was killed but has not "
+                      f"exited after {KILL_WAIT:g} s", file=sys.stderr)  # fmt: skip
     if proc.stdout is not None:
         with contextlib.suppress(OSError):
             proc.stdout.close()
