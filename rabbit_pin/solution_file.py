@@ -347,6 +347,26 @@ def check_solution_dict(d: object, feasibility_tol: float, time_basis: str) -> d
     }
 
 
+def read_json_file(path, name: str, hint: str, readable: str, kind: str) -> tuple[Path, object]:
+    """The JSON file ``name`` of a run folder ``path`` (or the file ``path`` itself): its path
+    and its parsed contents, or one :class:`SolutionFileError` naming the file (no such file,
+    ``hint`` added; a directory; not readable as ``readable``; nested too deeply for a
+    ``kind``)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / name
+    if path.is_dir():
+        raise SolutionFileError(f"{path}: is a directory; expected a {name} file")
+    try:
+        return path, json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise SolutionFileError(f"{path}: no such file; expected a {name}{hint}") from None
+    except RecursionError:
+        raise SolutionFileError(f"{path}: nested too deeply; not a rabbit_pin {kind}") from None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise SolutionFileError(f"{path}: not a readable {readable} ({exc})") from None
+
+
 def read_solution_file(path, feasibility_tol: float, time_basis: str) -> tuple[Path, dict]:
     """A ``solution.json`` (or the directory holding one): its path and its fields, checked
     (:func:`check_solution_dict`).
@@ -356,19 +376,7 @@ def read_solution_file(path, feasibility_tol: float, time_basis: str) -> tuple[P
     SolutionFileError
         Naming the file, the field, the value and what was expected.
     """
-    path = Path(path)
-    if path.is_dir():
-        path = path / "solution.json"
-    if path.is_dir():
-        raise SolutionFileError(f"{path}: is a directory; expected a solution.json file")
-    try:
-        d = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise SolutionFileError(f"{path}: no such file; expected a solution.json") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise SolutionFileError(f"{path}: not a readable JSON solution ({exc})") from None
-    except RecursionError:
-        raise SolutionFileError(f"{path}: nested too deeply; not a rabbit_pin solution") from None
+    path, d = read_json_file(path, "solution.json", "", "JSON solution", "solution")
     try:
         return path, check_solution_dict(d, feasibility_tol, time_basis)
     except FieldError as exc:

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import RabbitPinError, SolutionFileError
+from ..solution_file import read_json_file
 
 SIMULATION_FORMAT = "rabbit_pin.simulation/1"
 
@@ -116,19 +117,9 @@ def read_simulation(path: str | Path) -> tuple[dict, Path]:
     SolutionFileError
         If it is missing, not JSON, or a field is not what is expected (naming it).
     """
-    path = Path(path)
-    if path.is_dir():
-        path = path / "simulation.json"
-    if path.is_dir():
-        raise SolutionFileError(f"{path}: is a directory; expected a simulation.json file")
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise SolutionFileError(
-            f"{path}: no such file; expected a simulation.json (rabbit-pin simulate DIR)"
-        ) from None
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
-        raise SolutionFileError(f"{path}: not a readable simulation ({exc})") from None
+    path, data = read_json_file(
+        path, "simulation.json", " (rabbit-pin simulate DIR)", "simulation", "simulation"
+    )
     if not isinstance(data, dict) or data.get("format") != SIMULATION_FORMAT:
         raise SolutionFileError(f"{path}: not a rabbit_pin simulation (format {SIMULATION_FORMAT})")
     samples = data.get("samples")
