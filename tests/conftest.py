@@ -70,6 +70,13 @@ def ref() -> ReferenceBiped:
 
 
 @pytest.fixture
+def work(tmp_path, monkeypatch) -> Path:
+    """The test's own temporary folder as the working directory (a module may add files)."""
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+@pytest.fixture
 def rng() -> np.random.Generator:
     """A fresh seeded generator per test (the same numbers in every run)."""
     return np.random.default_rng(20240521)

@@ -8,12 +8,34 @@ import pinocchio as pin
 from reference_model import ReferenceBiped
 
 import rabbit_pin as rp
+from rabbit_pin.cli import EXIT_BAD_INPUT, EXIT_FAILED, main
 
 STANCES = ("left", "right")
 
 #: A run that fails fast: one start through trust-constr's rounds, one iteration (the default
 #: multi-start would solve the level walk).
 FAST_FAILURE = ["walk", "--maxiter", "1", "--starts", "1", "--no-sqp-first", "--quiet"]
+#: The same without figures: what the CLI tests run.
+FAST = [*FAST_FAILURE, "--no-figures"]
+
+
+def failed_walk(folder):
+    """``folder`` after the CLI's fast failing walk of RABBIT (:data:`FAST`) into it: a run
+    folder with its (failed) solution.json."""
+    assert main([*FAST, "-o", str(folder)]) == EXIT_FAILED
+    return folder
+
+
+def refused(capsys, argv: list[str], *words: str) -> str:
+    """``main(argv)`` exits 1 with one 'error:' line naming ``words``."""
+    assert main(argv) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and ": error: " in lines[0], err
+    for w in words:
+        assert w in lines[0], lines[0]
+    return lines[0]
 
 
 Q_START = np.array([0.2618, 1.3140, -1.2267, -0.0219, 0.0])

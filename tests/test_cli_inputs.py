@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import FAST_FAILURE
+from helpers import FAST, failed_walk, refused
 
-from rabbit_pin.cli import EXIT_BAD_INPUT, EXIT_FAILED, main
+from rabbit_pin.cli import EXIT_FAILED, main
 from rabbit_pin.cli.commands import _load_robot, _problem
 from rabbit_pin.cli.parser import get_argument_parser
 from rabbit_pin.errors import InvalidArgumentError, SolutionFileError
@@ -23,33 +23,11 @@ from rabbit_pin.postures import boundary_configurations
 from rabbit_pin.solution import Solution
 from rabbit_pin.stairs import Stairs
 
-FAST = [*FAST_FAILURE, "--no-figures"]
-
-
-def refused(capsys, argv: list[str], *words: str) -> str:
-    """``main(argv)`` exits 1 with one 'error:' line naming ``words``."""
-    assert main(argv) == EXIT_BAD_INPUT
-    err = capsys.readouterr().err
-    assert "Traceback" not in err
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert len(lines) == 1 and ": error: " in lines[0], err
-    for w in words:
-        assert w in lines[0], lines[0]
-    return lines[0]
-
-
-@pytest.fixture
-def work(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
-
 
 @pytest.fixture(scope="module")
 def solved(tmp_path_factory):
     """A folder with a (failed, fast) walk's solution.json."""
-    out = tmp_path_factory.mktemp("walk") / "run"
-    assert main([*FAST, "-o", str(out)]) == EXIT_FAILED
-    return out
+    return failed_walk(tmp_path_factory.mktemp("walk") / "run")
 
 
 @pytest.mark.parametrize(

@@ -9,21 +9,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import FAST_FAILURE
+from helpers import failed_walk
 from test_outputs import cli, one_error_line
 
 import rabbit_pin as rp
-from rabbit_pin.cli import EXIT_BAD_INPUT, EXIT_FAILED, main
+from rabbit_pin.cli import EXIT_BAD_INPUT, main
 from rabbit_pin.errors import SolutionFileError
-
-FAST = [*FAST_FAILURE, "--no-figures"]
 
 
 @pytest.fixture(scope="module")
 def walk(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("walk") / "run"
-    assert main([*FAST, "-o", str(out)]) == EXIT_FAILED
-    return out
+    return failed_walk(tmp_path_factory.mktemp("walk") / "run")
 
 
 @pytest.fixture

@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import FAST_FAILURE
+from helpers import failed_walk, refused
 
 import rabbit_pin as rp
-from rabbit_pin.cli import EXIT_BAD_INPUT, EXIT_FAILED, main
+from rabbit_pin.cli import EXIT_BAD_INPUT, main
 from rabbit_pin.errors import InvalidArgumentError, RobotSpecError, SimulationError
 from rabbit_pin.feasibility import check_feasible
 
@@ -81,30 +81,10 @@ def refused_either_way(how, folder: Path, argv: list[str], capsys, monkeypatch, 
     return line
 
 
-def refused(capsys, argv: list[str], *words: str) -> str:
-    """``main(argv)`` exits 1 with one 'error:' line naming ``words``."""
-    assert main(argv) == EXIT_BAD_INPUT
-    err = capsys.readouterr().err
-    assert "Traceback" not in err
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert len(lines) == 1 and ": error: " in lines[0], err
-    for w in words:
-        assert w in lines[0], lines[0]
-    return lines[0]
-
-
-@pytest.fixture
-def work(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
-
-
 @pytest.fixture(scope="module")
 def solved(tmp_path_factory):
     """A folder with a (failed, fast) level walk's solution.json."""
-    out = tmp_path_factory.mktemp("walk") / "run"
-    assert main([*FAST_FAILURE, "--no-figures", "-o", str(out)]) == EXIT_FAILED
-    return out
+    return failed_walk(tmp_path_factory.mktemp("walk") / "run")
 
 
 @pytest.fixture(scope="module")

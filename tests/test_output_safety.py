@@ -21,7 +21,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
-from helpers import FAST_FAILURE
+from helpers import FAST
 from test_outputs import REPO, cli, one_error_line, snapshot
 
 import rabbit_pin as rp
@@ -37,14 +37,6 @@ from rabbit_pin.outputs import (
     remove_stale_stages,
     start_token,
 )
-
-FAST = [*FAST_FAILURE, "--no-figures"]
-
-
-@pytest.fixture
-def work(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
 
 
 @pytest.fixture

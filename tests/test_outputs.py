@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from helpers import FAST_FAILURE
+from helpers import FAST, FAST_FAILURE
 
 from rabbit_pin.cli import EXIT_BAD_INPUT, EXIT_FAILED, get_argument_parser, main
 from rabbit_pin.errors import OutputError
@@ -31,7 +31,6 @@ from rabbit_pin.outputs import (
 
 REPO = Path(__file__).resolve().parent.parent
 #: A solve that fails fast (one iteration), with what it writes.
-FAST = [*FAST_FAILURE, "--no-figures"]
 
 
 def cli(*argv: str, cwd: Path) -> subprocess.CompletedProcess:

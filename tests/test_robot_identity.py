@@ -14,7 +14,7 @@ import shutil
 from pathlib import Path
 
 import pytest
-from helpers import FAST_FAILURE
+from helpers import failed_walk
 from test_outputs import cli, one_error_line, snapshot
 
 import rabbit_pin as rp
@@ -23,8 +23,6 @@ from rabbit_pin.errors import RobotMismatchError, SolutionFileError
 from rabbit_pin.model.identity import check_record, fingerprint, robot_record
 from rabbit_pin.model.load import load_recorded
 from rabbit_pin.model.spec import rabbit_urdf_path
-
-FAST = [*FAST_FAILURE, "--no-figures"]
 
 
 def heavy_urdf(folder: Path, torso_mass: str = "30.0") -> Path:
@@ -39,15 +37,7 @@ def heavy_urdf(folder: Path, torso_mass: str = "30.0") -> Path:
 @pytest.fixture(scope="module")
 def walk(tmp_path_factory) -> Path:
     """The CLI's fast failing walk of RABBIT: a folder with its solution.json."""
-    out = tmp_path_factory.mktemp("walk") / "run"
-    assert main([*FAST, "-o", str(out)]) == EXIT_FAILED
-    return out
-
-
-@pytest.fixture
-def work(tmp_path, monkeypatch) -> Path:
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
+    return failed_walk(tmp_path_factory.mktemp("walk") / "run")
 
 
 @pytest.fixture
