@@ -23,14 +23,8 @@ follows from the dynamics, so tau_v = 0 along the whole step:
   step lasts ``duration`` and (``periodic``) dq(0) = impact(q(T), dq(T)).dq; inequalities: the
   limit table at the samples, the transition rows, and zeta bounded away from 0 (the robot
   keeps moving forward; ``MIN_ZETA_FRACTION``).
-* **Push margin** (``problem.push`` > 0, ``climb --push-margin DQ1``). A push of dq1 by p at
-  lift-off changes sigma by M[0, 0](q_start) p (q_start is fixed) and, once the controller is
-  back on the virtual constraints, the step follows the same zero dynamics from theta_dot+ +
-  M[0, 0] p / I(theta+). Rows "push torque", "push friction" and "push normal" keep the
-  torque limit and the contact (friction cone, normal-force floor) along both pushed motions,
-  p = +push and -push, and "push momentum" keeps them moving forward; their Jacobians add
-  d theta_dot+ / dx through I. The forces are affine in zeta at a given theta, so rows at
-  +-push hold for every push in between.
+* **Push margin** (``problem.push`` > 0, ``climb --push-margin DQ1``): the contact and the
+  torques kept along the motions after a push of +-push on dq1 at lift-off (:mod:`.push`).
 * **Derivatives, analytic.** Every quantity above is a composition of Bernstein sums (linear in
   x), the contact inverse dynamics (Pinocchio's analytic derivatives: g1 = tau_v(q, 0, 0),
   I = tau_v(q, 0, q') - g1, theta_ddot from tau_v(q, dq, q'' theta_dot^2)) and the Chebyshev

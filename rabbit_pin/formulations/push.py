@@ -1,13 +1,12 @@
 """The push margin of the exact zero dynamics (``ClimbProblem(push=...)``, ``climb
 --push-margin DQ1``), a part of :class:`~.phase.PhaseFormulation`.
 
-(``problem.push`` > 0, ``climb --push-margin DQ1``). A push of dq1 by p at
-lift-off changes sigma by M[0, 0](q_start) p (q_start is fixed) and, once the controller is
-back on the virtual constraints, the step follows the same zero dynamics from theta_dot+ +
-M[0, 0] p / I(theta+). Rows "push torque", "push friction" and "push normal" keep the
-torque limit and the contact (friction cone, normal-force floor) along both pushed motions,
-p = +push and -push, and "push momentum" keeps them moving forward; their Jacobians add
-d theta_dot+ / dx through I. The forces are affine in zeta at a given theta, so rows at
+A push of dq1 by p at lift-off (``problem.push`` > 0) changes sigma by M[0, 0](q_start) p and,
+once the controller is back on the virtual constraints, the step follows the same zero dynamics
+from theta_dot+ + M[0, 0] p / I(theta+). Rows "push torque", "push friction" and "push normal"
+keep the torque limit and the contact (friction cone, normal-force floor) along both pushed
+motions, p = +push and -push, and "push momentum" keeps them moving forward; their Jacobians
+add d theta_dot+ / dx through I. The forces are affine in zeta at a given theta, so rows at
 +-push hold for every push in between.
 With a free posture, q(0) moves with x, and so does M[0, 0](q(0)): its d/dx comes from the
 inverse dynamics' derivatives (M[0, 0] = tau_v(q, 0, e1) - g1).
