@@ -103,20 +103,15 @@ class Rounds:
         found = self._found(x)
         tried = []
         start_grid = self.form.grid
-        own = self.solver
         # the trust-region SQP's certificate, then trust-constr's (stalled SQP certificates of
         # free-posture atlas points, e.g. rise 0.25 m at T = 0.8 s, are certified by it)
-        chain = [own] + (["trust-constr"] if own == "sqp" else [])
+        chain = [self.solver] + (["trust-constr"] if self.solver == "sqp" else [])
         for solver, options in ((s, o) for s in chain for o in CERTIFIERS[s][0]):
             name = CERTIFIERS[solver][1]
             x_try = x
             self.form.set_grid(start_grid)
             for _ in range(CERTIFY_EXCHANGES):  # converged but violated between samples
-                self.solver = solver
-                try:
-                    result, converged, check = self._certify_once(x_try, options)
-                finally:
-                    self.solver = own
+                result, converged, check = self._certify_once(x_try, options, solver)
                 if converged and check.worst <= FEASIBILITY_TOL:
                     self.status, self.converged = int(result.status), True
                     J0, J = self.form.cost(x), self.form.cost(result.x)
@@ -137,9 +132,9 @@ class Rounds:
             )
         return None, tried
 
-    def _certify_once(self, x: np.ndarray, options: dict):
+    def _certify_once(self, x: np.ndarray, options: dict, solver: str):
         setup = self._setup(x, len(self.records))
-        setup.options = dict(options)
+        setup.solver, setup.options = solver, dict(options)
         setup.maxiter = min(self.maxiter, options["maxiter"])
         result, info, converged = run_round(setup)
         check = dense_check(self.form, result.x, FEASIBILITY_TOL)
