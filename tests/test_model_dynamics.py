@@ -95,24 +95,26 @@ def test_power_balance_along_a_smooth_trajectory(robot, stance):
 
 @pytest.mark.parametrize("stance", STANCES)
 def test_inverse_dynamics_derivatives_against_finite_differences(robot, stance):
-    q, dq, ddq = random_states(4, 5)
-    out = robot.inverse_dynamics(q, dq, ddq, stance, derivatives=True)
-    for i in range(5):
+    _derivatives_against_finite_differences(robot, stance, *random_states(4, 5))
+
+
+def _derivatives_against_finite_differences(biped, stance, q, dq, ddq):
+    """d (tau, grf) / d (q, dq, ddq) of ``biped.inverse_dynamics`` at each sample against
+    central differences of its values (within 1e-6 of their scale)."""
+    out = biped.inverse_dynamics(q, dq, ddq, stance, derivatives=True)
+    for i in range(len(q)):
         args = [q[i], dq[i], ddq[i]]
-        for k, name in enumerate(("q", "v", "a")):
+        for k, var in enumerate(("q", "v", "a")):
 
             def f(x, k=k, args=args):
                 a = list(args)
                 a[k] = x
-                res = robot.inverse_dynamics(*a, stance)
+                res = biped.inverse_dynamics(*a, stance)
                 return np.concatenate((res.tau, res.grf))
 
             num = fd_jacobian(f, args[k])
-            ana = np.concatenate(
-                (getattr(out, f"dtau_d{name}")[i], getattr(out, f"dgrf_d{name}")[i])
-            )
-            scale = max(1.0, np.abs(num).max())
-            assert np.abs(num - ana).max() < 1e-6 * scale, (stance, name, i)
+            ana = np.concatenate((getattr(out, f"dtau_d{var}")[i], getattr(out, f"dgrf_d{var}")[i]))
+            assert np.abs(num - ana).max() < 1e-6 * max(1.0, np.abs(num).max()), (stance, var, i)
 
 
 @pytest.mark.parametrize("stance", STANCES)
@@ -434,21 +436,8 @@ def test_derivatives_of_bolt_and_of_legs_that_differ_against_finite_differences(
     the robots the RABBIT test above does not cover: Bolt's backward knees and locked joints,
     and legs that differ (the swing leg's model is not the stance leg's)."""
     biped = _biped(name, robot, bolt, lopsided)
-    q, dq, ddq = biped_states(43, 4, knee_sign=biped.knee_direction)
-    out = biped.inverse_dynamics(q, dq, ddq, stance, derivatives=True)
-    for i in range(len(q)):
-        args = [q[i], dq[i], ddq[i]]
-        for k, var in enumerate(("q", "v", "a")):
-
-            def f(x, k=k, args=args):
-                a = list(args)
-                a[k] = x
-                res = biped.inverse_dynamics(*a, stance)
-                return np.concatenate((res.tau, res.grf))
-
-            num = fd_jacobian(f, args[k])
-            ana = np.concatenate((getattr(out, f"dtau_d{var}")[i], getattr(out, f"dgrf_d{var}")[i]))
-            assert np.abs(num - ana).max() < 1e-6 * max(1.0, np.abs(num).max()), (var, i)
+    states = biped_states(43, 4, knee_sign=biped.knee_direction)
+    _derivatives_against_finite_differences(biped, stance, *states)
 
 
 def test_derivatives_against_the_sympy_model(robot, ref):
