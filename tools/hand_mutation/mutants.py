@@ -790,3 +790,21 @@ mut(
 )
 
 MUTANTS = M
+
+X = "rabbit_pin/solver/starts.py"
+mut(
+    "X1",
+    X,
+    "the random starts ignore the seed (always seed 0)",
+    "rng = np.random.default_rng(seed)",
+    "rng = np.random.default_rng(0)",
+    ["tests/test_seeds.py"],
+)
+mut(
+    "X2",
+    "rabbit_pin/sweep/point.py",
+    "the atlas's max |u| columns labelled in reverse (numbers not)",
+    'row.update(zip(U_COLUMNS, map(float, sol.metrics["max_abs_u"]), strict=True))',
+    'row.update(zip(U_COLUMNS[::-1], map(float, sol.metrics["max_abs_u"]), strict=True))',
+    ["tests/test_columns.py"],
+)
